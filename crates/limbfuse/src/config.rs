@@ -53,7 +53,8 @@ impl LimbFuseConfig {
     ///
     /// # Errors
     ///
-    /// The first value out of range, named by its path (`"facing.max_angle_deg"`).
+    /// The first value out of range, named by its path (`"facing.max_angle_deg"`). A joint
+    /// filter's parameters are named without the filter's variant: `"joint_filter.smoothing"`.
     ///
     /// ```
     /// use limbfuse::LimbFuseConfig;
@@ -72,13 +73,7 @@ impl LimbFuseConfig {
             None => Ok(()),
         };
         section("depth", self.depth.invalid_parameter())?;
-        let filter_name = match &self.joint_filter {
-            JointFilterConfig::Passthrough => "joint_filter",
-            JointFilterConfig::LowPass(_) => "joint_filter.LowPass",
-            JointFilterConfig::OneEuro(_) => "joint_filter.OneEuro",
-            JointFilterConfig::Holt(_) => "joint_filter.Holt",
-        };
-        section(filter_name, self.joint_filter.invalid_parameter())?;
+        section("joint_filter", self.joint_filter.invalid_parameter())?;
         section("facing", self.facing.invalid_parameter())?;
         section("temperature", self.temperature.invalid_parameter())?;
         section("gyro_bias", self.gyro_bias.invalid_parameter())?;
@@ -141,7 +136,8 @@ mod tests {
 
     #[test]
     fn each_out_of_range_value_is_named() {
-        let cases: Vec<(Box<dyn Fn(&mut LimbFuseConfig)>, &str)> = vec![
+        type Change = Box<dyn Fn(&mut LimbFuseConfig)>;
+        let cases: Vec<(Change, &str)> = vec![
             (Box::new(|c| c.temperature.beta = -1e-4), "temperature.beta"),
             (
                 Box::new(|c| c.facing.max_angle_deg = 0.0),
@@ -165,7 +161,7 @@ mod tests {
                         ..HoltConfig::sdk_default()
                     })
                 }),
-                "joint_filter.Holt.smoothing",
+                "joint_filter.smoothing",
             ),
         ];
         for (change, field) in cases {

@@ -43,6 +43,9 @@
 //! assert!((depth.corrected_depth(4.0) - 3.65).abs() < 1e-9);
 //! ```
 #![warn(missing_docs)]
+// `!(x > 0.0)` is deliberate throughout: unlike `x <= 0.0` it is also true for NaN, which is what
+// every range check on outside input needs.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod config;
 pub mod depth;

@@ -137,7 +137,7 @@ mod tests {
         let eq4 = TemperatureCompensation::default();
         let a = Vec3::new(0.0, 0.0, 9.81);
         // 10 °C: 9.81 / (1 − 0.0165) = 9.974580
-        assert!((eq4.update(a, Some(10.0)).z - 9.974_580).abs() < 1e-4);
+        assert!((eq4.update(a, Some(10.0)).z - 9.974_58).abs() < 1e-4);
         // 25 °C: unchanged
         assert_eq!(eq4.update(a, Some(25.0)), a);
         // 50 °C: 9.81 / 1.0275 = 9.547445

@@ -1,1 +1,16 @@
-//! placeholder
+//! # limbfuse_io
+//!
+//! Sources and sinks for [limbfuse]: everything that touches a file, a port or a socket,
+//! so the core crate never does.
+//!
+//! - [`config`]: read a [`limbfuse::LimbFuseConfig`] from RON, with errors that name the file, line
+//!   and field.
+//! - [`table`]: read named numeric columns from a CSV file (calibration sweeps, recordings), with
+//!   errors that name the file, line and column.
+//!
+//! Serial IMUs, the UDP skeleton stream, session recording and replay, and the dataset importers
+//! join this crate as they are built (see the project's issues).
+#![warn(missing_docs)]
+
+pub mod config;
+pub mod table;
