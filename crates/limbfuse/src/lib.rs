@@ -49,6 +49,7 @@
 
 pub mod config;
 pub mod depth;
+pub mod event;
 pub mod facing;
 pub mod gyro_bias;
 pub mod imu;
@@ -62,6 +63,7 @@ pub mod temperature;
 pub use glam;
 
 pub use config::{ConfigError, LimbFuseConfig};
+pub use event::{ImuPlacement, Segment, SensorEvent};
 pub use imu::ImuSample;
 pub use skeleton::{Joint, JointId, Side, SkeletonFrame, TrackingState};
 

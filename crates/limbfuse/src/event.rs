@@ -1,0 +1,66 @@
+//! The two kinds of sample that enter the pipeline, in one stream ordered by time.
+
+use serde::{Deserialize, Serialize};
+
+use crate::imu::ImuSample;
+use crate::skeleton::{Side, SkeletonFrame};
+
+/// A skeleton frame or an IMU sample.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum SensorEvent {
+    /// A skeleton frame from the camera.
+    Skeleton(SkeletonFrame),
+    /// A sample from one IMU.
+    Imu(ImuSample),
+}
+
+impl SensorEvent {
+    /// The event's timestamp, s.
+    pub fn timestamp(&self) -> f64 {
+        match self {
+            SensorEvent::Skeleton(frame) => frame.timestamp,
+            SensorEvent::Imu(sample) => sample.timestamp,
+        }
+    }
+}
+
+/// A limb segment an IMU can be strapped to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Segment {
+    /// Shoulder to elbow.
+    UpperArm,
+    /// Elbow to wrist.
+    Forearm,
+}
+
+/// Which IMU sits on which segment.
+///
+/// The sensor is assumed strapped with its x axis along the bone, pointing away from the body
+/// (toward the elbow on the upper arm, toward the wrist on the forearm); its rotation about the
+/// bone is free, and calibration finds it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct ImuPlacement {
+    /// The IMU's [`ImuSample::device_id`].
+    pub device_id: u32,
+    /// Which arm.
+    pub side: Side,
+    /// Which segment of it.
+    pub segment: Segment,
+}
+
+impl ImuPlacement {
+    /// The usual four: left upper arm 0, left forearm 1, right upper arm 2, right forearm 3.
+    pub fn both_arms() -> Vec<ImuPlacement> {
+        let mut placements = Vec::new();
+        for (i, side) in [Side::Left, Side::Right].into_iter().enumerate() {
+            for (j, segment) in [Segment::UpperArm, Segment::Forearm].into_iter().enumerate() {
+                placements.push(ImuPlacement {
+                    device_id: (2 * i + j) as u32,
+                    side,
+                    segment,
+                });
+            }
+        }
+        placements
+    }
+}
