@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::depth::DepthCorrection;
 use crate::facing::FacingConfig;
+use crate::fusion::FusionConfig;
 use crate::gyro_bias::GyroBiasConfig;
 use crate::joint_filter::JointFilterConfig;
 use crate::madgwick::MadgwickConfig;
@@ -46,6 +47,8 @@ pub struct LimbFuseConfig {
     pub gyro_bias: GyroBiasConfig,
     /// Madgwick orientation filter [§4.2].
     pub madgwick: MadgwickConfig,
+    /// Calibration and limb fusion [§4.3].
+    pub fusion: FusionConfig,
 }
 
 impl LimbFuseConfig {
@@ -78,6 +81,7 @@ impl LimbFuseConfig {
         section("temperature", self.temperature.invalid_parameter())?;
         section("gyro_bias", self.gyro_bias.invalid_parameter())?;
         section("madgwick", self.madgwick.invalid_parameter())?;
+        section("fusion", self.fusion.invalid_parameter())?;
         Ok(())
     }
 }

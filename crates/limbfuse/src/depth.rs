@@ -64,6 +64,60 @@ impl DepthCorrection {
         z + self.offset(z)
     }
 
+    /// The true depth `z_t` whose measurement would read `z`, solving `z_t − f(z_t) = z`.
+    ///
+    /// Eq. 3 adds `f(z)` at the *measured* depth, but eq. 2 fitted the error against the *true*
+    /// distance; where the error model is steep (beyond 3 m) the two differ by centimetres. This
+    /// inverts the model instead (three Newton steps from eq. 3's answer), which the limbfuse
+    /// method uses. Falls back to eq. 3 where the model is not invertible.
+    ///
+    /// ```
+    /// use limbfuse::depth::DepthCorrection;
+    ///
+    /// let depth = DepthCorrection::default();
+    /// let g = |z: f64| -0.25 + 0.27 * z - 0.11 * z * z + 0.02 * z * z * z;
+    /// let seen = 4.0 + g(4.0); // a joint at 4 m reads 4.35 m
+    /// assert!((depth.inverted_depth(seen) - 4.0).abs() < 1e-6);
+    /// assert!((depth.corrected_depth(seen) - 4.0).abs() > 0.1); // eq. 3 is 14 cm off here
+    /// ```
+    pub fn inverted_depth(&self, z: f64) -> f64 {
+        if !self.enabled {
+            return z;
+        }
+        let derivative = |x: f64| {
+            self.correction
+                .iter()
+                .enumerate()
+                .skip(1)
+                .rev()
+                .fold(0.0, |acc, (k, &c)| acc * x + k as f64 * c)
+        };
+        let mut estimate = self.corrected_depth(z);
+        for _ in 0..3 {
+            let slope = 1.0 - derivative(estimate);
+            if !(slope.abs() > 0.1) {
+                return self.corrected_depth(z);
+            }
+            estimate -= (estimate - self.offset(estimate) - z) / slope;
+        }
+        if estimate.is_finite() && (estimate - z).abs() < 1.0 {
+            estimate
+        } else {
+            self.corrected_depth(z)
+        }
+    }
+
+    /// Returns `frame` with every joint's depth replaced by [`DepthCorrection::inverted_depth`].
+    pub fn update_inverting(&self, frame: &SkeletonFrame) -> SkeletonFrame {
+        let mut corrected = frame.clone();
+        for joint in corrected.joints.iter_mut() {
+            if joint.has_position() && joint.position.z > 0.0 {
+                joint.position.z = self.inverted_depth(f64::from(joint.position.z)) as f32;
+            }
+        }
+        corrected
+    }
+
     /// Returns `frame` with the depth of every joint that has a position corrected.
     ///
     /// Joints that are `NotTracked`, or at a depth of zero or less (no measurement), are left alone.

@@ -53,7 +53,10 @@ impl ImuPlacement {
     pub fn both_arms() -> Vec<ImuPlacement> {
         let mut placements = Vec::new();
         for (i, side) in [Side::Left, Side::Right].into_iter().enumerate() {
-            for (j, segment) in [Segment::UpperArm, Segment::Forearm].into_iter().enumerate() {
+            for (j, segment) in [Segment::UpperArm, Segment::Forearm]
+                .into_iter()
+                .enumerate()
+            {
                 placements.push(ImuPlacement {
                     device_id: (2 * i + j) as u32,
                     side,

@@ -19,6 +19,7 @@
 //! | accelerometer temperature gain | [`temperature`] | §3, §4.2, eq. 4 |
 //! | gyroscope bias at rest | [`gyro_bias`] | §3 |
 //! | Madgwick orientation filter | [`madgwick`] | §4.2 |
+//! | limb fusion: the paper's methods and ours | [`fusion`] | §4.3 |
 //! | every parameter above, with the paper's defaults | [`config`] | – |
 //!
 //! # Coordinates and units
@@ -51,6 +52,7 @@ pub mod config;
 pub mod depth;
 pub mod event;
 pub mod facing;
+pub mod fusion;
 pub mod gyro_bias;
 pub mod imu;
 pub mod input;

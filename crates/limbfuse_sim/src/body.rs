@@ -146,7 +146,8 @@ pub fn lateral(side: Side) -> f64 {
 pub fn body_state(subject: &Subject, protocol: &Protocol, facing: &Facing, t: f64) -> BodyState {
     let facing_deg = facing.at(t);
     // Body frame to camera: a half turn about y (facing the camera), then the facing angle.
-    let body = DQuat::from_rotation_y(facing_deg.to_radians()) * DQuat::from_rotation_y(std::f64::consts::PI);
+    let body = DQuat::from_rotation_y(facing_deg.to_radians())
+        * DQuat::from_rotation_y(std::f64::consts::PI);
     let sway = DVec3::new(
         (2.0 * std::f64::consts::PI * 0.23 * t).sin(),
         0.3 * (2.0 * std::f64::consts::PI * 0.17 * t).sin(),
@@ -247,7 +248,12 @@ mod tests {
     #[test]
     fn arms_forward_point_at_the_camera() {
         let p = Protocol::paper(ProtocolTiming::default());
-        let b = body_state(&still(), &p, &Facing::default(), p.sequences[0].start_s + 3.2);
+        let b = body_state(
+            &still(),
+            &p,
+            &Facing::default(),
+            p.sequences[0].start_s + 3.2,
+        );
         for arm in &b.arms {
             assert!((arm.wrist.z - (2.0 - 0.55)).abs() < 1e-9, "{}", arm.wrist);
         }
@@ -259,7 +265,8 @@ mod tests {
         let b = body_state(&still(), &p, &Facing::Constant(60.0), 0.0);
         let (l, r) = (b.arm(Side::Left).shoulder, b.arm(Side::Right).shoulder);
         assert!(l.z > r.z);
-        let alpha = limbfuse::facing::facing_angle_deg((l.x as f32, l.z as f32), (r.x as f32, r.z as f32));
+        let alpha =
+            limbfuse::facing::facing_angle_deg((l.x as f32, l.z as f32), (r.x as f32, r.z as f32));
         assert!((alpha - 60.0).abs() < 1e-3);
     }
 

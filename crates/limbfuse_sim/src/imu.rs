@@ -116,7 +116,8 @@ impl SimImu {
     pub fn new(model: &ImuModel, placement: ImuPlacement, mut rng: SimRng) -> SimImu {
         let mg = STANDARD_GRAVITY as f64 / 1000.0;
         let axis = rng.gaussian3(1.0).try_normalize().unwrap_or(DVec3::Z);
-        let misalignment = DQuat::from_axis_angle(axis, rng.gaussian() * model.misalignment_deg.to_radians());
+        let misalignment =
+            DQuat::from_axis_angle(axis, rng.gaussian() * model.misalignment_deg.to_radians());
         // Nominal straps: the upper-arm sensor on the outer side, the forearm sensor on the back.
         let nominal_roll = match placement.segment {
             Segment::UpperArm => std::f64::consts::FRAC_PI_2,
@@ -146,7 +147,10 @@ impl SimImu {
             Segment::UpperArm => (arm.shoulder, arm.upper_arm, subject_lengths.0),
             Segment::Forearm => (arm.elbow, arm.forearm, subject_lengths.1),
         };
-        (start + rotation * DVec3::X * length * self.along, rotation * self.mount)
+        (
+            start + rotation * DVec3::X * length * self.along,
+            rotation * self.mount,
+        )
     }
 
     /// The sample taken at `t`, given the body at `t − h`, `t` and `t + h`.
@@ -172,7 +176,8 @@ impl SimImu {
         let accel_sigma =
             model.accel_noise_ug_per_rthz * 1e-6 * STANDARD_GRAVITY as f64 * bandwidth.sqrt();
 
-        let gyro = omega + self.gyro_bias + self.gyro_tempco * warming + self.rng.gaussian3(gyro_sigma);
+        let gyro =
+            omega + self.gyro_bias + self.gyro_tempco * warming + self.rng.gaussian3(gyro_sigma);
         let gain = 1.0 + model.accel_gain_beta_per_c * (temperature - model.accel_gain_t0_c);
         let accel = specific_force * self.accel_scale * gain
             + self.accel_offset
@@ -182,7 +187,12 @@ impl SimImu {
         // Full scale and resolution of a 16-bit register.
         let g_lsb = model.gyro_range_dps.to_radians() / 32768.0;
         let a_lsb = model.accel_range_g * STANDARD_GRAVITY as f64 / 32768.0;
-        let quantise = |v: DVec3, lsb: f64| (v / lsb).round().clamp(DVec3::splat(-32768.0), DVec3::splat(32767.0)) * lsb;
+        let quantise = |v: DVec3, lsb: f64| {
+            (v / lsb)
+                .round()
+                .clamp(DVec3::splat(-32768.0), DVec3::splat(32767.0))
+                * lsb
+        };
         let reading = temperature + 0.05 * self.rng.gaussian();
         ImuSample {
             timestamp: t,

@@ -15,6 +15,9 @@
 //! - **Facing**: past `fluctuation_onset_deg` the far shoulder's position fluctuates (the unsteady
 //!   α of the paper's fig. 5), and past `far_arm_onset_deg` the far arm's joints are `Inferred`,
 //!   pulled toward the body and sometimes `NotTracked` [§2, §4.1].
+//! - **Glitches**: now and then an arm joint jumps tens of centimetres for a frame or three, as
+//!   Kinect v1's fit does when it briefly locks onto the wrong body part; the paper's low-pass
+//!   filter exists to drop these [§4.1].
 //! - No roll along bones: Kinect reports points only [§2].
 //!
 //! Magnitudes: see [`KinectModel::default`] for every figure and its source.
@@ -84,6 +87,13 @@ pub struct KinectModel {
     pub far_arm_collapse: f64,
     /// Chance per frame that an occluded far wrist or hand is `NotTracked`.
     pub far_arm_lost_probability: f64,
+    /// Chance per frame that an arm joint (elbow, wrist, hand) jumps away, as Kinect v1's joints
+    /// do when the fit briefly locks onto the wrong body part.
+    pub glitch_probability: f64,
+    /// Size of such a jump, m (drawn uniformly from half to one and a half times this).
+    pub glitch_m: f64,
+    /// Longest such a jump lasts, frames (drawn uniformly from 1 to this).
+    pub glitch_max_frames: u32,
 }
 
 impl Default for KinectModel {
@@ -114,6 +124,9 @@ impl Default for KinectModel {
             far_arm_error_m: 0.08,
             far_arm_collapse: 0.3,
             far_arm_lost_probability: 0.1,
+            glitch_probability: 0.004,
+            glitch_m: 0.25,
+            glitch_max_frames: 3,
         }
     }
 }
@@ -125,6 +138,7 @@ pub struct KinectCamera {
     rng: SimRng,
     wander: [DVec3; JointId::COUNT],
     far_arm: [DVec3; JointId::COUNT],
+    glitches: [(u32, DVec3); JointId::COUNT],
     last_t: Option<f64>,
 }
 
@@ -136,6 +150,7 @@ impl KinectCamera {
             rng,
             wander: [DVec3::ZERO; JointId::COUNT],
             far_arm: [DVec3::ZERO; JointId::COUNT],
+            glitches: [(0, DVec3::ZERO); JointId::COUNT],
             last_t: None,
         }
     }
@@ -155,7 +170,11 @@ impl KinectCamera {
 
         let facing = seen.facing_deg.abs();
         // Positive facing turns the left shoulder away (see crate::body).
-        let far_side = if seen.facing_deg >= 0.0 { Side::Left } else { Side::Right };
+        let far_side = if seen.facing_deg >= 0.0 {
+            Side::Left
+        } else {
+            Side::Right
+        };
         let far_weight = ((facing - (m.far_arm_onset_deg - 10.0)) / 15.0).clamp(0.0, 1.0);
         let far_occluded = facing > m.far_arm_onset_deg;
 
@@ -164,11 +183,10 @@ impl KinectCamera {
             let truth = seen.joints[id as usize];
             let scale = truth.z / 2.0;
             let i = id as usize;
-            self.wander[i] = self.wander[i] * keep
-                + self.rng.gaussian3(m.wander.of(id) * scale) * fresh;
-            let mut measured = truth
-                + self.wander[i]
-                + self.rng.gaussian3(m.jitter.of(id) * scale * scale);
+            self.wander[i] =
+                self.wander[i] * keep + self.rng.gaussian3(m.wander.of(id) * scale) * fresh;
+            let mut measured =
+                truth + self.wander[i] + self.rng.gaussian3(m.jitter.of(id) * scale * scale);
             let mut state = TrackingState::Tracked;
 
             if id == JointId::shoulder(far_side) && facing > m.fluctuation_onset_deg {
@@ -185,11 +203,29 @@ impl KinectCamera {
                 measured += self.far_arm[i] - (truth - shoulder) * m.far_arm_collapse * far_weight;
                 if far_occluded {
                     state = TrackingState::Inferred;
-                    let lost = matches!(id, JointId::WristLeft | JointId::WristRight | JointId::HandLeft | JointId::HandRight)
-                        && self.rng.uniform() < m.far_arm_lost_probability;
+                    let lost = matches!(
+                        id,
+                        JointId::WristLeft
+                            | JointId::WristRight
+                            | JointId::HandLeft
+                            | JointId::HandRight
+                    ) && self.rng.uniform() < m.far_arm_lost_probability;
                     if lost {
                         state = TrackingState::NotTracked;
                     }
+                }
+            }
+            if is_arm_joint(id) {
+                let (frames_left, offset) = &mut self.glitches[i];
+                if *frames_left == 0 && self.rng.uniform() < m.glitch_probability {
+                    let direction = self.rng.gaussian3(1.0).normalize_or(DVec3::X);
+                    *offset = direction * m.glitch_m * self.rng.range(0.5, 1.5);
+                    *frames_left = 1 + (self.rng.uniform() * m.glitch_max_frames as f64) as u32;
+                    *frames_left = (*frames_left).min(m.glitch_max_frames.max(1));
+                }
+                if *frames_left > 0 {
+                    *frames_left -= 1;
+                    measured += *offset;
                 }
             }
             measured.z += horner(&m.depth_error, truth.z);
@@ -222,7 +258,11 @@ impl KinectCamera {
         let close = (l.wrist - r.wrist).truncate().length() < 0.12
             || crosses(l.elbow, l.wrist, r.elbow, r.wrist);
         if close {
-            let hidden = if l.wrist.z > r.wrist.z { Side::Left } else { Side::Right };
+            let hidden = if l.wrist.z > r.wrist.z {
+                Side::Left
+            } else {
+                Side::Right
+            };
             self.occlude(frame, JointId::wrist(hidden), sigma);
             self.occlude(frame, JointId::hand(hidden), sigma);
         }
@@ -238,13 +278,20 @@ impl KinectCamera {
     }
 }
 
+fn is_arm_joint(id: JointId) -> bool {
+    [Side::Left, Side::Right]
+        .into_iter()
+        .any(|side| is_distal_of(id, side))
+}
+
 fn is_distal_of(id: JointId, side: Side) -> bool {
     id == JointId::elbow(side) || id == JointId::wrist(side) || id == JointId::hand(side)
 }
 
 /// Whether two forearms cross in the image plane (x, y).
 fn crosses(a0: DVec3, a1: DVec3, b0: DVec3, b1: DVec3) -> bool {
-    let cross = |o: DVec3, p: DVec3, q: DVec3| (p.x - o.x) * (q.y - o.y) - (p.y - o.y) * (q.x - o.x);
+    let cross =
+        |o: DVec3, p: DVec3, q: DVec3| (p.x - o.x) * (q.y - o.y) - (p.y - o.y) * (q.x - o.x);
     let d1 = cross(b0, b1, a0);
     let d2 = cross(b0, b1, a1);
     let d3 = cross(a0, a1, b0);

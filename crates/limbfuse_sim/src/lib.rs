@@ -134,7 +134,13 @@ pub fn simulate(config: &SimConfig) -> SimSession {
         for i in 0..count {
             let t = imu.phase_s + i as f64 / config.imu.rate_hz;
             let bodies = [state(t - h), state(t), state(t + h)];
-            let sample = imu.sample(&config.imu, t, h, [&bodies[0], &bodies[1], &bodies[2]], lengths);
+            let sample = imu.sample(
+                &config.imu,
+                t,
+                h,
+                [&bodies[0], &bodies[1], &bodies[2]],
+                lengths,
+            );
             events.push(SensorEvent::Imu(sample));
         }
     }
@@ -169,8 +175,16 @@ mod tests {
     #[test]
     fn events_are_in_time_order_and_rates_are_right() {
         let s = simulate(&SimConfig::default());
-        assert!(s.events.windows(2).all(|w| w[0].timestamp() <= w[1].timestamp()));
-        let frames = s.events.iter().filter(|e| matches!(e, SensorEvent::Skeleton(_))).count();
+        assert!(
+            s.events
+                .windows(2)
+                .all(|w| w[0].timestamp() <= w[1].timestamp())
+        );
+        let frames = s
+            .events
+            .iter()
+            .filter(|e| matches!(e, SensorEvent::Skeleton(_)))
+            .count();
         assert_eq!(frames, 114 * 30);
         assert_eq!(s.truth.len(), frames);
         let imu0 = s

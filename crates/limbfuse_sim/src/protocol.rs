@@ -233,7 +233,10 @@ mod tests {
         for s in &p.sequences {
             for side in [1.0, -1.0] {
                 let (u, f) = p.arm_rotations(s.start_s + 0.5, side);
-                assert!(u.angle_between(DQuat::IDENTITY) < 1e-6 && f.angle_between(DQuat::IDENTITY) < 1e-6);
+                assert!(
+                    u.angle_between(DQuat::IDENTITY) < 1e-6
+                        && f.angle_between(DQuat::IDENTITY) < 1e-6
+                );
                 let (u, f) = p.arm_rotations(s.start_s + 3.2, side);
                 let (eu, ef) = final_pose(s.movement, side);
                 assert!(u.angle_between(eu) < 1e-6 && f.angle_between(ef) < 1e-6);
@@ -248,14 +251,22 @@ mod tests {
         let bone = |q: DQuat, side: f64| q * (DVec3::X * side);
         for side in [1.0, -1.0] {
             let (u, f) = final_pose(Move::ArmsForward, side);
-            assert!(bone(u, side).distance(DVec3::Z) < 1e-9 && bone(f, side).distance(DVec3::Z) < 1e-9);
+            assert!(
+                bone(u, side).distance(DVec3::Z) < 1e-9 && bone(f, side).distance(DVec3::Z) < 1e-9
+            );
             let (u, _) = final_pose(Move::ArmsDown, side);
             assert!(bone(u, side).distance(-DVec3::Y) < 1e-9);
             let (u, f) = final_pose(Move::ElbowsBentRoll, side);
-            assert!(bone(u, side).distance(DVec3::X * side) < 1e-9, "upper arm stays lateral");
+            assert!(
+                bone(u, side).distance(DVec3::X * side) < 1e-9,
+                "upper arm stays lateral"
+            );
             assert!(bone(f, side).distance(DVec3::Y) < 1e-9, "forearm up");
             let (_, f) = final_pose(Move::ForearmsCrossed, side);
-            assert!(bone(f, side).x * side < -0.9, "forearm points across the body");
+            assert!(
+                bone(f, side).x * side < -0.9,
+                "forearm points across the body"
+            );
         }
     }
 

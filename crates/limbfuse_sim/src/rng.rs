@@ -81,10 +81,16 @@ mod tests {
 
     #[test]
     fn same_seed_same_numbers() {
-        let a: Vec<f64> = (0..5).scan(SimRng::new(9), |r, _| Some(r.gaussian())).collect();
-        let b: Vec<f64> = (0..5).scan(SimRng::new(9), |r, _| Some(r.gaussian())).collect();
+        let a: Vec<f64> = (0..5)
+            .scan(SimRng::new(9), |r, _| Some(r.gaussian()))
+            .collect();
+        let b: Vec<f64> = (0..5)
+            .scan(SimRng::new(9), |r, _| Some(r.gaussian()))
+            .collect();
         assert_eq!(a, b);
-        let c: Vec<f64> = (0..5).scan(SimRng::new(10), |r, _| Some(r.gaussian())).collect();
+        let c: Vec<f64> = (0..5)
+            .scan(SimRng::new(10), |r, _| Some(r.gaussian()))
+            .collect();
         assert_ne!(a, c);
     }
 
@@ -95,7 +101,10 @@ mod tests {
         let xs: Vec<f64> = (0..n).map(|_| r.gaussian()).collect();
         let mean = xs.iter().sum::<f64>() / n as f64;
         let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
-        assert!(mean.abs() < 0.01 && (var - 1.0).abs() < 0.02, "{mean} {var}");
+        assert!(
+            mean.abs() < 0.01 && (var - 1.0).abs() < 0.02,
+            "{mean} {var}"
+        );
         let u: f64 = (0..n).map(|_| r.uniform()).sum::<f64>() / n as f64;
         assert!((u - 0.5).abs() < 0.005);
     }

@@ -6,9 +6,9 @@
 //!
 //! | filter | file | when |
 //! | --- | --- | --- |
-//! | first-order low-pass with jump rejection (the paper's) | [`low_pass`] | default |
+//! | first-order low-pass with jump rejection (the paper's) | [`low_pass`] | outliers matter more than lag |
 //! | One Euro (Casiez et al., CHI 2012) | [`one_euro`] | least lag when moving fast |
-//! | Kinect SDK Holt double exponential, three presets | [`holt`] | matches what SDK users saw |
+//! | Kinect SDK Holt double exponential, three presets | [`holt`] | default: least error in our evaluation |
 //!
 //! Every filter takes the sample's timestamp, so a dropped frame stretches the step instead of
 //! distorting the output. A [`SkeletonFilter`] runs one filter per joint of a skeleton.
@@ -44,8 +44,10 @@ pub enum JointFilterConfig {
 }
 
 impl Default for JointFilterConfig {
+    /// The Kinect SDK's default smoothing. On the simulated protocol it beats the paper's
+    /// low-pass, whose lag costs more than its smoothing gains (`limbfuse eval paper`).
     fn default() -> Self {
-        JointFilterConfig::LowPass(LowPassConfig::default())
+        JointFilterConfig::Holt(HoltConfig::sdk_default())
     }
 }
 

@@ -1,0 +1,191 @@
+//! One IMU's path from raw sample to segment orientation in camera space.
+//!
+//! temperature gain (eq. 4) → gyro bias removal (§3) → Madgwick (§4.2) → alignment to camera space
+//! and to the segment (from the T-pose calibration) → heading correction (ours, optional).
+
+use std::collections::VecDeque;
+
+use glam::{Quat, Vec3};
+
+use crate::config::LimbFuseConfig;
+use crate::event::ImuPlacement;
+use crate::gyro_bias::GyroBiasEstimator;
+use crate::imu::ImuSample;
+use crate::madgwick::Madgwick;
+use crate::temperature::TemperatureCompensation;
+
+/// Earth frame (z up, as the orientation filters use) to camera space (y up), before heading.
+pub(crate) fn earth_to_camera_tilt() -> Quat {
+    Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2)
+}
+
+/// How an IMU's orientation maps to its segment in camera space, found at calibration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImuAlignment {
+    /// Heading of the filter's earth frame in camera space: rotation about camera +y, radians.
+    pub heading_rad: f32,
+    /// Sensor frame to segment frame.
+    pub sensor_to_segment: Quat,
+}
+
+impl ImuAlignment {
+    /// Earth frame to camera space.
+    pub fn earth_to_camera(&self) -> Quat {
+        Quat::from_rotation_y(self.heading_rad) * earth_to_camera_tilt()
+    }
+
+    /// The segment's orientation (segment frame to camera space) for a filter orientation.
+    pub fn segment_orientation(&self, sensor_to_earth: Quat) -> Quat {
+        (self.earth_to_camera() * sensor_to_earth * self.sensor_to_segment.inverse()).normalize()
+    }
+}
+
+/// The bone axis in the sensor frame: as calibrated, and as refined since.
+#[derive(Debug, Clone, Copy)]
+struct Strap {
+    calibrated: Quat,
+    calibrated_axis: Vec3,
+    axis: Vec3,
+}
+
+/// One IMU's processing state.
+#[derive(Debug, Clone)]
+pub struct ImuChannel {
+    /// Where the IMU is strapped.
+    pub placement: ImuPlacement,
+    temperature: Option<TemperatureCompensation>,
+    bias: Option<GyroBiasEstimator>,
+    filter: Madgwick,
+    last_timestamp: Option<f64>,
+    history: VecDeque<(f64, Quat)>,
+    /// Set by calibration ([`ImuChannel::set_alignment`]).
+    pub alignment: Option<ImuAlignment>,
+    strap: Option<Strap>,
+    /// Samples taken.
+    pub samples: u64,
+}
+
+impl ImuChannel {
+    /// Keeps this much orientation history, s, for looking up the past (latency compensation).
+    const HISTORY_S: f64 = 0.3;
+
+    /// A channel with the stages a method uses.
+    pub fn new(
+        placement: ImuPlacement,
+        config: &LimbFuseConfig,
+        temperature: bool,
+        bias: bool,
+    ) -> ImuChannel {
+        ImuChannel {
+            placement,
+            temperature: temperature.then_some(config.temperature),
+            bias: bias.then(|| GyroBiasEstimator::new(config.gyro_bias)),
+            filter: Madgwick::new(config.madgwick),
+            last_timestamp: None,
+            history: VecDeque::new(),
+            alignment: None,
+            strap: None,
+            samples: 0,
+        }
+    }
+
+    /// Takes one (already guarded) sample.
+    pub fn update(&mut self, sample: &ImuSample) {
+        let accel = match &self.temperature {
+            Some(eq4) => eq4.update(sample.accel, sample.temperature_c),
+            None => sample.accel,
+        };
+        let gyro = match &mut self.bias {
+            Some(estimator) => estimator.update(sample.timestamp, sample.gyro, accel),
+            None => sample.gyro,
+        };
+        match self.last_timestamp {
+            None => self.filter.level_from_accel(accel),
+            Some(last) => {
+                self.filter
+                    .update(gyro, accel, (sample.timestamp - last) as f32);
+            }
+        }
+        self.last_timestamp = Some(sample.timestamp);
+        self.samples += 1;
+        self.history
+            .push_back((sample.timestamp, self.filter.orientation()));
+        while self
+            .history
+            .front()
+            .is_some_and(|(t, _)| sample.timestamp - t > Self::HISTORY_S)
+        {
+            self.history.pop_front();
+        }
+    }
+
+    /// The filter's current orientation, sensor to earth.
+    pub fn sensor_to_earth(&self) -> Quat {
+        self.filter.orientation()
+    }
+
+    /// The filter's orientation at `t` (the nearest sample at or before it within the history).
+    pub fn sensor_to_earth_at(&self, t: f64) -> Quat {
+        self.history
+            .iter()
+            .rev()
+            .find(|(ts, _)| *ts <= t)
+            .or(self.history.front())
+            .map_or(self.filter.orientation(), |(_, q)| *q)
+    }
+
+    /// Timestamp of the last sample.
+    pub fn last_timestamp(&self) -> Option<f64> {
+        self.last_timestamp
+    }
+
+    /// The segment orientation in camera space now, once calibrated.
+    pub fn segment_orientation(&self) -> Option<Quat> {
+        self.alignment
+            .map(|a| a.segment_orientation(self.sensor_to_earth()))
+    }
+
+    /// The segment orientation in camera space at `t`, once calibrated.
+    pub fn segment_orientation_at(&self, t: f64) -> Option<Quat> {
+        self.alignment
+            .map(|a| a.segment_orientation(self.sensor_to_earth_at(t)))
+    }
+
+    /// Sets the alignment found at calibration.
+    pub fn set_alignment(&mut self, alignment: Option<ImuAlignment>) {
+        self.alignment = alignment;
+        self.strap = alignment.map(|a| {
+            let axis = a.sensor_to_segment.inverse() * Vec3::X;
+            Strap {
+                calibrated: a.sensor_to_segment,
+                calibrated_axis: axis,
+                axis,
+            }
+        });
+    }
+
+    /// Turns the bone axis assumed in the sensor frame a step toward where Kinect saw the bone.
+    ///
+    /// `seen` is Kinect's bone direction (unit, camera space) at time `at`; `rate` in (0, 1] is
+    /// how far to move. The sensor's strap is never exactly along the bone; over varied poses the
+    /// directions Kinect reports, brought into the sensor frame, average to the true axis.
+    pub fn refine_axis(&mut self, seen: Vec3, at: f64, rate: f32) {
+        let q = self.sensor_to_earth_at(at);
+        let (Some(alignment), Some(strap)) = (self.alignment.as_mut(), self.strap.as_mut()) else {
+            return;
+        };
+        let seen_in_sensor = (alignment.earth_to_camera() * q).inverse() * seen;
+        strap.axis = strap
+            .axis
+            .lerp(seen_in_sensor, rate)
+            .normalize_or(strap.axis);
+        // Recomputed from the calibration each time: small steps would vanish in f32.
+        let turn = Quat::from_rotation_arc(strap.calibrated_axis, strap.axis);
+        alignment.sensor_to_segment = (strap.calibrated * turn.inverse()).normalize();
+    }
+
+    /// The gyroscope bias estimate, rad/s, where the channel estimates one.
+    pub fn gyro_bias(&self) -> Option<Vec3> {
+        self.bias.as_ref().map(GyroBiasEstimator::bias)
+    }
+}
