@@ -5,6 +5,7 @@
 //!
 //! - [`config`]: read a [`limbfuse::LimbFuseConfig`] from RON, with errors that name the file, line
 //!   and field.
+//! - [`plot`]: line charts as SVG or PNG, with no system library.
 //! - [`table`]: read named numeric columns from a CSV file (calibration sweeps, recordings), with
 //!   errors that name the file, line and column.
 //!
@@ -13,4 +14,5 @@
 #![warn(missing_docs)]
 
 pub mod config;
+pub mod plot;
 pub mod table;

@@ -103,3 +103,106 @@ pub fn evaluate_all(session: &SimSession, config: &LimbFuseConfig) -> Vec<Method
         .map(|&m| evaluate(session, m, config))
         .collect()
 }
+
+/// The conditions of one run of the paper's protocol.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PaperConditions {
+    /// Seed of the simulated session.
+    pub seed: u64,
+    /// Distance from the camera to the subject, m.
+    pub distance_m: f64,
+    /// The subject's rotation to the camera during the 20 sequences, degrees. The subject
+    /// calibrates facing the camera, as a user is told to, and turns to this angle in the half
+    /// second before the first sequence.
+    pub facing_deg: f64,
+    /// The IMUs' sample rate, Hz.
+    pub imu_rate_hz: f64,
+}
+
+impl Default for PaperConditions {
+    fn default() -> Self {
+        PaperConditions {
+            seed: 1,
+            distance_m: 2.0,
+            facing_deg: 0.0,
+            imu_rate_hz: 100.0,
+        }
+    }
+}
+
+impl PaperConditions {
+    /// The simulator configuration for these conditions (every other parameter at its default).
+    pub fn sim_config(&self) -> crate::SimConfig {
+        let mut config = crate::SimConfig {
+            seed: self.seed,
+            ..crate::SimConfig::default()
+        };
+        let first = config.timing.calibration_hold_s;
+        config.facing = if self.facing_deg == 0.0 {
+            crate::body::Facing::Constant(0.0)
+        } else {
+            crate::body::Facing::Keyframes(vec![(first - 0.5, 0.0), (first, self.facing_deg)])
+        };
+        config.subject.distance_m = self.distance_m;
+        config.imu.rate_hz = self.imu_rate_hz;
+        config
+    }
+}
+
+/// Simulates the protocol under `conditions` and scores every method on it.
+pub fn run_paper(conditions: &PaperConditions, config: &LimbFuseConfig) -> Vec<MethodResult> {
+    let session = crate::simulate(&conditions.sim_config());
+    evaluate_all(&session, config)
+}
+
+/// One point of a sweep: its conditions and every method's result.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepPoint {
+    /// The conditions.
+    pub conditions: PaperConditions,
+    /// Every method's result, in [`FusionMethod::ALL`] order.
+    pub results: Vec<MethodResult>,
+}
+
+/// Runs the protocol at every combination of `distances_m` and `facings_deg`, on as many threads
+/// as the machine has (the results do not depend on how many).
+pub fn run_sweep(
+    base: &PaperConditions,
+    distances_m: &[f64],
+    facings_deg: &[f64],
+    config: &LimbFuseConfig,
+) -> Vec<SweepPoint> {
+    let grid: Vec<PaperConditions> = distances_m
+        .iter()
+        .flat_map(|&d| {
+            facings_deg.iter().map(move |&f| PaperConditions {
+                distance_m: d,
+                facing_deg: f,
+                ..*base
+            })
+        })
+        .collect();
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(grid.len().max(1));
+    let mut points: Vec<Option<SweepPoint>> = vec![None; grid.len()];
+    std::thread::scope(|scope| {
+        for (worker, chunk) in points
+            .chunks_mut(grid.len().div_ceil(threads).max(1))
+            .enumerate()
+        {
+            let grid = &grid;
+            scope.spawn(move || {
+                let start = worker * grid.len().div_ceil(threads).max(1);
+                for (offset, slot) in chunk.iter_mut().enumerate() {
+                    let conditions = grid[start + offset];
+                    *slot = Some(SweepPoint {
+                        conditions,
+                        results: run_paper(&conditions, config),
+                    });
+                }
+            });
+        }
+    });
+    points.into_iter().flatten().collect()
+}

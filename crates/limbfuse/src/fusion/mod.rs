@@ -13,7 +13,7 @@
 //! | [`FusionMethod::ImuOnly`] | calibration only | eq. 4, gyro bias, Madgwick | IMU chain from the calibrated shoulders |
 //! | [`FusionMethod::Kalkbrenner`] | as reported | Madgwick | Kalman filter on joint positions, Kinect as the measurement |
 //! | [`FusionMethod::Compensated`] | depth (eq. 3), joint filter, facing gate | eq. 4, Madgwick | as Kalkbrenner, with Kinect's weight lowered while the gate says unreliable |
-//! | [`FusionMethod::Limbfuse`] | depth (eq. 2 inverted), joint filter, facing gate | eq. 4, gyro bias, Madgwick | orientation-based: IMU segment directions on the Kinect shoulder, IMU heading corrected by Kinect while reliable, with latency compensation |
+//! | [`FusionMethod::Limbfuse`] | depth (eq. 2 inverted), joint filter, facing gate, hidden shoulder mirrored | eq. 4, gyro bias, Madgwick | orientation-based: IMU segment directions on the Kinect shoulder; each IMU's heading and strap axis refined by Kinect while reliable, compared at Kinect's latency; bone lengths averaged over the session |
 //!
 //! Every method calibrates from the session's first T-pose ([`calibration`]): bone lengths,
 //! shoulder positions, and each IMU's heading and strap roll. None reads a simulator's truth.
@@ -272,6 +272,7 @@ pub struct ArmPose {
 #[derive(Debug, Clone, Copy)]
 struct KinectArm {
     shoulder: Vec3,
+    shoulder_state: TrackingState,
     elbow: Vec3,
     wrist: Vec3,
     hand: Vec3,
@@ -289,7 +290,36 @@ struct ArmState {
     last_directions: Option<(Vec3, Vec3, f64)>,
     shoulder_filter: JointFilter,
     shoulder: Option<Vec3>,
+    lengths: BoneLengths,
     pose: Option<ArmPose>,
+}
+
+/// Running means of an arm's bone lengths over every reliable frame since calibration began.
+#[derive(Debug, Clone, Copy, Default)]
+struct BoneLengths {
+    upper_arm_sum: f64,
+    forearm_sum: f64,
+    frames: u32,
+}
+
+impl BoneLengths {
+    fn add(&mut self, k: &KinectArm) {
+        self.upper_arm_sum += f64::from(k.shoulder.distance(k.elbow));
+        self.forearm_sum += f64::from(k.elbow.distance(k.wrist));
+        self.frames += 1;
+    }
+
+    /// The means, or `fallback` before any frame.
+    fn get(&self, fallback: (f32, f32)) -> (f32, f32) {
+        if self.frames == 0 {
+            return fallback;
+        }
+        let n = f64::from(self.frames);
+        (
+            (self.upper_arm_sum / n) as f32,
+            (self.forearm_sum / n) as f32,
+        )
+    }
 }
 
 /// Tracks both arms of one body from a time-ordered stream of skeleton frames and IMU samples.
@@ -345,6 +375,7 @@ impl LimbTracker {
             last_directions: None,
             shoulder_filter: JointFilter::new(&shoulder_filter),
             shoulder: None,
+            lengths: BoneLengths::default(),
             pose: None,
         };
         LimbTracker {
@@ -457,12 +488,22 @@ impl LimbTracker {
             frame = self.filter.update(&frame);
         }
         self.decision = self.gate.update(&frame);
+        if self.stages.back_end == BackEnd::Orientation {
+            reflect_hidden_shoulder(&mut frame);
+        }
         let frame_dt = self.last_frame_t.map_or(0.0, |t| frame.timestamp - t);
         self.last_frame_t = Some(frame.timestamp);
 
+        let reliable = self.decision.is_reliable();
         for arm in self.arms.iter_mut() {
             if let Some(k) = kinect_arm(&frame, arm.side) {
                 arm.kinect = Some(k);
+                let all_tracked = k.elbow_state == TrackingState::Tracked
+                    && k.wrist_state == TrackingState::Tracked
+                    && k.shoulder_state == TrackingState::Tracked;
+                if self.stages.back_end == BackEnd::Orientation && reliable && all_tracked {
+                    arm.lengths.add(&k);
+                }
                 arm.shoulder = Some(if self.stages.back_end == BackEnd::Orientation {
                     arm.shoulder_filter
                         .update(frame.timestamp, k.shoulder, TrackingState::Tracked)
@@ -591,8 +632,13 @@ impl LimbTracker {
                 None => cal.shoulder,
             }
         };
-        let elbow = shoulder + upper * Vec3::X * cal.upper_arm_m;
-        let wrist = elbow + fore * Vec3::X * cal.forearm_m;
+        let (upper_m, fore_m) = if imu_only {
+            (cal.upper_arm_m, cal.forearm_m)
+        } else {
+            arm.lengths.get((cal.upper_arm_m, cal.forearm_m))
+        };
+        let elbow = shoulder + upper * Vec3::X * upper_m;
+        let wrist = elbow + fore * Vec3::X * fore_m;
         arm.pose = Some(ArmPose {
             timestamp,
             shoulder,
@@ -745,6 +791,23 @@ impl LimbTracker {
     }
 }
 
+/// A shoulder Kinect only infers (the far one, when the user turns away) is rebuilt as the mirror
+/// of the tracked one about the tracked shoulder centre, which Kinect places midway between them.
+fn reflect_hidden_shoulder(frame: &mut SkeletonFrame) {
+    let centre = *frame.joint(JointId::ShoulderCenter);
+    if centre.state != TrackingState::Tracked {
+        return;
+    }
+    for (hidden, seen) in [(Side::Left, Side::Right), (Side::Right, Side::Left)] {
+        let other = *frame.joint(JointId::shoulder(seen));
+        let joint = frame.joint_mut(JointId::shoulder(hidden));
+        if joint.state != TrackingState::Tracked && other.state == TrackingState::Tracked {
+            joint.position = centre.position * 2.0 - other.position;
+            joint.state = TrackingState::Inferred;
+        }
+    }
+}
+
 fn kinect_arm(frame: &SkeletonFrame, side: Side) -> Option<KinectArm> {
     let shoulder = frame.joint(JointId::shoulder(side));
     let elbow = frame.joint(JointId::elbow(side));
@@ -755,6 +818,7 @@ fn kinect_arm(frame: &SkeletonFrame, side: Side) -> Option<KinectArm> {
     }
     Some(KinectArm {
         shoulder: shoulder.position,
+        shoulder_state: shoulder.state,
         elbow: elbow.position,
         wrist: wrist.position,
         hand: if hand.has_position() {
