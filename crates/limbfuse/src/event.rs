@@ -8,8 +8,9 @@ use crate::skeleton::{Side, SkeletonFrame};
 /// A skeleton frame or an IMU sample.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum SensorEvent {
-    /// A skeleton frame from the camera.
-    Skeleton(SkeletonFrame),
+    /// A skeleton frame from the camera (boxed: a frame is seven times the size of an IMU
+    /// sample, and most events of a stream are IMU samples).
+    Skeleton(Box<SkeletonFrame>),
     /// A sample from one IMU.
     Imu(ImuSample),
 }

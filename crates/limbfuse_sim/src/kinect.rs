@@ -21,6 +21,24 @@
 //! - No roll along bones: Kinect reports points only [§2].
 //!
 //! Magnitudes: see [`KinectModel::default`] for every figure and its source.
+//!
+//! # Against real data
+//!
+//! The KERAAL recordings (Kinect v2 beside a Vicon, three low-back-pain exercises; resampled over
+//! their shared interval, aligned by a rigid Kabsch fit, each Vicon target's constant offset from
+//! its bone removed) give these mean arm-direction errors of the raw Kinect joints:
+//!
+//! | segment | KERAAL, calmest exercise (CTK) | KERAAL, all three | this model, facing the camera at 2 m | this model, turned 60° |
+//! | --- | --- | --- | --- | --- |
+//! | upper arm | 9.5° (right), 12.0° (left) | 12.1° / 19.7° | 5.8° | 17° |
+//! | forearm | 6.8° / 9.2° | 17.4° / 22.0° | 8.3° | 25° |
+//!
+//! KERAAL's exercises bend and turn the trunk, which the paper's protocol does not; facing the
+//! camera the model sits below KERAAL's calmest exercise for the upper arm and at it for the
+//! forearm, and turned away it reaches KERAAL's range. The elbow's wander was raised from 13 to
+//! 18 mm after this comparison (the upper arm had been the further from KERAAL), which also brings
+//! the simulated Kalkbrenner baseline to the paper's 2.9 cm. Kinect v1, which the paper used, is
+//! noisier than the v2 in KERAAL, so if anything the model is kind to Kinect.
 
 use glam::{DVec3, Vec3};
 use limbfuse::depth::PAPER_ERROR_MODEL;
@@ -102,6 +120,9 @@ impl Default for KinectModel {
             rate_hz: 30.0,
             latency_s: 0.06,
             depth_error: PAPER_ERROR_MODEL.to_vec(),
+            // Frame-to-frame noise of a still joint: a few millimetres at 2 m, larger down the
+            // arm; an assumption, not a measurement. Structured-light depth noise grows with the
+            // square of the distance (Khoshelham & Elberink, Sensors 2012), hence the (z/2)².
             jitter: JointNoise {
                 torso: 0.002,
                 shoulder: 0.002,
@@ -109,10 +130,12 @@ impl Default for KinectModel {
                 wrist: 0.006,
                 hand: 0.008,
             },
+            // The fit error that dominates the position error; elbow from the KERAAL comparison
+            // (module docs), others scaled by how Kinect's error grows down the arm.
             wander: JointNoise {
                 torso: 0.005,
                 shoulder: 0.006,
-                elbow: 0.013,
+                elbow: 0.018,
                 wrist: 0.017,
                 hand: 0.02,
             },

@@ -112,7 +112,7 @@ pub fn simulate(config: &SimConfig) -> SimSession {
     for k in 0..frames {
         let t = k as f64 / config.kinect.rate_hz;
         let seen = state(t - config.kinect.latency_s);
-        events.push(SensorEvent::Skeleton(camera.frame(t, &seen)));
+        events.push(SensorEvent::Skeleton(Box::new(camera.frame(t, &seen))));
         let now = state(t);
         truth.push(TruthFrame {
             timestamp: t,
