@@ -1,104 +1,199 @@
 //! # bevy_limbfuse
 //!
 //! A Bevy plugin that tracks human limbs by fusing a Kinect-style skeleton camera with wearable
-//! IMUs, after Glonek & Wojciechowski's correction method. The method itself lives in the
-//! engine-agnostic [`limbfuse`] crate (re-exported here as [`core`]); this crate runs its stages as
-//! ordered ECS system sets and publishes the result to game code.
+//! IMUs, after Glonek & Wojciechowski's correction method and beyond it. The method lives in the
+//! engine-agnostic [`limbfuse`] crate (re-exported as [`core`]); this crate drains the sources,
+//! runs the method as ordered ECS stages and publishes one resource game code reads.
+//!
+//! ```no_run
+//! use bevy::prelude::*;
+//! use bevy_limbfuse::prelude::*;
+//!
+//! fn main() {
+//!     App::new()
+//!         // With no source configured, the built-in simulator plays a moving user.
+//!         .add_plugins((DefaultPlugins, LimbFusePlugin::default()))
+//!         .add_systems(Update, follow_hands)
+//!         .run();
+//! }
+//!
+//! fn follow_hands(poses: Res<FusedLimbPoses>) {
+//!     for body in &poses.bodies {
+//!         if let Some(arm) = body.arm(Side::Right) {
+//!             info!("right hand at {}", arm.hand.position);
+//!         }
+//!     }
+//! }
+//! ```
 //!
 //! # System sets
 //!
-//! Every frame, in the schedule given to [`LimbFuseSchedulePlugin::new`] (default [`PreUpdate`],
-//! after Bevy's input systems), these sets run in this order:
+//! Every frame, in the schedule the plugin was given (default [`PreUpdate`], after Bevy's input
+//! systems), in this order:
 //!
 //! | set | what runs there |
 //! | --- | --- |
-//! | [`LimbFuseSystems::Ingest`] | drain device, replay and simulator samples into the ECS |
-//! | [`LimbFuseSystems::Correct`] | the paper's corrections: depth, joint filter, facing gate, temperature, gyro bias |
-//! | [`LimbFuseSystems::Fuse`] | orientation filters and limb fusion |
-//! | [`LimbFuseSystems::Publish`] | write the fused pose, alerts and status for game code |
+//! | [`LimbFuseSystems::Ingest`] | every source drained up to this frame's session time, in timestamp order |
+//! | [`LimbFuseSystems::Correct`] | non-finite and out-of-order samples dropped and counted; your sample corrections |
+//! | [`LimbFuseSystems::Fuse`] | each body's tracker: the paper's corrections and the fusion, sample by sample |
+//! | [`LimbFuseSystems::Publish`] | [`FusedLimbPoses`], [`TrackingAlert`]s, [`TrackingStatus`] written |
 //!
-//! Game code in `Update` therefore reads the pose of this frame. Order your own systems against
-//! the sets, e.g. `.after(LimbFuseSystems::Publish)`.
+//! Game code in `Update` therefore reads this frame's pose. Samples are processed in timestamp
+//! order whatever the frame rate, so 30 and 144 frames per second give the same pose for the same
+//! samples.
 //!
-//! ```
-//! use bevy::prelude::*;
-//! use bevy_limbfuse::{LimbFuseSchedulePlugin, LimbFuseSystems};
+//! # Resources and messages
 //!
-//! fn my_correction() {}
+//! - [`FusedLimbPoses`]: per body, per arm, shoulder/elbow/wrist/hand in world space with a
+//!   confidence and a provenance each, segment rotations with the IMU's roll, the sample time;
+//!   per leg, hip/knee/ankle/foot from the camera alone.
+//! - [`TrackingStatus`]: per source its state and counters, sample rates, rejected samples by
+//!   reason, the last config error.
+//! - [`TrackingAlert`] messages: turned away / back in range (the paper's §4.1 alert), Kinect or an
+//!   IMU lost and back, calibration done, a source failed.
+//! - [`ActiveConfig`]: the method's parameters (settable in code, or from a RON file with hot
+//!   reload, [`LimbFuseConfigAssetPlugin`]); [`SensorPose`]: the camera's place in the world and the
+//!   mirror option.
 //!
-//! let mut app = App::new();
-//! app.add_plugins((MinimalPlugins, LimbFuseSchedulePlugin::default()))
-//!     .add_systems(PreUpdate, my_correction.in_set(LimbFuseSystems::Correct));
-//! app.update();
-//! ```
+//! # The parts
+//!
+//! [`LimbFusePlugin`] is a plugin group (as avian's is): [`LimbFuseSchedulePlugin`] (the sets),
+//! [`LimbFuseTrackingPlugin`] (sources, trackers, publication) and [`LimbFuseConfigAssetPlugin`]
+//! (the RON config file). Disable or replace any with
+//! `LimbFusePlugin::default().build().disable::<…>()`.
+//!
+//! # Using it
+//!
+//! The user stands facing the camera in a T-pose (arms straight out) for the first 3 seconds: the
+//! method calibrates bone lengths and each IMU's alignment from it. Each IMU is strapped with its
+//! x axis along the bone, pointing away from the body.
 #![warn(missing_docs)]
 
-use bevy::app::{App, Plugin, PreUpdate};
+pub mod alert;
+pub mod config_asset;
+pub mod pose;
+pub mod schedule;
+pub mod source;
+pub mod status;
+pub mod tracking;
+pub mod world_space;
+
+use std::sync::Mutex;
+
+use bevy::app::{PluginGroup, PluginGroupBuilder, PreUpdate};
 use bevy::ecs::intern::Interned;
-use bevy::ecs::schedule::{IntoScheduleConfigs, ScheduleLabel, SystemSet};
-use bevy::input::InputSystems;
+use bevy::ecs::schedule::ScheduleLabel;
+use limbfuse::LimbFuseConfig;
 
 pub use limbfuse as core;
 
-/// The stages of limbfuse, chained in this order in the plugin's schedule.
-#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum LimbFuseSystems {
-    /// Samples from devices, recordings and the simulator enter the ECS.
-    Ingest,
-    /// Each device's imprecisions are corrected [§4.1, §4.2 of the paper].
-    Correct,
-    /// Orientation filters run and the two devices are fused [§4.3].
-    Fuse,
-    /// The fused pose, alerts and status are written for game code.
-    Publish,
+pub use alert::TrackingAlert;
+pub use config_asset::{LimbFuseConfigAsset, LimbFuseConfigAssetPlugin};
+pub use pose::{BodyPose, FusedLimbPoses, JointPose, LegPose, LimbPose, Provenance};
+pub use schedule::{LimbFuseSchedulePlugin, LimbFuseSystems};
+pub use source::{SampleSource, ScriptedSource, SimulatorSource, SourceState, ThreadSource};
+pub use status::{SourceStatus, TrackingStatus};
+pub use tracking::{ActiveConfig, ImuPlacements, LimbFuseTrackingPlugin, SampleQueue, Sources};
+pub use world_space::SensorPose;
+
+/// The usual imports.
+pub mod prelude {
+    pub use crate::{
+        ActiveConfig, BodyPose, FusedLimbPoses, JointPose, LimbFusePlugin, LimbFuseSystems,
+        LimbPose, Provenance, SensorPose, SimulatorSource, TrackingAlert, TrackingStatus,
+    };
+    pub use limbfuse::fusion::FusionMethod;
+    pub use limbfuse::{LimbFuseConfig, Side};
 }
 
-/// Configures the [`LimbFuseSystems`] sets, chained, in a schedule the user may choose.
+/// limbfuse in one line: the stages, the tracking, the config file.
 ///
 /// ```
 /// use bevy::prelude::*;
-/// use bevy_limbfuse::LimbFuseSchedulePlugin;
+/// use bevy_limbfuse::prelude::*;
+/// use bevy_limbfuse::ScriptedSource;
 ///
-/// // Run tracking at a fixed rate instead of once per frame.
-/// App::new().add_plugins((MinimalPlugins, LimbFuseSchedulePlugin::new(FixedPreUpdate)));
+/// let plugin = LimbFusePlugin::default()
+///     .with_source(ScriptedSource::new("my test", Vec::new()))
+///     .with_sensor(SensorPose { mirror: false, ..SensorPose::default() });
+/// let mut app = App::new();
+/// app.add_plugins((MinimalPlugins, plugin));
+/// app.update();
 /// ```
-#[derive(Debug, Clone)]
-pub struct LimbFuseSchedulePlugin {
+pub struct LimbFusePlugin {
     schedule: Interned<dyn ScheduleLabel>,
+    config: LimbFuseConfig,
+    sensor: SensorPose,
+    config_file: Option<String>,
+    simulator_by_default: bool,
+    sources: Vec<Box<dyn SampleSource>>,
 }
 
-impl LimbFuseSchedulePlugin {
-    /// Runs the sets in `schedule`.
-    pub fn new(schedule: impl ScheduleLabel) -> Self {
-        LimbFuseSchedulePlugin {
-            schedule: schedule.intern(),
+impl Default for LimbFusePlugin {
+    fn default() -> Self {
+        LimbFusePlugin {
+            schedule: PreUpdate.intern(),
+            config: LimbFuseConfig::default(),
+            sensor: SensorPose::default(),
+            config_file: None,
+            simulator_by_default: true,
+            sources: Vec::new(),
         }
     }
+}
 
-    /// The schedule the sets run in.
-    pub fn schedule(&self) -> Interned<dyn ScheduleLabel> {
-        self.schedule
+impl LimbFusePlugin {
+    /// Runs the stages in `schedule` instead of [`PreUpdate`].
+    pub fn in_schedule(mut self, schedule: impl ScheduleLabel) -> Self {
+        self.schedule = schedule.intern();
+        self
+    }
+
+    /// Starts with this config.
+    pub fn with_config(mut self, config: LimbFuseConfig) -> Self {
+        self.config = config;
+        self
+    }
+
+    /// Follows this RON config file in the asset folder (e.g. `"limbfuse.ron"`), reloading it when
+    /// it changes if Bevy's `file_watcher` feature is on.
+    pub fn with_config_file(mut self, path: impl Into<String>) -> Self {
+        self.config_file = Some(path.into());
+        self
+    }
+
+    /// Places the sensor in the world.
+    pub fn with_sensor(mut self, sensor: SensorPose) -> Self {
+        self.sensor = sensor;
+        self
+    }
+
+    /// Adds a source (the built-in simulator then no longer starts by itself).
+    pub fn with_source(mut self, source: impl SampleSource) -> Self {
+        self.sources.push(Box::new(source));
+        self
+    }
+
+    /// Starts no simulator when no source is given: the poses stay empty and the status says so.
+    pub fn without_default_simulator(mut self) -> Self {
+        self.simulator_by_default = false;
+        self
     }
 }
 
-impl Default for LimbFuseSchedulePlugin {
-    fn default() -> Self {
-        LimbFuseSchedulePlugin::new(PreUpdate)
-    }
-}
-
-impl Plugin for LimbFuseSchedulePlugin {
-    fn build(&self, app: &mut App) {
-        app.configure_sets(
-            self.schedule,
-            (
-                LimbFuseSystems::Ingest,
-                LimbFuseSystems::Correct,
-                LimbFuseSystems::Fuse,
-                LimbFuseSystems::Publish,
-            )
-                .chain()
-                .after(InputSystems),
-        );
+impl PluginGroup for LimbFusePlugin {
+    fn build(self) -> PluginGroupBuilder {
+        PluginGroupBuilder::start::<Self>()
+            .add(LimbFuseSchedulePlugin::new(self.schedule))
+            .add(LimbFuseTrackingPlugin {
+                config: self.config,
+                sensor: self.sensor,
+                simulator_by_default: self.simulator_by_default,
+                sources: Mutex::new(self.sources),
+                schedule: self.schedule,
+            })
+            .add(LimbFuseConfigAssetPlugin {
+                path: self.config_file,
+            })
     }
 }

@@ -351,6 +351,7 @@ pub struct LimbTracker {
     body_id: Option<u32>,
     last_frame_t: Option<f64>,
     arms: [ArmState; 2],
+    last_frame: Option<SkeletonFrame>,
     unknown_devices: u64,
 }
 
@@ -397,6 +398,7 @@ impl LimbTracker {
             body_id: None,
             last_frame_t: None,
             arms: [arm(Side::Left), arm(Side::Right)],
+            last_frame: None,
             unknown_devices: 0,
         }
     }
@@ -419,6 +421,12 @@ impl LimbTracker {
     /// The facing gate's decision on the latest frame.
     pub fn facing(&self) -> FacingDecision {
         self.decision
+    }
+
+    /// The latest skeleton frame after the method's Kinect corrections (depth, joint filter): the
+    /// joints no IMU refines, such as the legs, come from here.
+    pub fn corrected_frame(&self) -> Option<&SkeletonFrame> {
+        self.last_frame.as_ref()
     }
 
     /// Samples rejected by the input guard, by reason.
@@ -491,6 +499,7 @@ impl LimbTracker {
         if self.stages.back_end == BackEnd::Orientation {
             reflect_hidden_shoulder(&mut frame);
         }
+        self.last_frame = Some(frame.clone());
         let frame_dt = self.last_frame_t.map_or(0.0, |t| frame.timestamp - t);
         self.last_frame_t = Some(frame.timestamp);
 

@@ -1,0 +1,158 @@
+//! What game code reads: [`FusedLimbPoses`], this frame's pose of every tracked body.
+
+use bevy::math::{Quat, Vec3};
+use bevy::prelude::Resource;
+use limbfuse::Side;
+
+/// Which sensors a joint's position rests on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Provenance {
+    /// The depth camera alone.
+    Kinect,
+    /// The IMUs alone (the camera is unreliable or lost).
+    Imu,
+    /// Both.
+    Both,
+    /// Neither has spoken for a while: the last estimate, held.
+    Predicted,
+}
+
+/// One joint in the world.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointPose {
+    /// Position in the Bevy world, metres.
+    pub position: Vec3,
+    /// How much to trust it, 0 to 1.
+    pub confidence: f32,
+    /// Which sensors it rests on.
+    pub provenance: Provenance,
+}
+
+/// One arm of one body, in the Bevy world.
+///
+/// Segment rotations take the segment frame to the world: their x axis runs along the bone toward
+/// the distal joint, their y axis is the segment's "up" in T-pose, and the roll about the bone is
+/// the IMU's where an IMU contributes (Kinect alone cannot see it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LimbPose {
+    /// Shoulder joint.
+    pub shoulder: JointPose,
+    /// Elbow joint.
+    pub elbow: JointPose,
+    /// Wrist joint.
+    pub wrist: JointPose,
+    /// Hand joint.
+    pub hand: JointPose,
+    /// Upper-arm rotation.
+    pub upper_arm: Quat,
+    /// Forearm rotation.
+    pub forearm: Quat,
+    /// Hand rotation (the forearm's: no sensor sits on the hand).
+    pub hand_rotation: Quat,
+    /// Time of the newest sample the pose rests on, session seconds.
+    pub sample_time: f64,
+    /// Whether a sample for this arm arrived this frame.
+    pub fresh: bool,
+}
+
+/// One leg of one body, from the camera alone (no IMU sits on the legs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LegPose {
+    /// Hip joint.
+    pub hip: JointPose,
+    /// Knee joint.
+    pub knee: JointPose,
+    /// Ankle joint.
+    pub ankle: JointPose,
+    /// Foot joint.
+    pub foot: JointPose,
+    /// Thigh rotation (x along the bone; no roll: the camera cannot see it).
+    pub thigh: Quat,
+    /// Shin rotation.
+    pub shin: Quat,
+}
+
+/// One tracked body.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BodyPose {
+    /// The camera's identifier for the body.
+    pub body_id: u32,
+    /// Whether the T-pose calibration is done (before it, arms follow Kinect alone).
+    pub calibrated: bool,
+    /// The facing angle α of the latest frame, degrees, where both shoulders were seen.
+    pub facing_deg: Option<f32>,
+    /// Whether the camera's data is reliable (the paper's gate: shoulders tracked, α < 50°, α
+    /// steady).
+    pub kinect_reliable: bool,
+    arms: [Option<LimbPose>; 2],
+    legs: [Option<LegPose>; 2],
+}
+
+impl BodyPose {
+    /// A body with no arm seen yet.
+    pub fn new(body_id: u32) -> BodyPose {
+        BodyPose {
+            body_id,
+            calibrated: false,
+            facing_deg: None,
+            kinect_reliable: false,
+            arms: [None, None],
+            legs: [None, None],
+        }
+    }
+
+    /// The pose's arm `side` (with the sensor's mirror on, the user's other arm).
+    pub fn arm(&self, side: Side) -> Option<&LimbPose> {
+        self.arms[side as usize].as_ref()
+    }
+
+    /// Sets the pose's arm `side`.
+    pub fn set_arm(&mut self, side: Side, pose: Option<LimbPose>) {
+        self.arms[side as usize] = pose;
+    }
+
+    /// The pose's leg `side`, where the camera sees it.
+    pub fn leg(&self, side: Side) -> Option<&LegPose> {
+        self.legs[side as usize].as_ref()
+    }
+
+    /// Sets the pose's leg `side`.
+    pub fn set_leg(&mut self, side: Side, pose: Option<LegPose>) {
+        self.legs[side as usize] = pose;
+    }
+}
+
+/// This frame's fused pose of every tracked body, written in `LimbFuseSystems::Publish`.
+///
+/// ```
+/// use bevy::prelude::*;
+/// use bevy_limbfuse::prelude::*;
+///
+/// fn follow_the_right_hand(poses: Res<FusedLimbPoses>) {
+///     if let Some(hand) = poses.first().and_then(|b| b.arm(Side::Right)).map(|a| a.hand) {
+///         if hand.confidence > 0.5 {
+///             println!("right hand at {}", hand.position);
+///         }
+///     }
+/// }
+/// # App::new().add_systems(Update, follow_the_right_hand);
+/// ```
+#[derive(Resource, Debug, Clone, Default, PartialEq)]
+pub struct FusedLimbPoses {
+    /// Every tracked body, by ascending body id.
+    pub bodies: Vec<BodyPose>,
+    /// The session time this frame processed samples up to, seconds.
+    pub session_time: f64,
+}
+
+impl FusedLimbPoses {
+    /// The body with this id.
+    pub fn body(&self, body_id: u32) -> Option<&BodyPose> {
+        self.bodies.iter().find(|b| b.body_id == body_id)
+    }
+
+    /// The first tracked body, for single-player games.
+    pub fn first(&self) -> Option<&BodyPose> {
+        self.bodies.first()
+    }
+}

@@ -1,0 +1,49 @@
+//! [`TrackingStatus`]: how each source is doing, how fast samples arrive, what was rejected.
+
+use std::collections::BTreeMap;
+
+use bevy::prelude::Resource;
+use limbfuse::input::RejectionCounts;
+
+use crate::source::SourceState;
+
+/// One source's state and counters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SourceStatus {
+    /// The source's name.
+    pub name: String,
+    /// What it is doing.
+    pub state: SourceState,
+    /// Events it delivered.
+    pub events: u64,
+    /// Events lost before reaching the ECS (a full channel).
+    pub dropped: u64,
+}
+
+/// The state of tracking, updated every frame in `LimbFuseSystems::Publish`.
+#[derive(Resource, Debug, Clone, Default, PartialEq)]
+pub struct TrackingStatus {
+    /// Every source, in the order they were added. Empty: no source is configured.
+    pub sources: Vec<SourceStatus>,
+    /// Skeleton frames per second over the last second of session time.
+    pub kinect_rate_hz: f32,
+    /// Samples per second over the last second, per IMU device id.
+    pub imu_rates_hz: BTreeMap<u32, f32>,
+    /// Samples rejected before fusion, by reason (NaN, infinity, timestamps out of order).
+    pub rejections: RejectionCounts,
+    /// IMU samples from devices no placement names.
+    pub unknown_devices: u64,
+    /// The newest config error (file, line, field), while the previous config stays in force.
+    pub config_error: Option<String>,
+    /// Configs applied since start (the first is 1).
+    pub configs_applied: u32,
+}
+
+impl TrackingStatus {
+    /// Whether any source is delivering or about to.
+    pub fn has_live_source(&self) -> bool {
+        self.sources
+            .iter()
+            .any(|s| matches!(s.state, SourceState::Starting | SourceState::Running))
+    }
+}
