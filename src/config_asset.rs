@@ -3,7 +3,7 @@
 //!
 //! A file that fails to parse or validate is logged as an error and recorded in
 //! [`TrackingStatus::config_error`](crate::status::TrackingStatus::config_error); the last good
-//! config stays in force. A good one replaces [`ActiveConfig`](crate::tracking::ActiveConfig),
+//! config stays in force. A good one replaces [`ActiveConfig`],
 //! which restarts tracking (and its T-pose calibration) with the new parameters.
 
 use bevy::asset::io::Reader;
