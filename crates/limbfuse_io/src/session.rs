@@ -1,0 +1,431 @@
+//! Session files: everything needed to re-run fusion exactly, recorded as it happens.
+//!
+//! Line 1 is a RON header ([`SessionHeader`]: format name and version, devices, the config in
+//! force). Every following line is one RON [`SessionRecord`]: a skeleton frame, an IMU sample, and
+//! for simulated sessions the truth. Numbers are written in their shortest exact form, so a replay
+//! feeds fusion the very same bits.
+//!
+//! ```text
+//! (format:"limbfuse-session",version:1,created_by:"limbfuse 0.1.0",source:"simulator seed 1",devices:[…],config:(…),has_truth:true)
+//! Imu((timestamp:0.0021,device_id:0,accel:(0.01,9.81,0.2),gyro:(0.0,0.001,0.0),temperature_c:Some(20.0)))
+//! Skeleton((timestamp:0.0333,body_id:1,joints:[…]))
+//! ```
+//!
+//! The writer appends and flushes line by line, so a crash leaves every complete line readable;
+//! the reader reports a cut-off last line and skips it. A file from a newer format version is a
+//! clear error rather than a guess.
+
+use std::fmt;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+use limbfuse::{ImuPlacement, ImuSample, LimbFuseConfig, SensorEvent, SkeletonFrame};
+use serde::{Deserialize, Serialize};
+
+/// The format's name, in every header.
+pub const FORMAT: &str = "limbfuse-session";
+/// The newest format version this crate reads and the one it writes.
+pub const VERSION: u32 = 1;
+
+/// The first line of a session file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SessionHeader {
+    /// Always [`FORMAT`].
+    pub format: String,
+    /// The format version, [`VERSION`] for files written by this crate.
+    pub version: u32,
+    /// The program that wrote it, e.g. `"limbfuse 0.1.0"`.
+    pub created_by: String,
+    /// Where the samples came from, e.g. `"simulator seed 1"` or `"serial /dev/ttyUSB0"`.
+    pub source: String,
+    /// Which IMU is on which segment.
+    pub devices: Vec<ImuPlacement>,
+    /// The config in force while recording.
+    pub config: LimbFuseConfig,
+    /// Whether `Truth` records follow (simulated sessions).
+    #[serde(default)]
+    pub has_truth: bool,
+    /// Free text: dataset citation, subject, notes.
+    #[serde(default)]
+    pub notes: String,
+}
+
+impl SessionHeader {
+    /// A header for a new recording.
+    pub fn new(source: impl Into<String>, devices: Vec<ImuPlacement>, config: LimbFuseConfig) -> SessionHeader {
+        SessionHeader {
+            format: FORMAT.to_string(),
+            version: VERSION,
+            created_by: format!("limbfuse {}", env!("CARGO_PKG_VERSION")),
+            source: source.into(),
+            devices,
+            config,
+            has_truth: false,
+            notes: String::new(),
+        }
+    }
+}
+
+/// The true joints of one arm at one instant, camera space, metres.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ArmTruth {
+    /// Shoulder.
+    pub shoulder: [f64; 3],
+    /// Elbow.
+    pub elbow: [f64; 3],
+    /// Wrist.
+    pub wrist: [f64; 3],
+    /// Hand.
+    pub hand: [f64; 3],
+}
+
+/// The truth at one skeleton frame of a simulated session.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TruthRecord {
+    /// The frame's timestamp, s.
+    pub timestamp: f64,
+    /// The protocol sequence under way, if any.
+    pub sequence: Option<u32>,
+    /// Left and right arm.
+    pub arms: [ArmTruth; 2],
+}
+
+/// One line after the header.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum SessionRecord {
+    /// A skeleton frame.
+    Skeleton(SkeletonFrame),
+    /// An IMU sample.
+    Imu(ImuSample),
+    /// The truth at a skeleton frame (simulated sessions).
+    Truth(TruthRecord),
+}
+
+impl SessionRecord {
+    /// The record as a sensor event, for everything but truth.
+    pub fn into_event(self) -> Option<SensorEvent> {
+        match self {
+            SessionRecord::Skeleton(frame) => Some(SensorEvent::Skeleton(Box::new(frame))),
+            SessionRecord::Imu(sample) => Some(SensorEvent::Imu(sample)),
+            SessionRecord::Truth(_) => None,
+        }
+    }
+
+    /// The record for a sensor event.
+    pub fn from_event(event: &SensorEvent) -> SessionRecord {
+        match event {
+            SensorEvent::Skeleton(frame) => SessionRecord::Skeleton((**frame).clone()),
+            SensorEvent::Imu(sample) => SessionRecord::Imu(*sample),
+        }
+    }
+}
+
+/// A session read back.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Session {
+    /// The header.
+    pub header: SessionHeader,
+    /// Every skeleton frame and IMU sample, in file order.
+    pub events: Vec<SensorEvent>,
+    /// The truth records, in file order.
+    pub truth: Vec<TruthRecord>,
+    /// What was skipped, e.g. a cut-off last line.
+    pub warnings: Vec<String>,
+}
+
+/// A session file that could not be read.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SessionError {
+    /// The file.
+    pub file: String,
+    /// 1-based line, where there is one.
+    pub line: Option<usize>,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl fmt::Display for SessionError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.line {
+            Some(line) => write!(f, "{}:{line}: {}", self.file, self.message),
+            None => write!(f, "{}: {}", self.file, self.message),
+        }
+    }
+}
+
+impl std::error::Error for SessionError {}
+
+#[derive(Deserialize)]
+struct FormatProbe {
+    format: String,
+    version: u32,
+}
+
+/// Reads the session file at `path`.
+///
+/// # Errors
+///
+/// As [`parse_session`], or when the file cannot be read.
+pub fn read_session(path: impl AsRef<Path>) -> Result<Session, SessionError> {
+    let path = path.as_ref();
+    let origin = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| SessionError {
+        file: origin.clone(),
+        line: None,
+        message: format!("cannot read the file: {e}"),
+    })?;
+    // A crash can cut a multi-byte character; keep what is valid.
+    let text = String::from_utf8_lossy(&bytes);
+    parse_session(&text, &origin)
+}
+
+/// Parses session text; `origin` names it in errors.
+///
+/// # Errors
+///
+/// A [`SessionError`] with the line for a missing or malformed header, another format, a newer
+/// version, or a malformed record before the last line. A malformed *last* line without its
+/// newline is a recording cut off mid-line: it is skipped and reported in [`Session::warnings`].
+///
+/// ```
+/// use limbfuse_io::session::parse_session;
+///
+/// let err = parse_session("(format: \"limbfuse-session\", version: 9)\n", "new.session").unwrap_err();
+/// assert!(err.to_string().contains("version 9"));
+/// ```
+pub fn parse_session(text: &str, origin: &str) -> Result<Session, SessionError> {
+    let error = |line: usize, message: String| SessionError {
+        file: origin.to_string(),
+        line: Some(line),
+        message,
+    };
+    let mut lines = text.split('\n').enumerate().peekable();
+    let header_line = lines
+        .next()
+        .map(|(_, l)| l.trim_end_matches('\r'))
+        .filter(|l| !l.trim().is_empty())
+        .ok_or_else(|| error(1, "the file is empty: expected a session header".into()))?;
+    let probe: FormatProbe = ron::from_str(header_line)
+        .map_err(|e| error(1, format!("not a session header: {}", e.code)))?;
+    if probe.format != FORMAT {
+        return Err(error(1, format!("format {:?} is not {FORMAT:?}", probe.format)));
+    }
+    if probe.version > VERSION {
+        return Err(error(
+            1,
+            format!(
+                "format version {} is newer than this limbfuse reads ({VERSION}); update limbfuse",
+                probe.version
+            ),
+        ));
+    }
+    let header: SessionHeader =
+        ron::from_str(header_line).map_err(|e| error(1, format!("bad session header: {e}")))?;
+
+    let mut session = Session {
+        header,
+        events: Vec::new(),
+        truth: Vec::new(),
+        warnings: Vec::new(),
+    };
+    while let Some((index, raw)) = lines.next() {
+        let number = index + 1;
+        let line = raw.trim_end_matches('\r');
+        if line.trim().is_empty() {
+            continue;
+        }
+        match ron::from_str::<SessionRecord>(line) {
+            Ok(SessionRecord::Truth(truth)) => session.truth.push(truth),
+            Ok(record) => session.events.extend(record.into_event()),
+            Err(e) => {
+                // The last line has no newline after it when a recording was cut off.
+                let is_last = lines.peek().is_none();
+                if is_last {
+                    session.warnings.push(format!(
+                        "{origin}:{number}: the last line is cut off (the recording ended mid-line); skipped"
+                    ));
+                } else {
+                    return Err(error(number, format!("bad record: {}", e.code)));
+                }
+            }
+        }
+    }
+    Ok(session)
+}
+
+/// Writes a session file as it is recorded, one flushed line per record.
+#[derive(Debug)]
+pub struct SessionWriter {
+    out: BufWriter<File>,
+    path: String,
+    records: u64,
+}
+
+impl SessionWriter {
+    /// Creates `path` (replacing it) and writes the header.
+    ///
+    /// # Errors
+    ///
+    /// A message naming the file when it cannot be created or written.
+    pub fn create(path: impl AsRef<Path>, header: &SessionHeader) -> Result<SessionWriter, SessionError> {
+        let path = path.as_ref();
+        let name = path.display().to_string();
+        let fail = |e: String| SessionError {
+            file: name.clone(),
+            line: None,
+            message: e,
+        };
+        let file = File::create(path).map_err(|e| fail(format!("cannot create the file: {e}")))?;
+        let mut writer = SessionWriter {
+            out: BufWriter::new(file),
+            path: name.clone(),
+            records: 0,
+        };
+        let line = ron::to_string(header).map_err(|e| fail(format!("cannot write the header: {e}")))?;
+        writer.write_line(&line).map_err(|e| fail(format!("cannot write: {e}")))?;
+        Ok(writer)
+    }
+
+    /// Appends one record and flushes it to the file.
+    ///
+    /// # Errors
+    ///
+    /// A message naming the file when it cannot be written (disk full, removed).
+    pub fn write(&mut self, record: &SessionRecord) -> Result<(), SessionError> {
+        let path = self.path.clone();
+        let fail = move |e: String| SessionError {
+            file: path,
+            line: None,
+            message: e,
+        };
+        let line = match ron::to_string(record) {
+            Ok(line) => line,
+            Err(e) => return Err(fail(format!("cannot encode a record: {e}"))),
+        };
+        if let Err(e) = self.write_line(&line) {
+            return Err(fail(format!("cannot write: {e}")));
+        }
+        self.records += 1;
+        Ok(())
+    }
+
+    fn write_line(&mut self, line: &str) -> std::io::Result<()> {
+        self.out.write_all(line.as_bytes())?;
+        self.out.write_all(b"\n")?;
+        self.out.flush()
+    }
+
+    /// Records written so far.
+    pub fn records(&self) -> u64 {
+        self.records
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use limbfuse::glam::Vec3;
+    use limbfuse::{Joint, JointId};
+
+    fn header() -> SessionHeader {
+        SessionHeader::new("test", ImuPlacement::both_arms(), LimbFuseConfig::default())
+    }
+
+    fn records() -> Vec<SessionRecord> {
+        let mut frame = SkeletonFrame::empty(0.1, 1);
+        *frame.joint_mut(JointId::WristLeft) = Joint::tracked(Vec3::new(-0.742_318_5, 0.451, 2.000_123));
+        vec![
+            SessionRecord::Imu(ImuSample {
+                timestamp: 0.012_345_678_901,
+                device_id: 2,
+                accel: Vec3::new(0.1, 9.806_65, -0.333_333_34),
+                gyro: Vec3::new(1e-7, -0.0, 3.4e38),
+                temperature_c: Some(20.123),
+            }),
+            SessionRecord::Skeleton(frame),
+            SessionRecord::Truth(TruthRecord {
+                timestamp: 0.1,
+                sequence: Some(3),
+                arms: [ArmTruth {
+                    shoulder: [0.1, 0.2, 0.3],
+                    elbow: [0.4, 0.5, 0.6],
+                    wrist: [0.7, 0.8, 0.9],
+                    hand: [1.0, 1.1, 1.2],
+                }; 2],
+            }),
+        ]
+    }
+
+    fn write(path: &Path) {
+        let mut w = SessionWriter::create(path, &header()).unwrap();
+        for r in records() {
+            w.write(&r).unwrap();
+        }
+        assert_eq!(w.records(), 3);
+    }
+
+    fn scratch(name: &str) -> std::path::PathBuf {
+        std::env::temp_dir().join(format!("limbfuse-session-{name}-{}.session", std::process::id()))
+    }
+
+    #[test]
+    fn records_round_trip_bit_for_bit() {
+        let path = scratch("roundtrip");
+        write(&path);
+        let s = read_session(&path).unwrap();
+        assert_eq!(s.header, header());
+        assert!(s.warnings.is_empty());
+        let expected: Vec<SensorEvent> = records().into_iter().filter_map(SessionRecord::into_event).collect();
+        assert_eq!(s.events, expected);
+        assert_eq!(s.truth.len(), 1);
+        // Bit for bit, including -0.0 and extreme values.
+        if let SensorEvent::Imu(sample) = &s.events[0] {
+            assert_eq!(sample.gyro.y.to_bits(), (-0.0f32).to_bits());
+            assert_eq!(sample.timestamp.to_bits(), 0.012_345_678_901f64.to_bits());
+        }
+    }
+
+    #[test]
+    fn a_recording_cut_at_any_byte_keeps_every_complete_line() {
+        let path = scratch("cut");
+        write(&path);
+        let full = std::fs::read(&path).unwrap();
+        let text = String::from_utf8(full.clone()).unwrap();
+        let header_end = text.find('\n').unwrap() + 1;
+        let line_ends: Vec<usize> = text.match_indices('\n').map(|(i, _)| i + 1).collect();
+        for cut in header_end..=full.len() {
+            let partial = String::from_utf8_lossy(&full[..cut]);
+            let s = parse_session(&partial, "cut.session").unwrap_or_else(|e| panic!("cut at {cut}: {e}"));
+            let complete = line_ends.iter().filter(|&&end| end <= cut).count() - 1;
+            let got = s.events.len() + s.truth.len();
+            // A record whose newline was cut still parses whole; anything shorter is skipped.
+            assert!(got == complete || got == complete + 1, "cut at {cut}: {got} records, {complete} complete lines");
+            if got == complete && cut < full.len() && !partial.ends_with('\n') {
+                assert_eq!(s.warnings.len(), 1, "cut at {cut}");
+            }
+        }
+    }
+
+    #[test]
+    fn bad_files_name_their_line() {
+        let err = parse_session("", "a.session").unwrap_err();
+        assert_eq!(err.line, Some(1));
+        let err = parse_session("(format: \"other\", version: 1)\n", "a.session").unwrap_err();
+        assert!(err.message.contains("\"other\""));
+        let err = parse_session("(format: \"limbfuse-session\", version: 2)\n", "a.session").unwrap_err();
+        assert!(err.to_string().starts_with("a.session:1: format version 2 is newer"), "{err}");
+        let good = ron::to_string(&header()).unwrap();
+        let err = parse_session(&format!("{good}\nImu(garbage)\nImu(more garbage)\n"), "a.session").unwrap_err();
+        assert_eq!(err.line, Some(2));
+        let err = read_session("/no/such.session").unwrap_err();
+        assert!(err.message.contains("cannot read"));
+    }
+
+    #[test]
+    fn the_writer_names_a_path_it_cannot_create() {
+        let err = SessionWriter::create("/no/such/dir/x.session", &header()).unwrap_err();
+        assert!(err.to_string().starts_with("/no/such/dir/x.session: cannot create"));
+    }
+}
