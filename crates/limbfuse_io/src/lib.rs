@@ -6,6 +6,7 @@
 //! - [`config`]: read a [`limbfuse::LimbFuseConfig`] from RON, with errors that name the file, line
 //!   and field.
 //! - [`plot`]: line charts as SVG or PNG, with no system library.
+//! - [`serial`]: serial IMUs: line dialects, device clocks, a reader that survives unplugging.
 //! - [`session`]: session files, recorded line by line and read back exactly.
 //! - [`table`]: read named numeric columns from a CSV file (calibration sweeps, recordings), with
 //!   errors that name the file, line and column.
@@ -16,5 +17,6 @@
 
 pub mod config;
 pub mod plot;
+pub mod serial;
 pub mod session;
 pub mod table;

@@ -54,7 +54,11 @@ pub struct SessionHeader {
 
 impl SessionHeader {
     /// A header for a new recording.
-    pub fn new(source: impl Into<String>, devices: Vec<ImuPlacement>, config: LimbFuseConfig) -> SessionHeader {
+    pub fn new(
+        source: impl Into<String>,
+        devices: Vec<ImuPlacement>,
+        config: LimbFuseConfig,
+    ) -> SessionHeader {
         SessionHeader {
             format: FORMAT.to_string(),
             version: VERSION,
@@ -210,7 +214,10 @@ pub fn parse_session(text: &str, origin: &str) -> Result<Session, SessionError> 
     let probe: FormatProbe = ron::from_str(header_line)
         .map_err(|e| error(1, format!("not a session header: {}", e.code)))?;
     if probe.format != FORMAT {
-        return Err(error(1, format!("format {:?} is not {FORMAT:?}", probe.format)));
+        return Err(error(
+            1,
+            format!("format {:?} is not {FORMAT:?}", probe.format),
+        ));
     }
     if probe.version > VERSION {
         return Err(error(
@@ -269,7 +276,10 @@ impl SessionWriter {
     /// # Errors
     ///
     /// A message naming the file when it cannot be created or written.
-    pub fn create(path: impl AsRef<Path>, header: &SessionHeader) -> Result<SessionWriter, SessionError> {
+    pub fn create(
+        path: impl AsRef<Path>,
+        header: &SessionHeader,
+    ) -> Result<SessionWriter, SessionError> {
         let path = path.as_ref();
         let name = path.display().to_string();
         let fail = |e: String| SessionError {
@@ -283,8 +293,11 @@ impl SessionWriter {
             path: name.clone(),
             records: 0,
         };
-        let line = ron::to_string(header).map_err(|e| fail(format!("cannot write the header: {e}")))?;
-        writer.write_line(&line).map_err(|e| fail(format!("cannot write: {e}")))?;
+        let line =
+            ron::to_string(header).map_err(|e| fail(format!("cannot write the header: {e}")))?;
+        writer
+            .write_line(&line)
+            .map_err(|e| fail(format!("cannot write: {e}")))?;
         Ok(writer)
     }
 
@@ -335,7 +348,8 @@ mod tests {
 
     fn records() -> Vec<SessionRecord> {
         let mut frame = SkeletonFrame::empty(0.1, 1);
-        *frame.joint_mut(JointId::WristLeft) = Joint::tracked(Vec3::new(-0.742_318_5, 0.451, 2.000_123));
+        *frame.joint_mut(JointId::WristLeft) =
+            Joint::tracked(Vec3::new(-0.742_318_5, 0.451, 2.000_123));
         vec![
             SessionRecord::Imu(ImuSample {
                 timestamp: 0.012_345_678_901,
@@ -367,7 +381,10 @@ mod tests {
     }
 
     fn scratch(name: &str) -> std::path::PathBuf {
-        std::env::temp_dir().join(format!("limbfuse-session-{name}-{}.session", std::process::id()))
+        std::env::temp_dir().join(format!(
+            "limbfuse-session-{name}-{}.session",
+            std::process::id()
+        ))
     }
 
     #[test]
@@ -377,7 +394,10 @@ mod tests {
         let s = read_session(&path).unwrap();
         assert_eq!(s.header, header());
         assert!(s.warnings.is_empty());
-        let expected: Vec<SensorEvent> = records().into_iter().filter_map(SessionRecord::into_event).collect();
+        let expected: Vec<SensorEvent> = records()
+            .into_iter()
+            .filter_map(SessionRecord::into_event)
+            .collect();
         assert_eq!(s.events, expected);
         assert_eq!(s.truth.len(), 1);
         // Bit for bit, including -0.0 and extreme values.
@@ -397,11 +417,15 @@ mod tests {
         let line_ends: Vec<usize> = text.match_indices('\n').map(|(i, _)| i + 1).collect();
         for cut in header_end..=full.len() {
             let partial = String::from_utf8_lossy(&full[..cut]);
-            let s = parse_session(&partial, "cut.session").unwrap_or_else(|e| panic!("cut at {cut}: {e}"));
+            let s = parse_session(&partial, "cut.session")
+                .unwrap_or_else(|e| panic!("cut at {cut}: {e}"));
             let complete = line_ends.iter().filter(|&&end| end <= cut).count() - 1;
             let got = s.events.len() + s.truth.len();
             // A record whose newline was cut still parses whole; anything shorter is skipped.
-            assert!(got == complete || got == complete + 1, "cut at {cut}: {got} records, {complete} complete lines");
+            assert!(
+                got == complete || got == complete + 1,
+                "cut at {cut}: {got} records, {complete} complete lines"
+            );
             if got == complete && cut < full.len() && !partial.ends_with('\n') {
                 assert_eq!(s.warnings.len(), 1, "cut at {cut}");
             }
@@ -414,10 +438,19 @@ mod tests {
         assert_eq!(err.line, Some(1));
         let err = parse_session("(format: \"other\", version: 1)\n", "a.session").unwrap_err();
         assert!(err.message.contains("\"other\""));
-        let err = parse_session("(format: \"limbfuse-session\", version: 2)\n", "a.session").unwrap_err();
-        assert!(err.to_string().starts_with("a.session:1: format version 2 is newer"), "{err}");
+        let err =
+            parse_session("(format: \"limbfuse-session\", version: 2)\n", "a.session").unwrap_err();
+        assert!(
+            err.to_string()
+                .starts_with("a.session:1: format version 2 is newer"),
+            "{err}"
+        );
         let good = ron::to_string(&header()).unwrap();
-        let err = parse_session(&format!("{good}\nImu(garbage)\nImu(more garbage)\n"), "a.session").unwrap_err();
+        let err = parse_session(
+            &format!("{good}\nImu(garbage)\nImu(more garbage)\n"),
+            "a.session",
+        )
+        .unwrap_err();
         assert_eq!(err.line, Some(2));
         let err = read_session("/no/such.session").unwrap_err();
         assert!(err.message.contains("cannot read"));
@@ -426,6 +459,9 @@ mod tests {
     #[test]
     fn the_writer_names_a_path_it_cannot_create() {
         let err = SessionWriter::create("/no/such/dir/x.session", &header()).unwrap_err();
-        assert!(err.to_string().starts_with("/no/such/dir/x.session: cannot create"));
+        assert!(
+            err.to_string()
+                .starts_with("/no/such/dir/x.session: cannot create")
+        );
     }
 }
