@@ -8,6 +8,7 @@
 //! - [`plot`]: line charts as SVG or PNG, with no system library.
 //! - [`serial`]: serial IMUs: line dialects, device clocks, a reader that survives unplugging.
 //! - [`session`]: session files, recorded line by line and read back exactly.
+//! - [`udp`]: Kinect skeletons over UDP from a bridge: the datagram, a receiver.
 //! - [`table`]: read named numeric columns from a CSV file (calibration sweeps, recordings), with
 //!   errors that name the file, line and column.
 //!
@@ -20,3 +21,4 @@ pub mod plot;
 pub mod serial;
 pub mod session;
 pub mod table;
+pub mod udp;
