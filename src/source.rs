@@ -16,6 +16,7 @@ use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::sync::{Arc, Mutex};
+use std::time::Instant;
 
 use limbfuse::{ImuPlacement, SensorEvent};
 use limbfuse_sim::{SimConfig, SimSession, simulate};
@@ -27,6 +28,8 @@ pub enum SourceState {
     Starting,
     /// Delivering samples.
     Running,
+    /// Lost its device and trying to reopen it, with the reason it was lost.
+    Reconnecting(String),
     /// Finished: a recording or a simulated session that has played to its end.
     Ended,
     /// Failed, with the reason (a port that does not exist, a device unplugged).
@@ -37,6 +40,12 @@ pub enum SourceState {
 pub trait SampleSource: Send + Sync + 'static {
     /// A short name for status and logs, e.g. `"simulator"` or `"serial /dev/ttyUSB0"`.
     fn name(&self) -> &str;
+
+    /// Called once before the first poll with the session's start (the app's startup instant),
+    /// which device sources map their timestamps onto. Starts device threads.
+    fn start(&mut self, epoch: Instant) {
+        let _ = epoch;
+    }
 
     /// Appends to `out` every event with a timestamp up to `until` (session seconds), in time
     /// order. Device sources ignore `until` and hand over whatever has arrived.
@@ -244,64 +253,72 @@ impl SampleSender {
 
 /// A device read on its own thread, its events crossing into the ECS through a bounded channel.
 ///
+/// The thread starts when the plugin starts the source (or at [`ThreadSource::spawn`]), and gets
+/// the session's start instant to map timestamps onto.
+///
 /// ```
 /// use bevy_limbfuse::source::{SampleSource, SourceState, ThreadSource};
 ///
 /// // A reader that cannot open its device: the source reports it, nothing panics.
-/// let source = ThreadSource::spawn("serial /dev/ttyUSB9", 1024, |_sender| {
+/// let source = ThreadSource::spawn("serial /dev/ttyUSB9", 1024, |_sender, _epoch| {
 ///     Err("cannot open /dev/ttyUSB9: no such file".to_string())
 /// });
 /// std::thread::sleep(std::time::Duration::from_millis(50));
 /// assert!(matches!(source.state(), SourceState::Failed(reason) if reason.contains("ttyUSB9")));
 /// ```
-#[derive(Debug)]
 pub struct ThreadSource {
     name: String,
     receiver: Mutex<Receiver<SensorEvent>>,
+    sender: Option<SampleSender>,
+    reader: Option<Box<dyn FnOnce(SampleSender, Instant) -> Result<(), String> + Send + Sync>>,
     dropped: Arc<AtomicU64>,
     shared: Arc<Mutex<SourceState>>,
     placements: Option<Vec<ImuPlacement>>,
 }
 
+impl std::fmt::Debug for ThreadSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ThreadSource")
+            .field("name", &self.name)
+            .field("state", &self.state())
+            .finish()
+    }
+}
+
 impl ThreadSource {
-    /// Runs `reader` on a new thread with a channel of `capacity` events. The reader sends what
-    /// it reads and returns when done (`Ok`: ended) or when it cannot go on (`Err`: failed).
-    pub fn spawn<F>(name: impl Into<String>, capacity: usize, reader: F) -> ThreadSource
+    /// A source whose `reader` will run on its own thread with a channel of `capacity` events.
+    /// The reader sends what it reads and returns when done (`Ok`: ended) or when it cannot go on
+    /// (`Err`: failed).
+    pub fn new<F>(name: impl Into<String>, capacity: usize, reader: F) -> ThreadSource
     where
-        F: FnOnce(SampleSender) -> Result<(), String> + Send + 'static,
+        F: FnOnce(SampleSender, Instant) -> Result<(), String> + Send + Sync + 'static,
     {
-        let name = name.into();
         let (sender, receiver) = sync_channel(capacity.max(1));
         let dropped = Arc::new(AtomicU64::new(0));
         let shared = Arc::new(Mutex::new(SourceState::Starting));
-        let handle = SampleSender {
-            sender,
-            dropped: dropped.clone(),
-            shared: shared.clone(),
-        };
-        let thread_name = format!("limbfuse {name}");
-        let spawned = std::thread::Builder::new()
-            .name(thread_name)
-            .spawn(move || {
-                let state = handle.clone();
-                let end = match reader(handle) {
-                    Ok(()) => SourceState::Ended,
-                    Err(reason) => SourceState::Failed(reason),
-                };
-                state.set_state(end);
-            });
-        if let Err(err) = spawned
-            && let Ok(mut state) = shared.lock()
-        {
-            *state = SourceState::Failed(format!("cannot start its thread: {err}"));
-        }
         ThreadSource {
-            name,
+            name: name.into(),
             receiver: Mutex::new(receiver),
+            sender: Some(SampleSender {
+                sender,
+                dropped: dropped.clone(),
+                shared: shared.clone(),
+            }),
+            reader: Some(Box::new(reader)),
             dropped,
             shared,
             placements: None,
         }
+    }
+
+    /// A source whose thread starts now, its epoch now.
+    pub fn spawn<F>(name: impl Into<String>, capacity: usize, reader: F) -> ThreadSource
+    where
+        F: FnOnce(SampleSender, Instant) -> Result<(), String> + Send + Sync + 'static,
+    {
+        let mut source = ThreadSource::new(name, capacity, reader);
+        source.start(Instant::now());
+        source
     }
 
     /// Declares which IMU is on which segment.
@@ -314,6 +331,27 @@ impl ThreadSource {
 impl SampleSource for ThreadSource {
     fn name(&self) -> &str {
         &self.name
+    }
+
+    fn start(&mut self, epoch: Instant) {
+        let (Some(handle), Some(reader)) = (self.sender.take(), self.reader.take()) else {
+            return;
+        };
+        let state = handle.clone();
+        let spawned = std::thread::Builder::new()
+            .name(format!("limbfuse {}", self.name))
+            .spawn(move || {
+                let end = match reader(handle, epoch) {
+                    Ok(()) => SourceState::Ended,
+                    Err(reason) => SourceState::Failed(reason),
+                };
+                state.set_state(end);
+            });
+        if let Err(err) = spawned
+            && let Ok(mut state) = self.shared.lock()
+        {
+            *state = SourceState::Failed(format!("cannot start its thread: {err}"));
+        }
     }
 
     fn poll(&mut self, _until: f64, out: &mut Vec<SensorEvent>) {
@@ -337,4 +375,61 @@ impl SampleSource for ThreadSource {
     fn placements(&self) -> Option<Vec<ImuPlacement>> {
         self.placements.clone()
     }
+}
+
+/// A serial IMU ([`limbfuse_io::serial`]) as a source: read on its own thread, lost and reopened
+/// with backoff when unplugged, garbage lines counted and skipped.
+pub fn serial_imu(config: limbfuse_io::serial::SerialImuConfig) -> ThreadSource {
+    let name = format!("serial {}", config.path);
+    ThreadSource::new(name, 4096, move |sender, epoch| {
+        let handle = limbfuse_io::serial::SerialHandle::default();
+        let report = sender.clone();
+        limbfuse_io::serial::run_serial_imu(
+            &config,
+            epoch,
+            &handle.counters,
+            &handle.stop,
+            |event| sender.send(event),
+            |change| {
+                report.set_state(match change {
+                    limbfuse_io::serial::SerialEvent::Opened => SourceState::Running,
+                    limbfuse_io::serial::SerialEvent::Lost(why) => SourceState::Reconnecting(why),
+                })
+            },
+        )
+    })
+}
+
+/// A UDP skeleton stream ([`limbfuse_io::udp`]) as a source, bound at once so a bad or busy
+/// address is an error here rather than later.
+///
+/// # Errors
+///
+/// The address cannot be parsed or bound; the message names it.
+pub fn udp_skeletons(address: &str) -> Result<ThreadSource, String> {
+    let receiver = limbfuse_io::udp::UdpSkeletonReceiver::bind(address)?;
+    let name = format!("udp {address}");
+    Ok(ThreadSource::new(name, 1024, move |sender, epoch| {
+        sender.set_state(SourceState::Running);
+        let counters = limbfuse_io::udp::UdpCounters::default();
+        let stop = std::sync::atomic::AtomicBool::new(false);
+        receiver.run(epoch, &counters, &stop, |event| sender.send(event));
+        Ok(())
+    }))
+}
+
+/// A recorded session file ([`limbfuse_io::session`]) as a source, played at the app's pace.
+///
+/// # Errors
+///
+/// The file cannot be read or parsed; the message names the file and line.
+pub fn session_file(
+    path: impl AsRef<std::path::Path>,
+) -> Result<ScriptedSource, limbfuse_io::session::SessionError> {
+    let session = limbfuse_io::session::read_session(path.as_ref())?;
+    Ok(ScriptedSource::new(
+        format!("session {}", path.as_ref().display()),
+        session.events,
+    )
+    .with_placements(session.header.devices))
 }

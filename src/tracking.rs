@@ -65,6 +65,7 @@ pub(crate) struct Trackers {
     imu_times: BTreeMap<u32, VecDeque<f64>>,
     failed_reported: Vec<bool>,
     source_events: Vec<u64>,
+    started: usize,
     session_time: f64,
 }
 
@@ -133,11 +134,19 @@ fn restart_on_config_change(config: Res<ActiveConfig>, mut state: ResMut<Tracker
 /// `Ingest`: drain every source up to this frame's session time, in timestamp order.
 fn ingest(
     time: Res<Time>,
+    real: Res<Time<Real>>,
     mut sources: ResMut<Sources>,
     mut queue: ResMut<SampleQueue>,
     mut state: ResMut<Trackers>,
 ) {
     let until = time.elapsed_secs_f64();
+    // Sources added since the last frame start now, on the app's clock.
+    if state.started < sources.0.len() {
+        for source in sources.0.iter_mut().skip(state.started) {
+            source.start(real.startup());
+        }
+        state.started = sources.0.len();
+    }
     state.session_time = until;
     queue.0.clear();
     state.source_events.resize(sources.0.len(), 0);

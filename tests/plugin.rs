@@ -185,10 +185,11 @@ fn no_source_failing_source_and_empty_stream_do_not_panic() {
     assert!(status.sources.is_empty() && !status.has_live_source());
     assert!(app.world().resource::<FusedLimbPoses>().bodies.is_empty());
 
-    let failing = ThreadSource::spawn("serial /dev/ttyUSB9", 64, |_: SampleSender| {
+    let failing = ThreadSource::new("serial /dev/ttyUSB9", 64, |_: SampleSender, _| {
         Err("cannot open /dev/ttyUSB9: no such file or directory".to_string())
     });
     let mut app = app_with_alerts(LimbFusePlugin::default().with_source(failing));
+    app.update();
     std::thread::sleep(Duration::from_millis(50));
     for _ in 0..10 {
         app.update();
@@ -225,7 +226,7 @@ fn app_with_alerts(plugin: LimbFusePlugin) -> App {
 
 #[test]
 fn a_flood_is_bounded_and_counted() {
-    let flood = ThreadSource::spawn("flood", 16, |sender: SampleSender| {
+    let flood = ThreadSource::new("flood", 16, |sender: SampleSender, _| {
         sender.set_state(SourceState::Running);
         for i in 0..5_000 {
             let sample = limbfuse::ImuSample {
@@ -242,6 +243,7 @@ fn a_flood_is_bounded_and_counted() {
         Ok(())
     });
     let mut app = app(LimbFusePlugin::default().with_source(flood), 60.0);
+    app.update(); // starts the reader
     std::thread::sleep(Duration::from_millis(100));
     app.update();
     let queued = app.world().resource::<bevy_limbfuse::SampleQueue>().0.len();

@@ -98,20 +98,27 @@ pub fn encode_skeleton(frame: &SkeletonFrame, floor: Option<[f32; 4]>) -> Vec<u8
 /// Non-finite coordinates are passed on (the input guard demotes those joints).
 pub fn decode_skeleton(bytes: &[u8]) -> Result<SkeletonDatagram, String> {
     if bytes.len() < DATAGRAM_LEN {
-        return Err(format!("{} bytes, a skeleton datagram has at least {DATAGRAM_LEN}", bytes.len()));
+        return Err(format!(
+            "{} bytes, a skeleton datagram has at least {DATAGRAM_LEN}",
+            bytes.len()
+        ));
     }
     if &bytes[..4] != MAGIC {
         return Err("no LFSK magic".into());
     }
     if bytes[4] != DATAGRAM_VERSION {
-        return Err(format!("version {} (this limbfuse reads {DATAGRAM_VERSION})", bytes[4]));
+        return Err(format!(
+            "version {} (this limbfuse reads {DATAGRAM_VERSION})",
+            bytes[4]
+        ));
     }
     let has_floor = bytes[5] & 1 == 1;
     let expected = DATAGRAM_LEN + if has_floor { 16 } else { 0 };
     if bytes.len() != expected {
         return Err(format!("{} bytes, expected {expected}", bytes.len()));
     }
-    let f32_at = |i: usize| f32::from_le_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
+    let f32_at =
+        |i: usize| f32::from_le_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
     let body_id = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
     let mut t = [0u8; 8];
     t.copy_from_slice(&bytes[12..20]);
@@ -164,7 +171,8 @@ impl UdpSkeletonReceiver {
         let addr: SocketAddr = address
             .parse()
             .map_err(|e| format!("{address:?} is not an address like 127.0.0.1:7300: {e}"))?;
-        let socket = UdpSocket::bind(addr).map_err(|e| format!("cannot listen on UDP {addr}: {e}"))?;
+        let socket =
+            UdpSocket::bind(addr).map_err(|e| format!("cannot listen on UDP {addr}: {e}"))?;
         socket
             .set_read_timeout(Some(Duration::from_millis(50)))
             .map_err(|e| format!("UDP {addr}: {e}"))?;
@@ -178,7 +186,13 @@ impl UdpSkeletonReceiver {
 
     /// Receives until `stop` is set or `emit` returns `false`; timestamps mapped onto session
     /// time (`clock` is the session's start).
-    pub fn run(&self, clock: Instant, counters: &UdpCounters, stop: &AtomicBool, mut emit: impl FnMut(SensorEvent) -> bool) {
+    pub fn run(
+        &self,
+        clock: Instant,
+        counters: &UdpCounters,
+        stop: &AtomicBool,
+        mut emit: impl FnMut(SensorEvent) -> bool,
+    ) {
         let mut buffer = vec![0u8; MAX_DATAGRAM + 1];
         let mut device_clock = DeviceClock::default();
         while !stop.load(Ordering::Relaxed) {
@@ -195,7 +209,8 @@ impl UdpSkeletonReceiver {
                 Ok(datagram) => {
                     let mut frame = datagram.frame;
                     let sender = frame.timestamp.is_finite().then_some(frame.timestamp);
-                    frame.timestamp = device_clock.session_time(sender, clock.elapsed().as_secs_f64());
+                    frame.timestamp =
+                        device_clock.session_time(sender, clock.elapsed().as_secs_f64());
                     counters.frames.fetch_add(1, Ordering::Relaxed);
                     if !emit(SensorEvent::Skeleton(Box::new(frame))) {
                         return;
@@ -230,7 +245,11 @@ mod tests {
     #[test]
     fn malformed_datagrams_are_named() {
         let good = encode_skeleton(&SkeletonFrame::empty(0.0, 1), None);
-        assert!(decode_skeleton(&good[..100]).unwrap_err().contains("100 bytes"));
+        assert!(
+            decode_skeleton(&good[..100])
+                .unwrap_err()
+                .contains("100 bytes")
+        );
         let mut bad = good.clone();
         bad[0] = b'X';
         assert!(decode_skeleton(&bad).unwrap_err().contains("magic"));

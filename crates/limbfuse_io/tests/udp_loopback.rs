@@ -19,7 +19,9 @@ fn frames_arrive_and_garbage_is_counted_not_fatal() {
     let (tx, rx) = mpsc::channel();
     let thread = {
         let (counters, stop) = (counters.clone(), stop.clone());
-        std::thread::spawn(move || receiver.run(Instant::now(), &counters, &stop, |e| tx.send(e).is_ok()))
+        std::thread::spawn(move || {
+            receiver.run(Instant::now(), &counters, &stop, |e| tx.send(e).is_ok())
+        })
     };
 
     let sender = UdpSocket::bind("127.0.0.1:0").unwrap();
@@ -27,7 +29,9 @@ fn frames_arrive_and_garbage_is_counted_not_fatal() {
     *frame.joint_mut(JointId::WristLeft) = Joint::tracked(Vec3::new(-0.7, 0.45, 2.0));
     for i in 0..20 {
         frame.timestamp = 100.0 + i as f64 / 30.0;
-        sender.send_to(&encode_skeleton(&frame, None), address).unwrap();
+        sender
+            .send_to(&encode_skeleton(&frame, None), address)
+            .unwrap();
         // Paced as a camera would send them.
         std::thread::sleep(Duration::from_millis(33));
         if i == 5 {
@@ -60,13 +64,24 @@ fn frames_arrive_and_garbage_is_counted_not_fatal() {
     // Mapped to session time, spaced as the sender spaced them.
     assert!(frames[0].timestamp < 5.0);
     assert!(((frames[19].timestamp - frames[0].timestamp) - 19.0 / 30.0).abs() < 0.02);
-    assert_eq!(frames[3].joint(JointId::WristLeft).position, Vec3::new(-0.7, 0.45, 2.0));
+    assert_eq!(
+        frames[3].joint(JointId::WristLeft).position,
+        Vec3::new(-0.7, 0.45, 2.0)
+    );
 }
 
 #[test]
 fn bad_addresses_are_named() {
-    assert!(UdpSkeletonReceiver::bind("localhost:port").unwrap_err().contains("localhost:port"));
+    assert!(
+        UdpSkeletonReceiver::bind("localhost:port")
+            .unwrap_err()
+            .contains("localhost:port")
+    );
     let taken = UdpSocket::bind("127.0.0.1:0").unwrap();
     let address = taken.local_addr().unwrap().to_string();
-    assert!(UdpSkeletonReceiver::bind(&address).unwrap_err().contains(&address));
+    assert!(
+        UdpSkeletonReceiver::bind(&address)
+            .unwrap_err()
+            .contains(&address)
+    );
 }
