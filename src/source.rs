@@ -251,6 +251,9 @@ impl SampleSender {
     }
 }
 
+/// A device reader: sends what it reads, returns when done (`Ok`) or when it cannot go on (`Err`).
+type Reader = Box<dyn FnOnce(SampleSender, Instant) -> Result<(), String> + Send + Sync>;
+
 /// A device read on its own thread, its events crossing into the ECS through a bounded channel.
 ///
 /// The thread starts when the plugin starts the source (or at [`ThreadSource::spawn`]), and gets
@@ -270,7 +273,7 @@ pub struct ThreadSource {
     name: String,
     receiver: Mutex<Receiver<SensorEvent>>,
     sender: Option<SampleSender>,
-    reader: Option<Box<dyn FnOnce(SampleSender, Instant) -> Result<(), String> + Send + Sync>>,
+    reader: Option<Reader>,
     dropped: Arc<AtomicU64>,
     shared: Arc<Mutex<SourceState>>,
     placements: Option<Vec<ImuPlacement>>,

@@ -5,6 +5,13 @@
 //! limbfuse calibrate temperature --input FILE.csv [--t0 25] [--json]
 //! limbfuse eval paper [--seed N] [--distance M] [--facing DEG] [--imu-rate HZ] [--json]
 //! limbfuse eval sweep [--seed N] [--imu-rate HZ] [--json] [--plot FILE.png|.svg]
+//! limbfuse eval session FILE [--method NAME] [--json]
+//! limbfuse record (--simulate [--seed N] | --imu-serial PATH[,PATH…] [--baud N] [--skeleton-udp ADDR]) [--seconds S] --out FILE
+//! limbfuse replay FILE [--speed X | --as-fast-as-possible] [--method NAME]
+//! limbfuse send FILE [--to ADDR] [--speed X]
+//! limbfuse import utd-mhad --skeleton FILE --inertial FILE --out FILE
+//! limbfuse import keraal --kinect FILE [--vicon FILE] --out FILE
+//! limbfuse import broad --input FILE --out FILE
 //! limbfuse config check [FILE.ron]
 //! limbfuse config default
 //! ```
@@ -12,8 +19,12 @@
 //! Every command prints its result on standard output and its errors, naming the file, line and
 //! column, on standard error, and exits non-zero on failure.
 
+// `!(x > 0.0)` is deliberate: unlike `x <= 0.0` it also rejects NaN from the command line.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 mod calibrate;
 mod eval;
+mod sessions;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -39,6 +50,58 @@ enum Command {
     /// Check or print a configuration file.
     #[command(subcommand)]
     Config(ConfigCommand),
+    /// Record serial IMUs and a UDP skeleton stream (or the simulator) into a session file.
+    Record {
+        /// Record the simulated protocol instead of devices.
+        #[arg(long, conflicts_with_all = ["imu_serial", "skeleton_udp"])]
+        simulate: bool,
+        /// Seed of the simulation.
+        #[arg(long, default_value_t = 1, requires = "simulate")]
+        seed: u64,
+        /// Serial ports of the IMUs, comma-separated (port 1: left arm, port 2: right arm).
+        #[arg(long = "imu-serial", value_delimiter = ',')]
+        imu_serial: Vec<String>,
+        /// Baud rate of the serial ports (the limbfuse firmware uses 500000).
+        #[arg(long, default_value_t = 500_000)]
+        baud: u32,
+        /// Address to receive skeleton datagrams on, e.g. 127.0.0.1:7300.
+        #[arg(long = "skeleton-udp")]
+        skeleton_udp: Option<String>,
+        /// Stop after this many seconds (devices: of wall time; the simulator: of session time).
+        #[arg(long)]
+        seconds: Option<f64>,
+        /// The session file to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Run fusion over a session file and print where it ended.
+    Replay {
+        /// The session file.
+        file: PathBuf,
+        /// Play at this multiple of real time.
+        #[arg(long, conflicts_with = "as_fast_as_possible")]
+        speed: Option<f64>,
+        /// Play as fast as the machine can (the default).
+        #[arg(long = "as-fast-as-possible")]
+        as_fast_as_possible: bool,
+        /// The fusion method.
+        #[arg(long, default_value = "limbfuse")]
+        method: String,
+    },
+    /// Turn a public dataset's recording into a session file.
+    #[command(subcommand)]
+    Import(ImportCommand),
+    /// Send a session's skeleton frames as UDP datagrams, as a Kinect bridge would.
+    Send {
+        /// The session file.
+        file: PathBuf,
+        /// Where to send.
+        #[arg(long, default_value = limbfuse_io::udp::DEFAULT_ADDRESS)]
+        to: String,
+        /// Play at this multiple of real time.
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
+    },
 }
 
 #[derive(Debug, Subcommand)]
@@ -104,6 +167,55 @@ enum EvalCommand {
         #[arg(long)]
         plot: Option<PathBuf>,
     },
+    /// Consistency figures of a session file (and errors against truth where it has truth).
+    Session {
+        /// The session file.
+        file: PathBuf,
+        /// Only this method (default: all).
+        #[arg(long)]
+        method: Option<String>,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum ImportCommand {
+    /// UTD-MHAD: a Kinect v1 skeleton and a wrist IMU.
+    #[command(name = "utd-mhad")]
+    UtdMhad {
+        /// The `*_skeleton.csv` file.
+        #[arg(long)]
+        skeleton: PathBuf,
+        /// The `*_inertial.csv` file.
+        #[arg(long)]
+        inertial: PathBuf,
+        /// The session file to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// KERAAL: a Kinect v2 recording and, optionally, its Vicon reference.
+    Keraal {
+        /// The `*-Kinect-*.txt` file.
+        #[arg(long)]
+        kinect: PathBuf,
+        /// The matching `*-Vicon-*.txt` file.
+        #[arg(long)]
+        vicon: Option<PathBuf>,
+        /// The session file to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// BROAD: one IMU with its optical reference orientation.
+    Broad {
+        /// The trial's CSV file.
+        #[arg(long)]
+        input: PathBuf,
+        /// The session file to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 #[derive(Debug, Subcommand)]
@@ -158,6 +270,50 @@ fn main() -> ExitCode {
             json,
             plot.as_deref(),
         ),
+        Command::Eval(EvalCommand::Session { file, method, json }) => {
+            sessions::eval_session(&file, method.as_deref(), json)
+        }
+        Command::Record {
+            simulate,
+            seed,
+            imu_serial,
+            baud,
+            skeleton_udp,
+            seconds,
+            out,
+        } => sessions::record(
+            sessions::RecordSources {
+                simulate: simulate.then_some(seed),
+                serial: imu_serial,
+                baud,
+                udp: skeleton_udp,
+            },
+            seconds,
+            &out,
+        ),
+        Command::Replay {
+            file,
+            speed,
+            as_fast_as_possible: _,
+            method,
+        } => sessions::replay(&file, speed, &method),
+        Command::Send { file, to, speed } => sessions::send(&file, &to, speed),
+        Command::Import(command) => {
+            let (imported, out) = match command {
+                ImportCommand::UtdMhad {
+                    skeleton,
+                    inertial,
+                    out,
+                } => (limbfuse_io::import::utd_mhad(&skeleton, &inertial), out),
+                ImportCommand::Keraal { kinect, vicon, out } => {
+                    (limbfuse_io::import::keraal(&kinect, vicon.as_deref()), out)
+                }
+                ImportCommand::Broad { input, out } => (limbfuse_io::import::broad(&input), out),
+            };
+            imported
+                .map_err(|e| e.to_string())
+                .and_then(|i| sessions::write_imported(&i, &out))
+        }
         Command::Config(ConfigCommand::Check { file }) => limbfuse_io::config::load_config(&file)
             .map(|_| format!("{}: ok", file.display()))
             .map_err(|e| e.to_string()),

@@ -5,6 +5,7 @@
 //!
 //! - [`config`]: read a [`limbfuse::LimbFuseConfig`] from RON, with errors that name the file, line
 //!   and field.
+//! - [`import`]: UTD-MHAD, KERAAL and BROAD recordings as session files.
 //! - [`plot`]: line charts as SVG or PNG, with no system library.
 //! - [`serial`]: serial IMUs: line dialects, device clocks, a reader that survives unplugging.
 //! - [`session`]: session files, recorded line by line and read back exactly.
@@ -17,6 +18,7 @@
 #![warn(missing_docs)]
 
 pub mod config;
+pub mod import;
 pub mod plot;
 pub mod serial;
 pub mod session;

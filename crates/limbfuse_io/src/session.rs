@@ -96,6 +96,30 @@ pub struct TruthRecord {
     pub arms: [ArmTruth; 2],
 }
 
+/// A reference system's frame (an optical motion-capture recording beside the sensors): each
+/// target's position (metres) and orientation (`w, x, y, z`), in the reference's own frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MocapRecord {
+    /// Seconds, on the session's clock.
+    pub timestamp: f64,
+    /// One per target, in the order the header's notes name them.
+    pub targets: Vec<([f32; 3], [f32; 4])>,
+}
+
+/// A reference orientation of one IMU (an optical reference), `w, x, y, z`, sensor to reference
+/// frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct OrientationRecord {
+    /// Seconds.
+    pub timestamp: f64,
+    /// The IMU.
+    pub device_id: u32,
+    /// The orientation.
+    pub orientation: [f64; 4],
+    /// Whether the sample is scored (BROAD's `movement` rows).
+    pub scored: bool,
+}
+
 /// One line after the header.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum SessionRecord {
@@ -105,6 +129,10 @@ pub enum SessionRecord {
     Imu(ImuSample),
     /// The truth at a skeleton frame (simulated sessions).
     Truth(TruthRecord),
+    /// A motion-capture reference frame (imported datasets).
+    Mocap(MocapRecord),
+    /// A reference orientation of an IMU (imported datasets).
+    Orientation(OrientationRecord),
 }
 
 impl SessionRecord {
@@ -113,7 +141,9 @@ impl SessionRecord {
         match self {
             SessionRecord::Skeleton(frame) => Some(SensorEvent::Skeleton(Box::new(frame))),
             SessionRecord::Imu(sample) => Some(SensorEvent::Imu(sample)),
-            SessionRecord::Truth(_) => None,
+            SessionRecord::Truth(_) | SessionRecord::Mocap(_) | SessionRecord::Orientation(_) => {
+                None
+            }
         }
     }
 
@@ -135,6 +165,10 @@ pub struct Session {
     pub events: Vec<SensorEvent>,
     /// The truth records, in file order.
     pub truth: Vec<TruthRecord>,
+    /// Motion-capture reference frames, in file order.
+    pub mocap: Vec<MocapRecord>,
+    /// Reference orientations, in file order.
+    pub orientations: Vec<OrientationRecord>,
     /// What was skipped, e.g. a cut-off last line.
     pub warnings: Vec<String>,
 }
@@ -235,6 +269,8 @@ pub fn parse_session(text: &str, origin: &str) -> Result<Session, SessionError> 
         header,
         events: Vec::new(),
         truth: Vec::new(),
+        mocap: Vec::new(),
+        orientations: Vec::new(),
         warnings: Vec::new(),
     };
     while let Some((index, raw)) = lines.next() {
@@ -245,6 +281,8 @@ pub fn parse_session(text: &str, origin: &str) -> Result<Session, SessionError> 
         }
         match ron::from_str::<SessionRecord>(line) {
             Ok(SessionRecord::Truth(truth)) => session.truth.push(truth),
+            Ok(SessionRecord::Mocap(frame)) => session.mocap.push(frame),
+            Ok(SessionRecord::Orientation(o)) => session.orientations.push(o),
             Ok(record) => session.events.extend(record.into_event()),
             Err(e) => {
                 // The last line has no newline after it when a recording was cut off.

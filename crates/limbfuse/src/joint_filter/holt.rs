@@ -14,8 +14,10 @@
 //! ```
 //!
 //! The SDK counts frames; this port counts time. With `k = Δt / frame_period_s` frames elapsed, the
-//! trend is extrapolated over `k` frames and divided by `k` when updated, so at a steady 30 Hz it is
-//! the SDK's filter exactly, and a dropped frame does not double the trend. A gap of more than
+//! trend is extrapolated over `k` frames and divided by `k` when updated, and the smoothing and
+//! correction compound over the `k` frames (`S^k`, `1 − (1 − C)^k`), so at a steady 30 Hz it is
+//! the SDK's filter exactly, a dropped frame does not double the trend, and a camera at 15 Hz is
+//! smoothed over the same time as one at 30 Hz. A gap of more than
 //! [`HoltFilter::MAX_GAP_FRAMES`] frames restarts the filter: the trend is stale by then.
 
 use glam::Vec3;
@@ -173,9 +175,9 @@ impl HoltFilter {
         let (level, trend, frames) = match previous {
             None => (raw, Vec3::ZERO, 1),
             Some((prev, k)) if prev.frames == 1 => {
+                let correction = 1.0 - (1.0 - c.correction).powf(k);
                 let level = (raw + prev.raw) * 0.5;
-                let trend =
-                    (level - prev.level) / k * c.correction + prev.trend * (1.0 - c.correction);
+                let trend = (level - prev.level) / k * correction + prev.trend * (1.0 - correction);
                 (level, trend, 2)
             }
             Some((prev, k)) => {

@@ -129,7 +129,7 @@ impl AxisRemap {
 }
 
 /// How to read one serial stream.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct StreamConfig {
     /// Device id of the first (or only) IMU on the stream; the firmware's `id` field adds to it.
@@ -142,16 +142,6 @@ pub struct StreamConfig {
     pub remap: AxisRemap,
 }
 
-impl Default for StreamConfig {
-    fn default() -> Self {
-        StreamConfig {
-            device_id: 0,
-            units: Units::default(),
-            csv_layout: CsvLayout::default(),
-            remap: AxisRemap::default(),
-        }
-    }
-}
 
 /// One sample read from a line, in SI units and the limbfuse sensor frame.
 #[derive(Debug, Clone, Copy, PartialEq)]

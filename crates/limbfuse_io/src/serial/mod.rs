@@ -1,7 +1,7 @@
 //! Serial IMUs: an Arduino (or any board) streaming text lines over USB serial.
 //!
 //! [`run_serial_imu`] reads one port on the calling thread until told to stop: it parses each line
-//! ([`line`]), turns device timestamps into session time ([`DeviceClock`]), and hands samples to
+//! ([`line`](mod@line)), turns device timestamps into session time ([`DeviceClock`]), and hands samples to
 //! a callback. The faults a user meets are handled where they happen:
 //!
 //! - a port that does not exist or is busy when first opened: an error naming it;

@@ -1,0 +1,549 @@
+//! `limbfuse record`, `replay`, `send` and `eval session`: session files made, played and measured.
+
+use std::io::Write as _;
+use std::net::UdpSocket;
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use limbfuse::fusion::{FusionMethod, LimbTracker};
+use limbfuse::glam::Vec3;
+use limbfuse::{ImuPlacement, LimbFuseConfig, SensorEvent, Side};
+use limbfuse_io::serial::{SerialHandle, SerialImuConfig, run_serial_imu};
+use limbfuse_io::session::{
+    ArmTruth, Session, SessionHeader, SessionRecord, SessionWriter, TruthRecord, read_session,
+};
+use limbfuse_io::udp::{UdpCounters, UdpSkeletonReceiver, encode_skeleton};
+use limbfuse_sim::{SimConfig, simulate};
+use serde_json::json;
+
+/// Where `limbfuse record` takes its samples from.
+pub struct RecordSources {
+    /// Record the simulator with this seed instead of devices.
+    pub simulate: Option<u64>,
+    /// Serial IMU ports.
+    pub serial: Vec<String>,
+    /// Baud rate of the serial ports.
+    pub baud: u32,
+    /// UDP address to receive skeletons on.
+    pub udp: Option<String>,
+}
+
+fn truth_record(t: &limbfuse_sim::TruthFrame) -> TruthRecord {
+    let arm = |a: &limbfuse_sim::body::ArmTruth| ArmTruth {
+        shoulder: a.shoulder.to_array(),
+        elbow: a.elbow.to_array(),
+        wrist: a.wrist.to_array(),
+        hand: a.hand.to_array(),
+    };
+    TruthRecord {
+        timestamp: t.timestamp,
+        sequence: t.sequence.map(|s| s as u32),
+        arms: [arm(&t.arms[0]), arm(&t.arms[1])],
+    }
+}
+
+/// `limbfuse record`.
+pub fn record(sources: RecordSources, seconds: Option<f64>, out: &Path) -> Result<String, String> {
+    if let Some(s) = seconds
+        && !(s > 0.0)
+    {
+        return Err(format!("--seconds must be positive, got {s}"));
+    }
+    if let Some(seed) = sources.simulate {
+        return record_simulation(seed, seconds, out);
+    }
+    if sources.serial.is_empty() && sources.udp.is_none() {
+        return Err(
+            "nothing to record: give --imu-serial PATH, --skeleton-udp ADDR or --simulate".into(),
+        );
+    }
+    record_devices(sources, seconds, out)
+}
+
+fn record_simulation(seed: u64, seconds: Option<f64>, out: &Path) -> Result<String, String> {
+    let session = simulate(&SimConfig {
+        seed,
+        ..SimConfig::default()
+    });
+    let mut header = SessionHeader::new(
+        format!("simulator seed {seed}"),
+        session.placements.clone(),
+        LimbFuseConfig::default(),
+    );
+    header.has_truth = true;
+    let mut writer = SessionWriter::create(out, &header).map_err(|e| e.to_string())?;
+    let end = seconds.unwrap_or(f64::INFINITY);
+    let mut truth = session.truth.iter();
+    for event in session.events.iter().take_while(|e| e.timestamp() <= end) {
+        writer
+            .write(&SessionRecord::from_event(event))
+            .map_err(|e| e.to_string())?;
+        if matches!(event, SensorEvent::Skeleton(_))
+            && let Some(t) = truth.next()
+        {
+            writer
+                .write(&SessionRecord::Truth(truth_record(t)))
+                .map_err(|e| e.to_string())?;
+        }
+    }
+    Ok(format!(
+        "{}: {} records from simulator seed {seed}",
+        out.display(),
+        writer.records()
+    ))
+}
+
+fn record_devices(
+    sources: RecordSources,
+    seconds: Option<f64>,
+    out: &Path,
+) -> Result<String, String> {
+    // Port i carries two sensors: ids 2i (upper arm) and 2i + 1 (forearm), left arm first.
+    let placements = ImuPlacement::both_arms();
+    let mut header = SessionHeader::new(describe(&sources), placements, LimbFuseConfig::default());
+    header.notes =
+        "port 1: left upper arm (sensor 0) and forearm (sensor 1); port 2: right arm".into();
+    let mut writer = SessionWriter::create(out, &header).map_err(|e| e.to_string())?;
+
+    let epoch = Instant::now();
+    let (tx, rx) = mpsc::sync_channel::<SensorEvent>(8192);
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut threads = Vec::new();
+    let mut serial_handles = Vec::new();
+    for (i, path) in sources.serial.iter().enumerate() {
+        let mut config = SerialImuConfig::new(path.clone());
+        config.baud = sources.baud;
+        config.stream.device_id = 2 * i as u32;
+        let handle = SerialHandle {
+            stop: stop.clone(),
+            ..SerialHandle::default()
+        };
+        serial_handles.push((path.clone(), handle.clone()));
+        let tx = tx.clone();
+        let (ready_tx, ready_rx) = mpsc::channel();
+        threads.push(std::thread::spawn(move || {
+            let mut first = Some(ready_tx);
+            let result = run_serial_imu(
+                &config,
+                epoch,
+                &handle.counters,
+                &handle.stop,
+                |e| tx.send(e).is_ok(),
+                |_| {
+                    if let Some(ready) = first.take() {
+                        let _ = ready.send(Ok(()));
+                    }
+                },
+            );
+            if let (Err(e), Some(ready)) = (&result, first.take()) {
+                let _ = ready.send(Err(e.clone()));
+            }
+        }));
+        // A port that cannot be opened is an error now, naming it.
+        match ready_rx.recv_timeout(Duration::from_secs(5)) {
+            Ok(Err(e)) => {
+                stop.store(true, Ordering::Relaxed);
+                return Err(e);
+            }
+            Ok(Ok(())) => {}
+            Err(_) => return Err(format!("{path}: the port did not open within 5 s")),
+        }
+    }
+    let udp_counters = Arc::new(UdpCounters::default());
+    if let Some(address) = &sources.udp {
+        let receiver = UdpSkeletonReceiver::bind(address)?;
+        let (tx, stop, counters) = (tx.clone(), stop.clone(), udp_counters.clone());
+        threads.push(std::thread::spawn(move || {
+            receiver.run(epoch, &counters, &stop, |e| tx.send(e).is_ok())
+        }));
+    }
+    drop(tx);
+
+    let end = seconds.map(|s| epoch + Duration::from_secs_f64(s));
+    let mut last_line = Instant::now();
+    let mut stderr = std::io::stderr();
+    loop {
+        if end.is_some_and(|end| Instant::now() >= end) {
+            break;
+        }
+        match rx.recv_timeout(Duration::from_millis(100)) {
+            Ok(event) => writer
+                .write(&SessionRecord::from_event(&event))
+                .map_err(|e| e.to_string())?,
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+        }
+        if last_line.elapsed() > Duration::from_millis(500) {
+            last_line = Instant::now();
+            let mut status = format!(
+                "\r{:>7.1} s  records {:>8}",
+                epoch.elapsed().as_secs_f64(),
+                writer.records()
+            );
+            for (path, h) in &serial_handles {
+                let c = &h.counters;
+                status += &format!(
+                    "  {path}: {} samples, {} garbage{}",
+                    c.samples.load(Ordering::Relaxed),
+                    c.garbage.load(Ordering::Relaxed),
+                    if c.open.load(Ordering::Relaxed) {
+                        ""
+                    } else {
+                        " (lost, reopening)"
+                    }
+                );
+            }
+            if sources.udp.is_some() {
+                status += &format!(
+                    "  udp: {} frames, {} malformed",
+                    udp_counters.frames.load(Ordering::Relaxed),
+                    udp_counters.malformed.load(Ordering::Relaxed)
+                        + udp_counters.oversized.load(Ordering::Relaxed)
+                );
+            }
+            let _ = write!(stderr, "{status}");
+            let _ = stderr.flush();
+        }
+    }
+    stop.store(true, Ordering::Relaxed);
+    while let Ok(event) = rx.try_recv() {
+        writer
+            .write(&SessionRecord::from_event(&event))
+            .map_err(|e| e.to_string())?;
+    }
+    for t in threads {
+        let _ = t.join();
+    }
+    let _ = writeln!(stderr);
+    Ok(format!("{}: {} records", out.display(), writer.records()))
+}
+
+fn describe(sources: &RecordSources) -> String {
+    let mut parts: Vec<String> = sources
+        .serial
+        .iter()
+        .map(|p| format!("serial {p}"))
+        .collect();
+    if let Some(a) = &sources.udp {
+        parts.push(format!("udp {a}"));
+    }
+    parts.join(", ")
+}
+
+fn parse_method(name: &str) -> Result<FusionMethod, String> {
+    FusionMethod::from_name(name).ok_or_else(|| {
+        let names: Vec<&str> = FusionMethod::ALL.iter().map(|m| m.name()).collect();
+        format!("unknown method {name:?}; one of {}", names.join(", "))
+    })
+}
+
+/// A digest of every pose the tracker produced, to show replays are identical bit for bit.
+#[derive(Default)]
+struct PoseDigest(u64);
+
+impl PoseDigest {
+    fn add(&mut self, v: Vec3) {
+        for x in v.to_array() {
+            for byte in x.to_bits().to_le_bytes() {
+                self.0 ^= u64::from(byte);
+                self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+    }
+}
+
+/// `limbfuse replay`.
+pub fn replay(file: &Path, speed: Option<f64>, method: &str) -> Result<String, String> {
+    let method = parse_method(method)?;
+    if let Some(s) = speed
+        && !(s > 0.0)
+    {
+        return Err(format!("--speed must be positive, got {s}"));
+    }
+    let session = read_session(file).map_err(|e| e.to_string())?;
+    for warning in &session.warnings {
+        eprintln!("warning: {warning}");
+    }
+    let mut tracker = LimbTracker::new(method, &session.header.config, &session.header.devices);
+    let mut digest = PoseDigest(0xcbf2_9ce4_8422_2325);
+    let start = Instant::now();
+    let first = session.events.first().map_or(0.0, |e| e.timestamp());
+    let mut frames = 0u64;
+    for event in &session.events {
+        if let Some(speed) = speed {
+            let due = Duration::from_secs_f64(((event.timestamp() - first) / speed).max(0.0));
+            if let Some(wait) = due.checked_sub(start.elapsed()) {
+                std::thread::sleep(wait);
+            }
+        }
+        tracker.process(event);
+        if matches!(event, SensorEvent::Skeleton(_)) {
+            frames += 1;
+            for side in [Side::Left, Side::Right] {
+                if let Some(arm) = tracker.arm(side) {
+                    for p in [arm.shoulder, arm.elbow, arm.wrist, arm.hand] {
+                        digest.add(p);
+                    }
+                }
+            }
+        }
+    }
+    let wrist = |side| {
+        tracker
+            .arm(side)
+            .map(|a| format!("{:.4?}", a.wrist.to_array()))
+            .unwrap_or("-".into())
+    };
+    let r = tracker.rejections();
+    Ok(format!(
+        "{}: {} events ({frames} skeleton frames) over {:.1} s, method {}, calibrated: {}\n\
+         final wrists (camera space, m): left {}, right {}\n\
+         rejected: {} non-finite, {} out of order; pose digest {:016x}",
+        file.display(),
+        session.events.len(),
+        session.events.last().map_or(0.0, |e| e.timestamp()) - first,
+        method.name(),
+        tracker.is_calibrated(),
+        wrist(Side::Left),
+        wrist(Side::Right),
+        r.non_finite,
+        r.timestamp_not_increasing,
+        digest.0
+    ))
+}
+
+/// `limbfuse send`.
+pub fn send(file: &Path, to: &str, speed: f64) -> Result<String, String> {
+    if !(speed > 0.0) {
+        return Err(format!("--speed must be positive, got {speed}"));
+    }
+    let session = read_session(file).map_err(|e| e.to_string())?;
+    let socket = UdpSocket::bind("127.0.0.1:0")
+        .or_else(|_| UdpSocket::bind("0.0.0.0:0"))
+        .map_err(|e| format!("cannot open a UDP socket: {e}"))?;
+    socket
+        .connect(to)
+        .map_err(|e| format!("cannot send to {to}: {e}"))?;
+    let start = Instant::now();
+    let mut first = None;
+    let mut sent = 0u64;
+    for event in &session.events {
+        let SensorEvent::Skeleton(frame) = event else {
+            continue;
+        };
+        let t0 = *first.get_or_insert(frame.timestamp);
+        let due = Duration::from_secs_f64(((frame.timestamp - t0) / speed).max(0.0));
+        if let Some(wait) = due.checked_sub(start.elapsed()) {
+            std::thread::sleep(wait);
+        }
+        // A receiver not (yet) listening is not an error for a stream.
+        let _ = socket.send(&encode_skeleton(frame, None));
+        sent += 1;
+    }
+    Ok(format!("sent {sent} skeleton frames to {to}"))
+}
+
+#[derive(Default)]
+struct JointStats {
+    sum: f64,
+    sum_sq: f64,
+    n: u64,
+}
+
+impl JointStats {
+    fn add(&mut self, v: f64) {
+        self.sum += v;
+        self.sum_sq += v * v;
+        self.n += 1;
+    }
+    fn mean(&self) -> f64 {
+        if self.n == 0 {
+            f64::NAN
+        } else {
+            self.sum / self.n as f64
+        }
+    }
+    fn std(&self) -> f64 {
+        if self.n < 2 {
+            return f64::NAN;
+        }
+        let m = self.mean();
+        ((self.sum_sq / self.n as f64 - m * m).max(0.0) * self.n as f64 / (self.n - 1) as f64)
+            .sqrt()
+    }
+}
+
+/// Per-session consistency and accuracy figures for one method.
+pub struct SessionFigures {
+    upper_arm: JointStats,
+    forearm: JointStats,
+    elbow_jitter: JointStats,
+    wrist_jitter: JointStats,
+    elbow_error: JointStats,
+    wrist_error: JointStats,
+    frames: u64,
+}
+
+/// Runs `method` over `session` and measures it, on every skeleton frame after calibration.
+pub fn measure(session: &Session, method: FusionMethod) -> SessionFigures {
+    let mut tracker = LimbTracker::new(method, &session.header.config, &session.header.devices);
+    let mut f = SessionFigures {
+        upper_arm: JointStats::default(),
+        forearm: JointStats::default(),
+        elbow_jitter: JointStats::default(),
+        wrist_jitter: JointStats::default(),
+        elbow_error: JointStats::default(),
+        wrist_error: JointStats::default(),
+        frames: 0,
+    };
+    let mut previous: [Option<(Vec3, Vec3)>; 2] = [None, None];
+    let mut truth = session.truth.iter().peekable();
+    let start = session.events.first().map_or(0.0, |e| e.timestamp());
+    // Simulated sessions are scored as `eval paper` scores them, after the T-pose; real recordings
+    // (often a few seconds long, with no T-pose) on every frame.
+    let skip = if session.header.has_truth {
+        session.header.config.fusion.calibration_s + 0.5
+    } else {
+        0.0
+    };
+    for event in &session.events {
+        tracker.process(event);
+        let SensorEvent::Skeleton(frame) = event else {
+            continue;
+        };
+        while truth.peek().is_some_and(|t| t.timestamp < frame.timestamp) {
+            truth.next();
+        }
+        let here = truth
+            .peek()
+            .filter(|t| t.timestamp == frame.timestamp)
+            .copied();
+        if frame.timestamp - start < skip {
+            continue;
+        }
+        f.frames += 1;
+        for side in [Side::Left, Side::Right] {
+            let Some(arm) = tracker.arm(side) else {
+                continue;
+            };
+            f.upper_arm.add(f64::from(arm.shoulder.distance(arm.elbow)));
+            f.forearm.add(f64::from(arm.elbow.distance(arm.wrist)));
+            if let Some((e, w)) = previous[side as usize] {
+                f.elbow_jitter.add(f64::from(arm.elbow.distance(e)));
+                f.wrist_jitter.add(f64::from(arm.wrist.distance(w)));
+            }
+            previous[side as usize] = Some((arm.elbow, arm.wrist));
+            if let Some(t) = here.filter(|t| t.sequence.is_some()) {
+                let truth_arm = &t.arms[side as usize];
+                let d = |p: Vec3, q: [f64; 3]| {
+                    p.as_dvec3().distance(limbfuse::glam::DVec3::from_array(q))
+                };
+                f.elbow_error.add(d(arm.elbow, truth_arm.elbow));
+                f.wrist_error.add(d(arm.wrist, truth_arm.wrist));
+            }
+        }
+    }
+    f
+}
+
+/// `limbfuse eval session`.
+pub fn eval_session(file: &Path, method: Option<&str>, json: bool) -> Result<String, String> {
+    let session = read_session(file).map_err(|e| e.to_string())?;
+    for warning in &session.warnings {
+        eprintln!("warning: {warning}");
+    }
+    let methods: Vec<FusionMethod> = match method {
+        Some(name) => vec![parse_method(name)?],
+        None => FusionMethod::ALL.to_vec(),
+    };
+    let results: Vec<(FusionMethod, SessionFigures)> =
+        methods.iter().map(|&m| (m, measure(&session, m))).collect();
+    let number = |v: f64| {
+        if v.is_finite() {
+            json!(v)
+        } else {
+            serde_json::Value::Null
+        }
+    };
+    if json {
+        let methods: Vec<serde_json::Value> = results
+            .iter()
+            .map(|(m, f)| {
+                json!({
+                    "name": m.name(),
+                    "frames": f.frames,
+                    "upper_arm_length": {"mean_m": number(f.upper_arm.mean()), "std_m": number(f.upper_arm.std())},
+                    "forearm_length": {"mean_m": number(f.forearm.mean()), "std_m": number(f.forearm.std())},
+                    "elbow_jitter_m": number(f.elbow_jitter.mean()),
+                    "wrist_jitter_m": number(f.wrist_jitter.mean()),
+                    "elbow_error_m": number(f.elbow_error.mean()),
+                    "wrist_error_m": number(f.wrist_error.mean()),
+                })
+            })
+            .collect();
+        return Ok(json!({"session": file.display().to_string(), "source": session.header.source, "has_truth": session.header.has_truth, "methods": methods}).to_string());
+    }
+    let mut out = format!(
+        "{}: {} ({} events{})\n\n{:<18} {:>12} {:>12} {:>12} {:>12}",
+        file.display(),
+        session.header.source,
+        session.events.len(),
+        if session.header.has_truth {
+            ", with truth"
+        } else {
+            ""
+        },
+        "method",
+        "upper arm sd",
+        "forearm sd",
+        "elbow jitter",
+        "wrist jitter"
+    );
+    if session.header.has_truth {
+        out += &format!(" {:>12} {:>12}", "elbow error", "wrist error");
+    }
+    out += "\n";
+    for (m, f) in &results {
+        out += &format!(
+            "{:<18} {:>12.4} {:>12.4} {:>12.4} {:>12.4}",
+            m.name(),
+            f.upper_arm.std(),
+            f.forearm.std(),
+            f.elbow_jitter.mean(),
+            f.wrist_jitter.mean()
+        );
+        if session.header.has_truth {
+            out += &format!(
+                " {:>12.4} {:>12.4}",
+                f.elbow_error.mean(),
+                f.wrist_error.mean()
+            );
+        }
+        out += "\n";
+    }
+    out += "\nMetres. Bone-length standard deviation over frames (both arms; a rigid arm has 0), mean \
+            frame-to-frame movement of elbow and wrist (jitter and motion together), and, where the file \
+            carries truth, mean distance from the true joint in the protocol's sequences (the T-pose \
+            calibration left out, as `eval paper` does).";
+    Ok(out)
+}
+
+/// Writes an imported recording as a session file.
+pub fn write_imported(
+    imported: &limbfuse_io::import::Imported,
+    out: &Path,
+) -> Result<String, String> {
+    let mut writer = SessionWriter::create(out, &imported.header).map_err(|e| e.to_string())?;
+    for record in &imported.records {
+        writer.write(record).map_err(|e| e.to_string())?;
+    }
+    Ok(format!(
+        "{}: {} records from {}",
+        out.display(),
+        writer.records(),
+        imported.header.source
+    ))
+}

@@ -1,0 +1,243 @@
+//! Session commands on real files, a real pseudo-terminal and a real UDP socket.
+
+use std::io::Write;
+use std::net::UdpSocket;
+use std::path::PathBuf;
+use std::process::{Command, Output, Stdio};
+use std::time::Duration;
+
+fn limbfuse(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_limbfuse"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("limbfuse-cli-sessions-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn ok(out: &Output) -> String {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout.clone()).unwrap()
+}
+
+fn json(out: &Output) -> serde_json::Value {
+    serde_json::from_str(&ok(out)).unwrap()
+}
+
+#[test]
+fn a_recorded_simulation_replays_bit_for_bit_and_scores_as_eval_paper() {
+    let file = scratch("sim.session");
+    let f = file.to_str().unwrap();
+    ok(&limbfuse(&[
+        "record",
+        "--simulate",
+        "--seed",
+        "2",
+        "--out",
+        f,
+    ]));
+    let digest = |out: String| {
+        out.lines()
+            .last()
+            .unwrap()
+            .rsplit(' ')
+            .next()
+            .unwrap()
+            .to_string()
+    };
+    let first = digest(ok(&limbfuse(&["replay", f])));
+    assert_eq!(
+        first,
+        digest(ok(&limbfuse(&["replay", f, "--as-fast-as-possible"])))
+    );
+
+    let session = json(&limbfuse(&["eval", "session", f, "--json"]));
+    let paper = json(&limbfuse(&["eval", "paper", "--seed", "2", "--json"]));
+    for (s, p) in session["methods"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(paper["methods"].as_array().unwrap())
+    {
+        assert_eq!(s["name"], p["name"]);
+        for joint in ["elbow", "wrist"] {
+            let a = s[format!("{joint}_error_m")].as_f64().unwrap();
+            let b = p[joint]["mean_m"].as_f64().unwrap();
+            assert!((a - b).abs() < 1e-9, "{} {joint}: {a} vs {b}", s["name"]);
+        }
+    }
+
+    // Cut mid-line: every complete record still loads, the cut one is reported.
+    let bytes = std::fs::read(&file).unwrap();
+    let cut = scratch("cut.session");
+    std::fs::write(&cut, &bytes[..bytes.len() - 123]).unwrap();
+    let out = limbfuse(&["replay", cut.to_str().unwrap()]);
+    ok(&out);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cut off"));
+}
+
+#[test]
+fn the_shipped_keraal_session_replays() {
+    let file = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../assets/sessions/keraal_ctk_g3_p1t1.session"
+    );
+    let text = ok(&limbfuse(&["replay", file, "--method", "kinect_corrected"]));
+    assert!(text.contains("197 events (197 skeleton frames)"), "{text}");
+    let v = json(&limbfuse(&[
+        "eval",
+        "session",
+        file,
+        "--method",
+        "kinect_raw",
+        "--json",
+    ]));
+    let sd = v["methods"][0]["forearm_length"]["std_m"].as_f64().unwrap();
+    assert!(sd > 0.001 && sd < 0.1, "{sd}");
+}
+
+#[test]
+fn bad_inputs_fail_clearly() {
+    let out = limbfuse(&["replay", "/no/such.session"]);
+    assert!(
+        !out.status.success() && String::from_utf8_lossy(&out.stderr).contains("/no/such.session")
+    );
+    let newer = scratch("newer.session");
+    std::fs::write(&newer, "(format:\"limbfuse-session\",version:7)\n").unwrap();
+    let out = limbfuse(&["eval", "session", newer.to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("version 7 is newer"));
+    let out = limbfuse(&["replay", newer.to_str().unwrap(), "--method", "magic"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown method"));
+    let out = limbfuse(&[
+        "import",
+        "utd-mhad",
+        "--skeleton",
+        "/no/sk.csv",
+        "--inertial",
+        "/no/in.csv",
+        "--out",
+        "/tmp/x",
+    ]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/no/sk.csv"));
+    let out = limbfuse(&[
+        "record",
+        "--imu-serial",
+        "/dev/ttyLIMBFUSE-NOPE",
+        "--seconds",
+        "1",
+        "--out",
+        scratch("x").to_str().unwrap(),
+    ]);
+    assert!(
+        !out.status.success()
+            && String::from_utf8_lossy(&out.stderr).contains("/dev/ttyLIMBFUSE-NOPE")
+    );
+    let out = limbfuse(&[
+        "record",
+        "--skeleton-udp",
+        "nonsense",
+        "--seconds",
+        "1",
+        "--out",
+        scratch("y").to_str().unwrap(),
+    ]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("nonsense"));
+}
+
+#[cfg(unix)]
+#[test]
+fn record_reads_a_serial_imu_and_a_udp_stream() {
+    use serialport::{SerialPort, TTYPort};
+    let (mut device, slave) = TTYPort::pair().unwrap();
+    let port = slave.name().unwrap();
+    drop(slave);
+    let probe = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let address = probe.local_addr().unwrap().to_string();
+    drop(probe);
+    let file = scratch("devices.session");
+    let child = Command::new(env!("CARGO_BIN_EXE_limbfuse"))
+        .args([
+            "record",
+            "--imu-serial",
+            &port,
+            "--skeleton-udp",
+            &address,
+            "--seconds",
+            "2",
+            "--out",
+            file.to_str().unwrap(),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    // The device: header, samples, a garbage line. The bridge: two skeleton frames.
+    device
+        .write_all(b"# limbfuse-mpu6050 v1 accel_range_g=2 gyro_range_dps=250 rate_hz=200\n")
+        .unwrap();
+    for i in 0..50u64 {
+        writeln!(device, "{},1,0,0,16384,0,0,0,0", i * 5000).unwrap();
+    }
+    device.write_all(b"junk\n").unwrap();
+    let sender = UdpSocket::bind("127.0.0.1:0").unwrap();
+    for i in 0..2 {
+        let frame = limbfuse::SkeletonFrame::empty(i as f64 / 30.0, 1);
+        sender
+            .send_to(&limbfuse_io::udp::encode_skeleton(&frame, None), &address)
+            .unwrap();
+    }
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let session = limbfuse_io::session::read_session(&file).unwrap();
+    let imu = session
+        .events
+        .iter()
+        .filter(|e| matches!(e, limbfuse::SensorEvent::Imu(_)))
+        .count();
+    let frames = session.events.len() - imu;
+    assert_eq!((imu, frames), (50, 2));
+    assert!(
+        session
+            .events
+            .iter()
+            .any(|e| matches!(e, limbfuse::SensorEvent::Imu(s) if s.device_id == 1))
+    );
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("1 garbage"),
+        "the live line shows the counters"
+    );
+}
+
+#[test]
+fn send_streams_a_session_over_udp() {
+    let receiver = UdpSocket::bind("127.0.0.1:0").unwrap();
+    receiver
+        .set_read_timeout(Some(Duration::from_secs(5)))
+        .unwrap();
+    let address = receiver.local_addr().unwrap().to_string();
+    let file = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../assets/sessions/keraal_ctk_g3_p1t1.session"
+    );
+    let text = ok(&limbfuse(&[
+        "send", file, "--to", &address, "--speed", "50",
+    ]));
+    assert!(text.contains("sent 197 skeleton frames"));
+    let mut buffer = [0u8; 2048];
+    let (n, _) = receiver.recv_from(&mut buffer).unwrap();
+    let datagram = limbfuse_io::udp::decode_skeleton(&buffer[..n]).unwrap();
+    assert_eq!(datagram.frame.timestamp, 0.0);
+}
