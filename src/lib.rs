@@ -86,6 +86,8 @@ use bevy::ecs::schedule::ScheduleLabel;
 use limbfuse::LimbFuseConfig;
 
 pub use limbfuse as core;
+/// Devices, session files and config files (`limbfuse_io`), for configuring sources.
+pub use limbfuse_io as io;
 
 pub use alert::TrackingAlert;
 pub use config_asset::{LimbFuseConfigAsset, LimbFuseConfigAssetPlugin};

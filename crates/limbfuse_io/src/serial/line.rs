@@ -142,7 +142,6 @@ pub struct StreamConfig {
     pub remap: AxisRemap,
 }
 
-
 /// One sample read from a line, in SI units and the limbfuse sensor frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LineSample {
