@@ -411,7 +411,13 @@ pub fn serial_imu(config: limbfuse_io::serial::SerialImuConfig) -> ThreadSource 
 /// The address cannot be parsed or bound; the message names it.
 pub fn udp_skeletons(address: &str) -> Result<ThreadSource, String> {
     let receiver = limbfuse_io::udp::UdpSkeletonReceiver::bind(address)?;
-    let name = format!("udp {address}");
+    // The bound address, so a port of 0 shows the one the system chose.
+    let name = format!(
+        "udp {}",
+        receiver
+            .local_addr()
+            .map_or(address.to_string(), |a| a.to_string())
+    );
     Ok(ThreadSource::new(name, 1024, move |sender, epoch| {
         sender.set_state(SourceState::Running);
         let counters = limbfuse_io::udp::UdpCounters::default();

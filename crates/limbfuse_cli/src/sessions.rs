@@ -164,6 +164,7 @@ fn record_devices(
 
     let end = seconds.map(|s| epoch + Duration::from_secs_f64(s));
     let mut last_line = Instant::now();
+    let mut last_counts: Vec<u64> = vec![0; serial_handles.len() + 1];
     let mut stderr = std::io::stderr();
     loop {
         if end.is_some_and(|end| Instant::now() >= end) {
