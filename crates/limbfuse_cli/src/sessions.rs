@@ -177,32 +177,40 @@ fn record_devices(
             Err(mpsc::RecvTimeoutError::Timeout) => {}
             Err(mpsc::RecvTimeoutError::Disconnected) => break,
         }
-        if last_line.elapsed() > Duration::from_millis(500) {
+        let since = last_line.elapsed();
+        if since > Duration::from_millis(500) {
             last_line = Instant::now();
+            let mut rate = |i: usize, count: u64| {
+                let r = (count - last_counts[i]) as f64 / since.as_secs_f64();
+                last_counts[i] = count;
+                r
+            };
             let mut status = format!(
                 "\r{:>7.1} s  records {:>8}",
                 epoch.elapsed().as_secs_f64(),
                 writer.records()
             );
-            for (path, h) in &serial_handles {
+            for (i, (path, h)) in serial_handles.iter().enumerate() {
                 let c = &h.counters;
+                let samples = c.samples.load(Ordering::Relaxed);
+                let lost = if c.open.load(Ordering::Relaxed) {
+                    ""
+                } else {
+                    " (lost, reopening)"
+                };
                 status += &format!(
-                    "  {path}: {} samples, {} garbage{}",
-                    c.samples.load(Ordering::Relaxed),
+                    "  {path}: {:.0} Hz, {samples} samples, {} garbage{lost}",
+                    rate(i, samples),
                     c.garbage.load(Ordering::Relaxed),
-                    if c.open.load(Ordering::Relaxed) {
-                        ""
-                    } else {
-                        " (lost, reopening)"
-                    }
                 );
             }
             if sources.udp.is_some() {
+                let frames = udp_counters.frames.load(Ordering::Relaxed);
+                let bad = udp_counters.malformed.load(Ordering::Relaxed)
+                    + udp_counters.oversized.load(Ordering::Relaxed);
                 status += &format!(
-                    "  udp: {} frames, {} malformed",
-                    udp_counters.frames.load(Ordering::Relaxed),
-                    udp_counters.malformed.load(Ordering::Relaxed)
-                        + udp_counters.oversized.load(Ordering::Relaxed)
+                    "  udp: {:.0} Hz, {frames} frames, {bad} malformed",
+                    rate(serial_handles.len(), frames)
                 );
             }
             let _ = write!(stderr, "{status}");
