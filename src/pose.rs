@@ -4,18 +4,7 @@ use bevy::math::{Quat, Vec3};
 use bevy::prelude::Resource;
 use limbfuse::Side;
 
-/// Which sensors a joint's position rests on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Provenance {
-    /// The depth camera alone.
-    Kinect,
-    /// The IMUs alone (the camera is unreliable or lost).
-    Imu,
-    /// Both.
-    Both,
-    /// Neither has spoken for a while: the last estimate, held.
-    Predicted,
-}
+pub use limbfuse::fusion::Provenance;
 
 /// One joint in the world.
 #[derive(Debug, Clone, Copy, PartialEq)]

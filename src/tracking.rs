@@ -4,7 +4,7 @@ use std::collections::{BTreeMap, VecDeque};
 use std::sync::Mutex;
 
 use bevy::prelude::*;
-use limbfuse::fusion::{ArmPose, FusionMethod, LimbTracker, PoseSource};
+use limbfuse::fusion::{ArmPose, FusionMethod, LimbTracker, STALE_S};
 use limbfuse::input::InputGuard;
 use limbfuse::{
     ImuPlacement, JointId, LimbFuseConfig, SensorEvent, Side, SkeletonFrame, TrackingState,
@@ -39,8 +39,6 @@ pub struct SampleQueue(pub Vec<SensorEvent>);
 /// How long without a sample before an alert says a device is lost, s.
 const KINECT_LOST_S: f64 = 0.5;
 const IMU_LOST_S: f64 = 0.25;
-/// A pose older than this (session time) is reported as `Predicted`.
-const STALE_S: f64 = 0.25;
 
 #[derive(Debug)]
 struct BodyTracker {
@@ -387,16 +385,7 @@ fn limb_pose(
     now: f64,
     fresh: bool,
 ) -> LimbPose {
-    let stale = now - arm.timestamp > STALE_S;
-    let (provenance, confidence) = match (stale, arm.source) {
-        (true, _) => (Provenance::Predicted, 0.3),
-        (false, PoseSource::Kinect) => {
-            (Provenance::Kinect, if kinect_reliable { 0.8 } else { 0.4 })
-        }
-        (false, PoseSource::Imu) => (Provenance::Imu, 0.6),
-        (false, PoseSource::Fused) if kinect_reliable => (Provenance::Both, 0.95),
-        (false, PoseSource::Fused) => (Provenance::Imu, 0.7),
-    };
+    let (provenance, confidence) = arm.provenance(kinect_reliable, now);
     let joint = |p| JointPose {
         position: sensor.point(p),
         confidence,

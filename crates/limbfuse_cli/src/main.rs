@@ -7,7 +7,7 @@
 //! limbfuse eval sweep [--seed N] [--imu-rate HZ] [--json] [--plot FILE.png|.svg]
 //! limbfuse eval session FILE [--method NAME] [--json]
 //! limbfuse record (--simulate [--seed N] | --imu-serial PATH[,PATH…] [--baud N] [--skeleton-udp ADDR]) [--seconds S] --out FILE
-//! limbfuse replay FILE [--speed X | --as-fast-as-possible] [--method NAME]
+//! limbfuse replay FILE [--speed X | --as-fast-as-possible] [--method NAME] [--export OUT.csv|OUT.bvh] [--rate HZ]
 //! limbfuse send FILE [--to ADDR] [--speed X]
 //! limbfuse import utd-mhad --skeleton FILE --inertial FILE --out FILE
 //! limbfuse import keraal --kinect FILE [--vicon FILE] --out FILE
@@ -87,6 +87,12 @@ enum Command {
         /// The fusion method.
         #[arg(long, default_value = "limbfuse")]
         method: String,
+        /// Write the fused pose to this file: `.csv` (every Kinect frame, or at `--rate`) or `.bvh`.
+        #[arg(long)]
+        export: Option<PathBuf>,
+        /// Export at this rate, Hz, instead of at every Kinect frame (BVH: default 30).
+        #[arg(long)]
+        rate: Option<f64>,
     },
     /// Turn a public dataset's recording into a session file.
     #[command(subcommand)]
@@ -296,7 +302,9 @@ fn main() -> ExitCode {
             speed,
             as_fast_as_possible: _,
             method,
-        } => sessions::replay(&file, speed, &method),
+            export,
+            rate,
+        } => sessions::replay(&file, speed, &method, export.as_deref(), rate),
         Command::Send { file, to, speed } => sessions::send(&file, &to, speed),
         Command::Import(command) => {
             let (imported, out) = match command {

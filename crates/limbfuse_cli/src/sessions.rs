@@ -265,7 +265,22 @@ impl PoseDigest {
 }
 
 /// `limbfuse replay`.
-pub fn replay(file: &Path, speed: Option<f64>, method: &str) -> Result<String, String> {
+pub fn replay(
+    file: &Path,
+    speed: Option<f64>,
+    method: &str,
+    export: Option<&Path>,
+    rate: Option<f64>,
+) -> Result<String, String> {
+    if let Some(r) = rate
+        && !(r > 0.0 && r <= 10_000.0)
+    {
+        return Err(format!("--rate must be between 0 and 10000 Hz, got {r}"));
+    }
+    let mut exporter = match export {
+        None => None,
+        Some(path) => Some(Exporter::new(path, rate)?),
+    };
     let method = parse_method(method)?;
     if let Some(s) = speed
         && !(s > 0.0)
@@ -288,8 +303,14 @@ pub fn replay(file: &Path, speed: Option<f64>, method: &str) -> Result<String, S
                 std::thread::sleep(wait);
             }
         }
+        if let (Some(ex), Some(rate)) = (exporter.as_mut(), rate) {
+            ex.rows_until(event.timestamp(), first, rate, &tracker)?;
+        }
         tracker.process(event);
         if matches!(event, SensorEvent::Skeleton(_)) {
+            if let (Some(ex), None) = (exporter.as_mut(), rate) {
+                ex.row(event.timestamp(), &tracker)?;
+            }
             frames += 1;
             for side in [Side::Left, Side::Right] {
                 if let Some(arm) = tracker.arm(side) {
@@ -300,6 +321,10 @@ pub fn replay(file: &Path, speed: Option<f64>, method: &str) -> Result<String, S
             }
         }
     }
+    let exported = match exporter {
+        Some(ex) => format!("\n{}", ex.finish()?),
+        None => String::new(),
+    };
     let wrist = |side| {
         tracker
             .arm(side)
@@ -310,7 +335,7 @@ pub fn replay(file: &Path, speed: Option<f64>, method: &str) -> Result<String, S
     Ok(format!(
         "{}: {} events ({frames} skeleton frames) over {:.1} s, method {}, calibrated: {}\n\
          final wrists (camera space, m): left {}, right {}\n\
-         rejected: {} non-finite, {} out of order; pose digest {:016x}",
+         rejected: {} non-finite, {} out of order; pose digest {:016x}{exported}",
         file.display(),
         session.events.len(),
         session.events.last().map_or(0.0, |e| e.timestamp()) - first,
@@ -555,4 +580,128 @@ pub fn write_imported(
         writer.records(),
         imported.header.source
     ))
+}
+
+/// Where `replay --export` writes, by the file's extension.
+enum Exporter {
+    Csv(limbfuse_io::export::CsvExporter, String),
+    Bvh {
+        path: std::path::PathBuf,
+        frame_time_s: f64,
+        frames: Vec<(limbfuse::fusion::ArmPose, limbfuse::fusion::ArmPose)>,
+    },
+}
+
+impl Exporter {
+    fn new(path: &Path, rate: Option<f64>) -> Result<Exporter, String> {
+        match path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .as_deref()
+        {
+            Some("csv") => {
+                let csv =
+                    limbfuse_io::export::CsvExporter::create(path).map_err(|e| e.to_string())?;
+                Ok(Exporter::Csv(csv, path.display().to_string()))
+            }
+            Some("bvh") => {
+                // Fail now, not after the replay, if the file cannot be written.
+                std::fs::write(path, b"")
+                    .map_err(|e| format!("{}: cannot write the file: {e}", path.display()))?;
+                Ok(Exporter::Bvh {
+                    path: path.to_path_buf(),
+                    frame_time_s: 1.0 / rate.unwrap_or(30.0),
+                    frames: Vec::new(),
+                })
+            }
+            _ => Err(format!(
+                "{}: the export's file name must end in .csv or .bvh",
+                path.display()
+            )),
+        }
+    }
+
+    fn row(&mut self, t: f64, tracker: &LimbTracker) -> Result<(), String> {
+        let (left, right) = (tracker.arm(Side::Left), tracker.arm(Side::Right));
+        match self {
+            Exporter::Csv(csv, _) => {
+                if left.is_none() && right.is_none() {
+                    return Ok(());
+                }
+                let row = limbfuse_io::export::PoseRow {
+                    t,
+                    body: 1,
+                    arms: [left, right],
+                    kinect_reliable: tracker.facing().is_reliable(),
+                };
+                csv.write(&row).map_err(|e| e.to_string())
+            }
+            Exporter::Bvh { frames, .. } => {
+                if let (Some(l), Some(r)) = (left, right) {
+                    frames.push((*l, *r));
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// Rows at `first + k / rate` for every such time before `until`.
+    fn rows_until(
+        &mut self,
+        until: f64,
+        first: f64,
+        rate: f64,
+        tracker: &LimbTracker,
+    ) -> Result<(), String> {
+        loop {
+            let done = match self {
+                Exporter::Csv(csv, _) => csv.rows(),
+                Exporter::Bvh { frames, .. } => frames.len() as u64,
+            };
+            let t = first + done as f64 / rate;
+            if t >= until || tracker.arm(Side::Left).is_none() && tracker.arm(Side::Right).is_none()
+            {
+                return Ok(());
+            }
+            let before = done;
+            self.row(t, tracker)?;
+            let after = match self {
+                Exporter::Csv(csv, _) => csv.rows(),
+                Exporter::Bvh { frames, .. } => frames.len() as u64,
+            };
+            if after == before {
+                return Ok(());
+            }
+        }
+    }
+
+    fn finish(self) -> Result<String, String> {
+        match self {
+            Exporter::Csv(mut csv, path) => {
+                csv.flush().map_err(|e| e.to_string())?;
+                Ok(format!("exported {} rows to {path}", csv.rows()))
+            }
+            Exporter::Bvh {
+                path,
+                frame_time_s,
+                frames,
+            } => {
+                let Some((l, r)) = frames.first() else {
+                    return Err(format!(
+                        "{}: no frame with both arms to export",
+                        path.display()
+                    ));
+                };
+                let body = limbfuse_io::export::BvhBody::from_poses(l, r);
+                limbfuse_io::export::write_bvh(&path, &body, frame_time_s, &frames)
+                    .map_err(|e| e.to_string())?;
+                Ok(format!(
+                    "exported {} frames to {}",
+                    frames.len(),
+                    path.display()
+                ))
+            }
+        }
+    }
 }

@@ -5,6 +5,7 @@
 //!
 //! - [`config`]: read a [`limbfuse::LimbFuseConfig`] from RON, with errors that name the file, line
 //!   and field.
+//! - [`export`]: fused poses as CSV and BVH.
 //! - [`import`]: UTD-MHAD, KERAAL and BROAD recordings as session files.
 //! - [`plot`]: line charts as SVG or PNG, with no system library.
 //! - [`serial`]: serial IMUs: line dialects, device clocks, a reader that survives unplugging.
@@ -18,6 +19,7 @@
 #![warn(missing_docs)]
 
 pub mod config;
+pub mod export;
 pub mod import;
 pub mod plot;
 pub mod serial;

@@ -248,6 +248,34 @@ pub enum PoseSource {
     Fused,
 }
 
+/// Which sensors a joint's position rests on, as reported to readers of a pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Provenance {
+    /// The depth camera alone.
+    Kinect,
+    /// The IMUs alone (the camera is unreliable or lost).
+    Imu,
+    /// Both.
+    Both,
+    /// Neither has spoken for a while: the last estimate, held.
+    Predicted,
+}
+
+impl Provenance {
+    /// Lower-case name, as CSV exports write it: `"kinect"`, `"imu"`, `"both"`, `"predicted"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Provenance::Kinect => "kinect",
+            Provenance::Imu => "imu",
+            Provenance::Both => "both",
+            Provenance::Predicted => "predicted",
+        }
+    }
+}
+
+/// A pose older than this, s, is reported as [`Provenance::Predicted`].
+pub const STALE_S: f64 = 0.25;
+
 /// One arm's estimated pose, camera space.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ArmPose {
@@ -817,6 +845,23 @@ fn reflect_hidden_shoulder(frame: &mut SkeletonFrame) {
     }
 }
 
+impl ArmPose {
+    /// Where its joints come from and how far to trust them (0 to 1), at session time `now`,
+    /// given whether the camera is reliable (the facing gate).
+    pub fn provenance(&self, kinect_reliable: bool, now: f64) -> (Provenance, f32) {
+        let stale = now - self.timestamp > STALE_S;
+        match (stale, self.source) {
+            (true, _) => (Provenance::Predicted, 0.3),
+            (false, PoseSource::Kinect) => {
+                (Provenance::Kinect, if kinect_reliable { 0.8 } else { 0.4 })
+            }
+            (false, PoseSource::Imu) => (Provenance::Imu, 0.6),
+            (false, PoseSource::Fused) if kinect_reliable => (Provenance::Both, 0.95),
+            (false, PoseSource::Fused) => (Provenance::Imu, 0.7),
+        }
+    }
+}
+
 fn kinect_arm(frame: &SkeletonFrame, side: Side) -> Option<KinectArm> {
     let shoulder = frame.joint(JointId::shoulder(side));
     let elbow = frame.joint(JointId::elbow(side));
@@ -840,8 +885,16 @@ fn kinect_arm(frame: &SkeletonFrame, side: Side) -> Option<KinectArm> {
     })
 }
 
-/// A segment rotation from a bone vector alone: x along the bone, no roll (what Kinect can give).
+/// A segment rotation from a bone vector alone (what Kinect can give): x along the bone, y as
+/// close to up as the bone allows (the segment's up in T-pose); no roll information.
 fn bone_rotation(bone: Vec3) -> Quat {
-    bone.try_normalize()
-        .map_or(Quat::IDENTITY, |d| Quat::from_rotation_arc(Vec3::X, d))
+    let Some(x) = bone.try_normalize() else {
+        return Quat::IDENTITY;
+    };
+    match (Vec3::Y - x * x.dot(Vec3::Y)).try_normalize() {
+        Some(y) if x.dot(Vec3::Y).abs() < 0.99 => {
+            Quat::from_mat3(&glam::Mat3::from_cols(x, y, x.cross(y)))
+        }
+        _ => Quat::from_rotation_arc(Vec3::X, x),
+    }
 }
