@@ -59,7 +59,9 @@
 //!
 //! [`LimbFusePlugin`] is a plugin group (as avian's is): [`LimbFuseSchedulePlugin`] (the sets),
 //! [`LimbFuseTrackingPlugin`] (sources, trackers, publication) and [`LimbFuseConfigAssetPlugin`]
-//! (the RON config file). Disable or replace any with
+//! (the RON config file). Optional parts: [`record::LimbFuseCsvRecorderPlugin`] writes the pose as
+//! CSV while the app runs; `vmc::LimbFuseVmcPlugin` (feature `vmc`) sends it to VMC receivers.
+//! Disable or replace any with
 //! `LimbFusePlugin::default().build().disable::<…>()`.
 //!
 //! # Using it
@@ -72,10 +74,13 @@
 pub mod alert;
 pub mod config_asset;
 pub mod pose;
+pub mod record;
 pub mod schedule;
 pub mod source;
 pub mod status;
 pub mod tracking;
+#[cfg(feature = "vmc")]
+pub mod vmc;
 pub mod world_space;
 
 use std::sync::Mutex;

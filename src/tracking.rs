@@ -122,6 +122,13 @@ impl Plugin for LimbFuseTrackingPlugin {
     }
 }
 
+impl Trackers {
+    /// Every body's tracker, by body id.
+    pub(crate) fn bodies(&self) -> impl Iterator<Item = (u32, &LimbTracker)> {
+        self.bodies.iter().map(|(&id, b)| (id, &b.tracker))
+    }
+}
+
 fn restart_on_config_change(config: Res<ActiveConfig>, mut state: ResMut<Trackers>) {
     if config.is_changed() && !config.is_added() {
         state.bodies.clear();

@@ -1,0 +1,110 @@
+//! An optional recorder that writes the fused pose as CSV while the app runs: the format of
+//! `limbfuse replay --export` (`limbfuse_io::export`), one row per frame that brought samples, for
+//! rehab reports and research sessions.
+
+use bevy::prelude::*;
+use limbfuse::Side;
+use limbfuse_io::export::{CsvExporter, PoseRow};
+
+use crate::schedule::LimbFuseSystems;
+use crate::status::TrackingStatus;
+use crate::tracking::Trackers;
+
+/// Adds the CSV recorder. A file that cannot be created or written is logged and kept in
+/// [`CsvRecorder::error`]; tracking goes on.
+///
+/// ```no_run
+/// use bevy::prelude::*;
+/// use bevy_limbfuse::prelude::*;
+/// use bevy_limbfuse::record::LimbFuseCsvRecorderPlugin;
+///
+/// App::new()
+///     .add_plugins((DefaultPlugins, LimbFusePlugin::default()))
+///     .add_plugins(LimbFuseCsvRecorderPlugin::new("session.csv"))
+///     .run();
+/// ```
+#[derive(Debug, Clone)]
+pub struct LimbFuseCsvRecorderPlugin {
+    path: std::path::PathBuf,
+}
+
+impl LimbFuseCsvRecorderPlugin {
+    /// Records to `path`.
+    pub fn new(path: impl Into<std::path::PathBuf>) -> Self {
+        LimbFuseCsvRecorderPlugin { path: path.into() }
+    }
+}
+
+/// The recorder's file and state.
+#[derive(Resource, Debug)]
+pub struct CsvRecorder {
+    exporter: Option<CsvExporter>,
+    /// Why recording stopped or never started.
+    pub error: Option<String>,
+    last_t: f64,
+}
+
+impl CsvRecorder {
+    /// Rows written.
+    pub fn rows(&self) -> u64 {
+        self.exporter.as_ref().map_or(0, CsvExporter::rows)
+    }
+}
+
+impl Plugin for LimbFuseCsvRecorderPlugin {
+    fn build(&self, app: &mut App) {
+        let recorder = match CsvExporter::create(&self.path) {
+            Ok(exporter) => CsvRecorder {
+                exporter: Some(exporter),
+                error: None,
+                last_t: f64::NEG_INFINITY,
+            },
+            Err(e) => {
+                error!("limbfuse: not recording: {e}");
+                CsvRecorder {
+                    exporter: None,
+                    error: Some(e.to_string()),
+                    last_t: f64::NEG_INFINITY,
+                }
+            }
+        };
+        // Each schedule the stages run in would do; the sets are configured there.
+        app.insert_resource(recorder)
+            .add_systems(PreUpdate, write_rows.after(LimbFuseSystems::Publish));
+        if !app.world().contains_resource::<TrackingStatus>() {
+            warn!("limbfuse: add LimbFusePlugin before LimbFuseCsvRecorderPlugin");
+        }
+    }
+}
+
+fn write_rows(trackers: Option<Res<Trackers>>, mut recorder: ResMut<CsvRecorder>) {
+    let Some(trackers) = trackers else { return };
+    let recorder = &mut *recorder;
+    let Some(exporter) = recorder.exporter.as_mut() else {
+        return;
+    };
+    for (body_id, tracker) in trackers.bodies() {
+        let arms = [tracker.arm(Side::Left), tracker.arm(Side::Right)];
+        let t = arms
+            .iter()
+            .flatten()
+            .map(|a| a.timestamp)
+            .fold(f64::NEG_INFINITY, f64::max);
+        if t <= recorder.last_t || !t.is_finite() {
+            continue;
+        }
+        recorder.last_t = t;
+        let row = PoseRow {
+            t,
+            body: body_id,
+            arms,
+            kinect_reliable: tracker.facing().is_reliable(),
+        };
+        if let Err(e) = exporter.write(&row).and_then(|()| exporter.flush()) {
+            error!("limbfuse: recording stopped: {e}");
+            recorder.error = Some(e.to_string());
+            recorder.exporter = None;
+            return;
+        }
+    }
+}
