@@ -1,34 +1,14 @@
 //! `limbfuse replay --export`: CSV read back against truth, BVH read back by a parser written
 //! from the format's description.
 
+mod common;
+
+use common::{limbfuse, ok, scratch};
 use std::path::PathBuf;
-use std::process::{Command, Output};
 
 use limbfuse::glam::{DVec3, EulerRot, Quat};
 use limbfuse_io::session::read_session;
 use limbfuse_io::table::parse_columns;
-
-fn limbfuse(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_limbfuse"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("limbfuse-cli-export-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
-}
-
-fn ok(out: &Output) -> String {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout.clone()).unwrap()
-}
 
 fn simulated_session(seconds: &str) -> PathBuf {
     let file = scratch(&format!("sim-{seconds}.session"));

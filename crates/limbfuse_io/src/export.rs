@@ -26,22 +26,8 @@ use limbfuse::Side;
 use limbfuse::fusion::ArmPose;
 use limbfuse::glam::{EulerRot, Quat, Vec3};
 
-/// An export that could not be written.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct ExportError {
-    /// The file.
-    pub file: String,
-    /// What went wrong.
-    pub message: String,
-}
-
-impl std::fmt::Display for ExportError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}: {}", self.file, self.message)
-    }
-}
-
-impl std::error::Error for ExportError {}
+/// A file that could not be written (the crate's [`FileError`](crate::FileError)).
+pub type ExportError = crate::FileError;
 
 /// One time step of one body.
 #[derive(Debug, Clone, Copy)]

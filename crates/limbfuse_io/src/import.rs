@@ -38,6 +38,18 @@ fn read(path: &Path) -> Result<String, TableError> {
     })
 }
 
+/// A joint from a dataset without tracking states: at the origin means not seen (Kinect's way).
+fn dataset_joint(position: Vec3) -> Joint {
+    Joint {
+        position,
+        state: if position == Vec3::ZERO {
+            TrackingState::NotTracked
+        } else {
+            TrackingState::Tracked
+        },
+    }
+}
+
 fn sort(records: &mut [SessionRecord]) {
     let t = |r: &SessionRecord| match r {
         SessionRecord::Skeleton(f) => f.timestamp,
@@ -137,14 +149,7 @@ pub fn utd_mhad(skeleton: &Path, inertial: &Path) -> Result<Imported, TableError
                 sk.values[2 + 3 * k][row] as f32,
                 sk.values[3 + 3 * k][row] as f32,
             );
-            *frame.joint_mut(utd_joint(joint)) = Joint {
-                position: p,
-                state: if p == Vec3::ZERO {
-                    TrackingState::NotTracked
-                } else {
-                    TrackingState::Tracked
-                },
-            };
+            *frame.joint_mut(utd_joint(joint)) = dataset_joint(p);
         }
         records.push(SessionRecord::Skeleton(frame));
     }
@@ -262,14 +267,7 @@ pub fn keraal(kinect: &Path, vicon: Option<&Path>) -> Result<Imported, TableErro
                 row[7 * v2 + 1] as f32,
                 row[7 * v2 + 2] as f32,
             );
-            frame.joints[v1] = Joint {
-                position: p,
-                state: if p == Vec3::ZERO {
-                    TrackingState::NotTracked
-                } else {
-                    TrackingState::Tracked
-                },
-            };
+            frame.joints[v1] = dataset_joint(p);
         }
         records.push(SessionRecord::Skeleton(frame));
     }

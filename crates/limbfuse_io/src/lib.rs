@@ -26,3 +26,30 @@ pub mod serial;
 pub mod session;
 pub mod table;
 pub mod udp;
+
+/// A file that could not be written: which, and why.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FileError {
+    /// The file.
+    pub file: String,
+    /// What went wrong.
+    pub message: String,
+}
+
+impl FileError {
+    /// The error for `file`.
+    pub fn new(file: impl AsRef<std::path::Path>, message: impl Into<String>) -> FileError {
+        FileError {
+            file: file.as_ref().display().to_string(),
+            message: message.into(),
+        }
+    }
+}
+
+impl std::fmt::Display for FileError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.file, self.message)
+    }
+}
+
+impl std::error::Error for FileError {}

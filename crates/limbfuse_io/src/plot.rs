@@ -41,22 +41,8 @@ pub struct Figure {
     pub columns: usize,
 }
 
-/// A plot that could not be written.
-#[derive(Debug)]
-pub struct PlotError {
-    /// The file.
-    pub file: String,
-    /// What went wrong.
-    pub message: String,
-}
-
-impl std::fmt::Display for PlotError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}: {}", self.file, self.message)
-    }
-}
-
-impl std::error::Error for PlotError {}
+/// A file that could not be written (the crate's [`FileError`](crate::FileError)).
+pub type PlotError = crate::FileError;
 
 const PANEL_W: f64 = 520.0;
 const PANEL_H: f64 = 340.0;
