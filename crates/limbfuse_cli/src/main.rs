@@ -6,6 +6,7 @@
 //! limbfuse eval paper [--seed N] [--distance M] [--facing DEG] [--imu-rate HZ] [--json]
 //! limbfuse eval sweep [--seed N] [--imu-rate HZ] [--json] [--plot FILE.png|.svg]
 //! limbfuse eval session FILE [--method NAME] [--json]
+//! limbfuse eval broad --data DIR [--filter NAME|all] [--json]
 //! limbfuse record (--simulate [--seed N] | --imu-serial PATH[,PATH…] [--baud N] [--skeleton-udp ADDR]) [--seconds S] --out FILE
 //! limbfuse replay FILE [--speed X | --as-fast-as-possible] [--method NAME] [--export OUT.csv|OUT.bvh] [--rate HZ]
 //! limbfuse send FILE [--to ADDR] [--speed X]
@@ -22,6 +23,7 @@
 // `!(x > 0.0)` is deliberate: unlike `x <= 0.0` it also rejects NaN from the command line.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+mod broad;
 mod calibrate;
 mod eval;
 mod sessions;
@@ -173,6 +175,18 @@ enum EvalCommand {
         #[arg(long)]
         plot: Option<PathBuf>,
     },
+    /// Orientation filters on BROAD recordings, scored with BROAD's inclination error.
+    Broad {
+        /// The folder of BROAD trial CSV files.
+        #[arg(long)]
+        data: PathBuf,
+        /// One filter, or `all`.
+        #[arg(long, default_value = "all")]
+        filter: String,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
     /// Consistency figures of a session file (and errors against truth where it has truth).
     Session {
         /// The session file.
@@ -276,6 +290,9 @@ fn main() -> ExitCode {
             json,
             plot.as_deref(),
         ),
+        Command::Eval(EvalCommand::Broad { data, filter, json }) => {
+            broad::eval_broad(&data, &filter, json)
+        }
         Command::Eval(EvalCommand::Session { file, method, json }) => {
             sessions::eval_session(&file, method.as_deref(), json)
         }
