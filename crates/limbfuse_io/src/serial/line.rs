@@ -317,10 +317,10 @@ impl LineParser {
         if let Some(last) = self.last_micros
             && micros + WRAP / 2 < last
         {
-            self.wraps += 1;
+            self.wraps = self.wraps.saturating_add(1);
         }
         self.last_micros = Some(micros);
-        (micros + self.wraps * WRAP) as f64 * 1e-6
+        micros.saturating_add(self.wraps.saturating_mul(WRAP)) as f64 * 1e-6
     }
 
     fn sample(
