@@ -1,0 +1,96 @@
+//! Orientation filters and the whole pipeline, ours beside the peers in the same run.
+//! `cargo bench --bench orientation`. Ids, stable so results compare over time:
+//!
+//! - `orientation/madgwick/limbfuse` and `orientation/madgwick/ahrs`: one IMU update, f32, gain
+//!   0.033, over the VQF test recording (13,500 samples at 285.7 Hz), per sample;
+//! - `orientation/vqf/vqf-rs`: the `vqf-rs` crate (f64) on the same samples;
+//! - `pipeline/paper_protocol`: the `limbfuse` method over one simulated protocol (114 s, four
+//!   IMUs at 100 Hz, Kinect at 30 Hz).
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use limbfuse::glam::Vec3;
+use limbfuse::madgwick::{Madgwick, MadgwickConfig};
+
+fn samples() -> Vec<(Vec3, Vec3)> {
+    include_str!("../crates/limbfuse/tests/data/madgwick_ahrs_reference.csv")
+        .lines()
+        .skip(1)
+        .filter_map(|line| {
+            let v: Vec<f32> = line.split(',').filter_map(|s| s.parse().ok()).collect();
+            (v.len() == 11).then(|| (Vec3::new(v[1], v[2], v[3]), Vec3::new(v[4], v[5], v[6])))
+        })
+        .collect()
+}
+
+fn orientation(c: &mut Criterion) {
+    let samples = samples();
+    let dt = 1.0 / 285.714;
+    let mut group = c.benchmark_group("orientation");
+    group.throughput(Throughput::Elements(samples.len() as u64));
+    group.bench_function("madgwick/limbfuse", |b| {
+        b.iter(|| {
+            let mut filter = Madgwick::new(MadgwickConfig { gain: 0.033 });
+            for (gyro, accel) in &samples {
+                filter.update(*gyro, *accel, dt);
+            }
+            filter.orientation()
+        })
+    });
+    group.bench_function("madgwick/ahrs", |b| {
+        use ahrs::Ahrs;
+        let vectors: Vec<(nalgebra::Vector3<f32>, nalgebra::Vector3<f32>)> = samples
+            .iter()
+            .map(|(g, a)| {
+                (
+                    nalgebra::Vector3::new(g.x, g.y, g.z),
+                    nalgebra::Vector3::new(a.x, a.y, a.z),
+                )
+            })
+            .collect();
+        b.iter(|| {
+            let mut filter = ahrs::Madgwick::new(dt, 0.033f32);
+            for (gyro, accel) in &vectors {
+                let _ = filter.update_imu(gyro, accel);
+            }
+            filter.quat
+        })
+    });
+    group.bench_function("vqf/vqf-rs", |b| {
+        let f64s: Vec<([f64; 3], [f64; 3])> = samples
+            .iter()
+            .map(|(g, a)| (g.as_dvec3().to_array(), a.as_dvec3().to_array()))
+            .collect();
+        b.iter(|| {
+            let mut filter = vqf_rs::VQF::new(f64::from(dt), None, None, None);
+            for (gyro, accel) in &f64s {
+                filter.update(*gyro, *accel, None);
+            }
+            filter.quat_6d().0
+        })
+    });
+    group.finish();
+}
+
+fn pipeline(c: &mut Criterion) {
+    let session = limbfuse_sim::simulate(&limbfuse_sim::SimConfig::default());
+    let config = limbfuse::LimbFuseConfig::default();
+    let mut group = c.benchmark_group("pipeline");
+    group.sample_size(10);
+    group.bench_function("paper_protocol", |b| {
+        b.iter(|| {
+            let mut tracker = limbfuse::fusion::LimbTracker::new(
+                limbfuse::fusion::FusionMethod::Limbfuse,
+                &config,
+                &session.placements,
+            );
+            for event in &session.events {
+                tracker.process(event);
+            }
+            tracker.arm(limbfuse::Side::Left).map(|a| a.wrist)
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, orientation, pipeline);
+criterion_main!(benches);
