@@ -86,19 +86,6 @@ impl LimbFuseConfig {
     }
 }
 
-impl DepthCorrection {
-    /// The first parameter outside its range, with the reason.
-    pub fn invalid_parameter(&self) -> Option<(&'static str, &'static str)> {
-        if self.correction.is_empty() || self.correction.len() > 8 {
-            return Some(("correction", "must hold 1 to 8 coefficients"));
-        }
-        if self.correction.iter().any(|c| !c.is_finite()) {
-            return Some(("correction", "must hold finite numbers"));
-        }
-        None
-    }
-}
-
 /// A configuration value out of its range.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ConfigError {

@@ -43,6 +43,17 @@ impl Default for DepthCorrection {
 }
 
 impl DepthCorrection {
+    /// The first parameter outside its range, with the reason.
+    pub fn invalid_parameter(&self) -> Option<(&'static str, &'static str)> {
+        if self.correction.is_empty() || self.correction.len() > 8 {
+            return Some(("correction", "must hold 1 to 8 coefficients"));
+        }
+        if self.correction.iter().any(|c| !c.is_finite()) {
+            return Some(("correction", "must hold finite numbers"));
+        }
+        None
+    }
+
     /// The correction that undoes a fitted error model `g` (eq. 2's `a0..aN`): `f = -g`.
     pub fn from_error_model(error_model: &Polynomial) -> DepthCorrection {
         DepthCorrection {

@@ -11,6 +11,7 @@
 //!
 //! | stage | module | paper |
 //! | --- | --- | --- |
+//! | skeleton frames, IMU samples, the stream of both | [`skeleton`], [`imu`], [`event`] | §2, §3 |
 //! | input hygiene (NaN, stale timestamps) | [`input`] | – |
 //! | depth correction `z' = z + f(z)` | [`depth`] | §4.1, eq. 3 |
 //! | least-squares polynomial fit `XᵀX A = XᵀY` | [`polynomial`] | eq. 2 |
