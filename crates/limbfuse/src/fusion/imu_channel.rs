@@ -63,11 +63,25 @@ pub struct ImuChannel {
     strap: Option<Strap>,
     /// Samples taken.
     pub samples: u64,
+    /// Back after a gap, its heading not yet found again from Kinect.
+    pub resumed: bool,
 }
 
 impl ImuChannel {
     /// Keeps this much orientation history, s, for looking up the past (latency compensation).
     const HISTORY_S: f64 = 0.3;
+    /// A silence longer than this, s, restarts the filter when samples come back.
+    pub const GAP_S: f64 = 1.0;
+    /// A channel whose newest sample is older than this, s, is not used for the pose.
+    pub const STALE_S: f64 = 0.25;
+
+    /// Whether the channel has a recent sample at session time `now` and a valid heading.
+    pub fn is_fresh(&self, now: f64) -> bool {
+        !self.resumed
+            && self
+                .last_timestamp
+                .is_some_and(|t| now - t <= Self::STALE_S)
+    }
 
     /// A channel with the stages a method uses.
     pub fn new(
@@ -86,6 +100,7 @@ impl ImuChannel {
             alignment: None,
             strap: None,
             samples: 0,
+            resumed: false,
         }
     }
 
@@ -101,6 +116,13 @@ impl ImuChannel {
         };
         match self.last_timestamp {
             None => self.filter.level_from_accel(accel),
+            // Back after a gap (unplugged, out of range): what the filter knew is stale. Level it
+            // from gravity again; the heading is found anew from Kinect (see `resumed`).
+            Some(last) if sample.timestamp - last > Self::GAP_S => {
+                self.filter.level_from_accel(accel);
+                self.history.clear();
+                self.resumed = true;
+            }
             Some(last) => {
                 self.filter
                     .update(gyro, accel, (sample.timestamp - last) as f32);

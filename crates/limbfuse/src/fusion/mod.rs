@@ -276,6 +276,9 @@ impl Provenance {
 /// A pose older than this, s, is reported as [`Provenance::Predicted`].
 pub const STALE_S: f64 = 0.25;
 
+/// Without a skeleton frame for this long, s, a fused arm rests on its IMUs alone.
+pub const KINECT_STALE_S: f64 = 0.5;
+
 /// One arm's estimated pose, camera space.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ArmPose {
@@ -655,10 +658,22 @@ impl LimbTracker {
 
     /// The IMU chain: segment directions from the IMUs hung on a shoulder position.
     fn chain_pose(&mut self, side: Side, timestamp: f64) {
+        let imu_only = self.stages.back_end == BackEnd::Imu;
+        // An IMU gone quiet (or just back, its heading not yet found) is not used: the arm
+        // follows Kinect until it is back.
+        let fresh = [Segment::UpperArm, Segment::Forearm]
+            .iter()
+            .all(|&s| self.channel(side, s).is_some_and(|c| c.is_fresh(timestamp)));
+        if !fresh {
+            if !imu_only && self.kinect_fresh(timestamp) {
+                self.kinect_pose(side, timestamp);
+            }
+            return;
+        }
+        let kinect_fresh = self.kinect_fresh(timestamp);
         let Some((upper, fore)) = self.segments(side, None) else {
             return;
         };
-        let imu_only = self.stages.back_end == BackEnd::Imu;
         let arm = &mut self.arms[side as usize];
         let Some(cal) = arm.calibration else { return };
         let shoulder = if imu_only {
@@ -684,12 +699,17 @@ impl LimbTracker {
             hand: wrist + fore * Vec3::X * cal.hand_m,
             upper_arm: upper,
             forearm: fore,
-            source: if imu_only {
+            source: if imu_only || !kinect_fresh {
                 PoseSource::Imu
             } else {
                 PoseSource::Fused
             },
         });
+    }
+
+    /// Whether a skeleton frame arrived recently at session time `now`.
+    fn kinect_fresh(&self, now: f64) -> bool {
+        self.last_frame_t.is_some_and(|t| now - t <= KINECT_STALE_S)
     }
 
     /// Kalkbrenner's prediction: move the joints as the IMU chain moves.
@@ -817,6 +837,14 @@ impl LimbTracker {
             // Heading is only observable from a bone that is far from vertical.
             let weight = from.length() * to.length();
             if weight < 0.1 {
+                continue;
+            }
+            if channel.resumed {
+                // Back after a gap: take Kinect's heading at once, then refine as usual.
+                if let Some(alignment) = channel.alignment.as_mut() {
+                    alignment.heading_rad += signed_yaw(from, to);
+                }
+                channel.resumed = false;
                 continue;
             }
             let error = signed_yaw(from, to).clamp(-0.35, 0.35);
