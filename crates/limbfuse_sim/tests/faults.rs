@@ -214,7 +214,7 @@ fn an_imu_at_half_its_rate() {
     let keep = move |e: &SensorEvent| match e {
         SensorEvent::Imu(i) if i.device_id == 0 => {
             n += 1;
-            n % 2 == 0
+            n.is_multiple_of(2)
         }
         _ => true,
     };
