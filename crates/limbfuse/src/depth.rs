@@ -120,27 +120,26 @@ impl DepthCorrection {
 
     /// Returns `frame` with every joint's depth replaced by [`DepthCorrection::inverted_depth`].
     pub fn update_inverting(&self, frame: &SkeletonFrame) -> SkeletonFrame {
-        let mut corrected = frame.clone();
-        for joint in corrected.joints.iter_mut() {
-            if joint.has_position() && joint.position.z > 0.0 {
-                joint.position.z = self.inverted_depth(f64::from(joint.position.z)) as f32;
-            }
-        }
-        corrected
+        map_depths(frame, |z| self.inverted_depth(z))
     }
 
     /// Returns `frame` with the depth of every joint that has a position corrected.
     ///
     /// Joints that are `NotTracked`, or at a depth of zero or less (no measurement), are left alone.
     pub fn update(&self, frame: &SkeletonFrame) -> SkeletonFrame {
-        let mut corrected = frame.clone();
-        for joint in corrected.joints.iter_mut() {
-            if joint.has_position() && joint.position.z > 0.0 {
-                joint.position.z = self.corrected_depth(f64::from(joint.position.z)) as f32;
-            }
-        }
-        corrected
+        map_depths(frame, |z| self.corrected_depth(z))
     }
+}
+
+/// `frame` with `depth` applied to the z of every joint that was measured.
+fn map_depths(frame: &SkeletonFrame, depth: impl Fn(f64) -> f64) -> SkeletonFrame {
+    let mut corrected = frame.clone();
+    for joint in corrected.joints.iter_mut() {
+        if joint.has_position() && joint.position.z > 0.0 {
+            joint.position.z = depth(f64::from(joint.position.z)) as f32;
+        }
+    }
+    corrected
 }
 
 #[cfg(test)]
