@@ -3,21 +3,25 @@
 //!
 //! - `orientation/madgwick/limbfuse` and `orientation/madgwick/ahrs`: one IMU update, f32, gain
 //!   0.033, over the VQF test recording (13,500 samples at 285.7 Hz), per sample;
-//! - `orientation/vqf/vqf-rs`: the `vqf-rs` crate (f64) on the same samples;
+//! - `orientation/vqf/limbfuse`, `orientation/vqf/limbfuse_every_sample` and
+//!   `orientation/vqf/vqf-rs`: our VQF port (f32, filter states in f64) with its defaults (the
+//!   accelerometer step at ≤ 100 Hz on averaged samples), the same with the step every sample as
+//!   the reference runs it, and the `vqf-rs` crate (f64, defaults), on the same samples;
 //! - `pipeline/paper_protocol`: the `limbfuse` method over one simulated protocol (114 s, four
 //!   IMUs at 100 Hz, Kinect at 30 Hz).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use limbfuse::glam::Vec3;
 use limbfuse::madgwick::{Madgwick, MadgwickConfig};
+use limbfuse::vqf::{Vqf, VqfConfig};
 
 fn samples() -> Vec<(Vec3, Vec3)> {
-    include_str!("../crates/limbfuse/tests/data/madgwick_ahrs_reference.csv")
+    include_str!("../crates/limbfuse/tests/data/reference_filters.csv")
         .lines()
         .skip(1)
         .filter_map(|line| {
             let v: Vec<f32> = line.split(',').filter_map(|s| s.parse().ok()).collect();
-            (v.len() == 11).then(|| (Vec3::new(v[1], v[2], v[3]), Vec3::new(v[4], v[5], v[6])))
+            (v.len() == 15).then(|| (Vec3::new(v[1], v[2], v[3]), Vec3::new(v[4], v[5], v[6])))
         })
         .collect()
 }
@@ -53,6 +57,28 @@ fn orientation(c: &mut Criterion) {
                 let _ = filter.update_imu(gyro, accel);
             }
             filter.quat
+        })
+    });
+    group.bench_function("vqf/limbfuse", |b| {
+        b.iter(|| {
+            let mut filter = Vqf::new(VqfConfig::default());
+            for (gyro, accel) in &samples {
+                filter.update(*gyro, *accel, dt);
+            }
+            filter.orientation()
+        })
+    });
+    group.bench_function("vqf/limbfuse_every_sample", |b| {
+        let config = VqfConfig {
+            max_correction_rate_hz: f32::MAX,
+            ..VqfConfig::default()
+        };
+        b.iter(|| {
+            let mut filter = Vqf::new(config);
+            for (gyro, accel) in &samples {
+                filter.update(*gyro, *accel, dt);
+            }
+            filter.orientation()
         })
     });
     group.bench_function("vqf/vqf-rs", |b| {

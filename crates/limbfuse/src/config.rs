@@ -22,6 +22,7 @@ use crate::gyro_bias::GyroBiasConfig;
 use crate::joint_filter::JointFilterConfig;
 use crate::madgwick::MadgwickConfig;
 use crate::temperature::TemperatureCompensation;
+use crate::vqf::VqfConfig;
 
 /// The parameters of every stage.
 ///
@@ -47,6 +48,8 @@ pub struct LimbFuseConfig {
     pub gyro_bias: GyroBiasConfig,
     /// Madgwick orientation filter [§4.2].
     pub madgwick: MadgwickConfig,
+    /// VQF orientation filter (ours; the limbfuse method's).
+    pub vqf: VqfConfig,
     /// Calibration and limb fusion [§4.3].
     pub fusion: FusionConfig,
 }
@@ -81,6 +84,7 @@ impl LimbFuseConfig {
         section("temperature", self.temperature.invalid_parameter())?;
         section("gyro_bias", self.gyro_bias.invalid_parameter())?;
         section("madgwick", self.madgwick.invalid_parameter())?;
+        section("vqf", self.vqf.invalid_parameter())?;
         section("fusion", self.fusion.invalid_parameter())?;
         Ok(())
     }
@@ -140,6 +144,7 @@ mod tests {
             ),
             (Box::new(|c| c.facing.window = 1), "facing.window"),
             (Box::new(|c| c.madgwick.gain = 0.0), "madgwick.gain"),
+            (Box::new(|c| c.vqf.tau_acc_s = -1.0), "vqf.tau_acc_s"),
             (Box::new(|c| c.depth.correction.clear()), "depth.correction"),
             (
                 Box::new(|c| c.gyro_bias.min_rest_s = f64::NAN),

@@ -20,6 +20,7 @@
 //! | accelerometer temperature gain | [`temperature`] | §3, §4.2, eq. 4 |
 //! | gyroscope bias at rest | [`gyro_bias`] | §3 |
 //! | Madgwick orientation filter | [`madgwick`] | §4.2 |
+//! | VQF orientation filter (Laidig & Seel 2023), the limbfuse method's | [`vqf`] | ours, beside §4.2 |
 //! | limb fusion: the paper's methods and ours | [`fusion`] | §4.3 |
 //! | every parameter above, with the paper's defaults | [`config`] | – |
 //!
@@ -62,6 +63,7 @@ pub mod madgwick;
 pub mod polynomial;
 pub mod skeleton;
 pub mod temperature;
+pub mod vqf;
 
 pub use glam;
 

@@ -59,8 +59,8 @@ impl MadgwickConfig {
 #[derive(Debug, Clone, Copy)]
 pub struct Madgwick {
     gain: f32,
-    // (w, x, y, z): the paper's (q0, q1, q2, q3) order keeps the formulas readable.
-    q: Vec4,
+    // glam's (x, y, z, w) layout; the formulas name the components (q0, q1, q2, q3) = (w, x, y, z).
+    q: Quat,
 }
 
 impl Madgwick {
@@ -68,7 +68,7 @@ impl Madgwick {
     pub fn new(config: MadgwickConfig) -> Madgwick {
         Madgwick {
             gain: config.gain,
-            q: Vec4::new(1.0, 0.0, 0.0, 0.0),
+            q: Quat::IDENTITY,
         }
     }
 
@@ -82,7 +82,7 @@ impl Madgwick {
     /// Sets the orientation (sensor to earth), e.g. from a calibration.
     pub fn set_orientation(&mut self, orientation: Quat) {
         let q = orientation.normalize();
-        self.q = Vec4::new(q.w, q.x, q.y, q.z);
+        self.q = q;
     }
 
     /// Levels the filter from one accelerometer reading: the shortest rotation that takes the
@@ -95,46 +95,40 @@ impl Madgwick {
 
     /// The current orientation, sensor frame to earth frame.
     pub fn orientation(&self) -> Quat {
-        Quat::from_xyzw(self.q.y, self.q.z, self.q.w, self.q.x)
+        self.q
     }
 
     /// Takes one sample (gyroscope rad/s, accelerometer in any unit) over `dt` seconds and returns
     /// the new orientation. A zero gyroscope reading, a `dt` that is not positive, or a non-finite
     /// input leave the orientation unchanged.
     pub fn update(&mut self, gyro: Vec3, accel: Vec3, dt: f32) -> Quat {
-        if gyro == Vec3::ZERO || !(dt > 0.0) || !gyro.is_finite() || !accel.is_finite() {
+        // One check for both vectors: the sum is finite exactly when both are (bar overflow).
+        if gyro == Vec3::ZERO || !(dt > 0.0) || !(gyro + accel).is_finite() {
             return self.orientation();
         }
-        let [q0, q1, q2, q3] = self.q.to_array();
+        let [q1, q2, q3, q0] = self.q.to_array();
         // ½ q ⊗ (0, ω)
-        let mut q_dot = 0.5
-            * Vec4::new(
-                -q1 * gyro.x - q2 * gyro.y - q3 * gyro.z,
-                q0 * gyro.x + q2 * gyro.z - q3 * gyro.y,
-                q0 * gyro.y - q1 * gyro.z + q3 * gyro.x,
-                q0 * gyro.z + q1 * gyro.y - q2 * gyro.x,
-            );
+        let mut q_dot = Vec4::from(self.q * Quat::from_xyzw(gyro.x, gyro.y, gyro.z, 0.0)) * 0.5;
         if let Some(a) = accel.try_normalize() {
             let f = Vec3::new(
                 2.0 * (q1 * q3 - q0 * q2) - a.x,
                 2.0 * (q0 * q1 + q2 * q3) - a.y,
                 2.0 * (0.5 - q1 * q1 - q2 * q2) - a.z,
             );
-            // Jᵀ f
-            let gradient = Vec4::new(
-                -2.0 * q2 * f.x + 2.0 * q1 * f.y,
-                2.0 * q3 * f.x + 2.0 * q0 * f.y - 4.0 * q1 * f.z,
-                -2.0 * q0 * f.x + 2.0 * q3 * f.y - 4.0 * q2 * f.z,
-                2.0 * q1 * f.x + 2.0 * q2 * f.y,
-            );
+            // Jᵀ f / 2 (the factor vanishes in the normalisation), (x, y, z, w) layout:
+            // ∇1 = fx q3 + fy q0 − 2 fz q1, ∇2 = −fx q0 + fy q3 − 2 fz q2, ∇3 = fx q1 + fy q2,
+            // ∇0 = −fx q2 + fy q1.
+            let gradient = f.x * Vec4::new(q3, -q0, q1, -q2)
+                + f.y * Vec4::new(q0, q3, q2, q1)
+                + f.z * Vec4::new(-2.0 * q1, -2.0 * q2, 0.0, 0.0);
             if let Some(direction) = gradient.try_normalize() {
                 q_dot -= self.gain * direction;
             }
         }
-        if let Some(q) = (self.q + q_dot * dt).try_normalize() {
-            self.q = q;
+        if let Some(q) = (Vec4::from(self.q) + q_dot * dt).try_normalize() {
+            self.q = Quat::from_vec4(q);
         }
-        self.orientation()
+        self.q
     }
 }
 

@@ -25,7 +25,7 @@ fn angle_deg(a: Quat, b: Quat) -> f64 {
 }
 
 fn rows() -> Vec<Row> {
-    let text = include_str!("data/madgwick_ahrs_reference.csv");
+    let text = include_str!("data/reference_filters.csv");
     text.lines()
         .skip(1)
         .map(|line| {
@@ -33,12 +33,12 @@ fn rows() -> Vec<Row> {
                 .split(',')
                 .map(|s| s.parse().expect("number"))
                 .collect();
-            assert_eq!(v.len(), 11, "line {line}");
+            assert_eq!(v.len(), 15, "line {line}");
             Row {
                 t: v[0],
                 gyro: Vec3::new(v[1] as f32, v[2] as f32, v[3] as f32),
                 accel: Vec3::new(v[4] as f32, v[5] as f32, v[6] as f32),
-                reference: Quat::from_xyzw(v[8] as f32, v[9] as f32, v[10] as f32, v[7] as f32)
+                reference: Quat::from_xyzw(v[12] as f32, v[13] as f32, v[14] as f32, v[11] as f32)
                     .normalize(),
             }
         })

@@ -6,12 +6,56 @@ use std::path::{Path, PathBuf};
 use limbfuse::LimbFuseConfig;
 use limbfuse::glam::{DQuat, Quat};
 use limbfuse::madgwick::{Madgwick, MadgwickConfig};
+use limbfuse::vqf::{Vqf, VqfConfig};
 use limbfuse_io::import::broad;
 use limbfuse_io::session::SessionRecord;
 use serde_json::json;
 
-/// The filters `eval broad` can run.
-pub const FILTERS: [&str; 1] = ["madgwick"];
+/// The filters `eval broad` can run: the paper's Madgwick (gain 0.033), our port of VQF with the
+/// reference's parameters (accelerometer step every sample), and the limbfuse method's filter
+/// (VQF with the default [`limbfuse::vqf::VqfConfig`]).
+pub const FILTERS: [&str; 3] = ["madgwick", "vqf", "limbfuse"];
+
+/// One of [`FILTERS`], ready to run.
+enum Filter {
+    Madgwick(Madgwick),
+    Vqf(Box<Vqf>),
+}
+
+impl Filter {
+    fn new(name: &str, config: &LimbFuseConfig) -> Filter {
+        match name {
+            "madgwick" => Filter::Madgwick(Madgwick::new(MadgwickConfig {
+                gain: config.madgwick.gain,
+            })),
+            "vqf" => Filter::Vqf(Box::new(Vqf::new(VqfConfig {
+                max_correction_rate_hz: f32::MAX,
+                ..VqfConfig::default()
+            }))),
+            _ => Filter::Vqf(Box::new(Vqf::new(config.vqf))),
+        }
+    }
+
+    /// The orientation after one sample; the first sample only starts the filter.
+    fn update(&mut self, sample: &limbfuse::ImuSample, dt: Option<f64>) -> Quat {
+        match (self, dt) {
+            (Filter::Madgwick(m), None) => {
+                m.level_from_accel(sample.accel);
+                m.orientation()
+            }
+            (Filter::Madgwick(m), Some(dt)) => m.update(sample.gyro, sample.accel, dt as f32),
+            // VQF levels itself from the first sample; it needs a period to start with.
+            (Filter::Vqf(v), dt) => v.update(
+                sample.gyro,
+                sample.accel,
+                dt.unwrap_or(BROAD_PERIOD_S) as f32,
+            ),
+        }
+    }
+}
+
+/// BROAD's sampling period, s (285.714 Hz).
+const BROAD_PERIOD_S: f64 = 1.0 / 285.714;
 
 /// BROAD's inclination error between two sensor-to-earth orientations, degrees:
 /// with `e = q_est ⊗ q_ref⁻¹`, `2·acos(min(1, √(e_w² + e_z²)))`.
@@ -22,24 +66,14 @@ pub fn inclination_error_deg(estimate: DQuat, reference: DQuat) -> f64 {
 
 /// Runs one filter online over a trial; returns the inclination RMSE over the scored rows.
 fn score(records: &[SessionRecord], filter: &str, config: &LimbFuseConfig) -> f64 {
-    let mut madgwick = Madgwick::new(MadgwickConfig {
-        gain: config.madgwick.gain,
-    });
+    let mut estimator = Filter::new(filter, config);
     let mut last_t: Option<f64> = None;
     let mut current = Quat::IDENTITY;
     let (mut sum_sq, mut n) = (0.0, 0usize);
     for record in records {
         match record {
             SessionRecord::Imu(sample) => {
-                current = match (filter, last_t) {
-                    (_, None) => {
-                        madgwick.level_from_accel(sample.accel);
-                        madgwick.orientation()
-                    }
-                    (_, Some(t)) => {
-                        madgwick.update(sample.gyro, sample.accel, (sample.timestamp - t) as f32)
-                    }
-                };
+                current = estimator.update(sample, last_t.map(|t| sample.timestamp - t));
                 last_t = Some(sample.timestamp);
             }
             SessionRecord::Orientation(reference) if reference.scored => {

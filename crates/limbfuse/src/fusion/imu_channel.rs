@@ -1,7 +1,8 @@
 //! One IMU's path from raw sample to segment orientation in camera space.
 //!
-//! temperature gain (eq. 4) → gyro bias removal (§3) → Madgwick (§4.2) → alignment to camera space
-//! and to the segment (from the T-pose calibration) → heading correction (ours, optional).
+//! temperature gain (eq. 4) → gyro bias removal (§3) → Madgwick (§4.2) or VQF (ours) → alignment
+//! to camera space and to the segment (from the T-pose calibration) → heading correction (ours,
+//! optional).
 
 use std::collections::VecDeque;
 
@@ -13,6 +14,48 @@ use crate::gyro_bias::GyroBiasEstimator;
 use crate::imu::ImuSample;
 use crate::madgwick::Madgwick;
 use crate::temperature::TemperatureCompensation;
+use crate::vqf::Vqf;
+
+/// Which orientation filter a channel runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OrientationFilterKind {
+    /// The paper's Madgwick filter [§4.2].
+    Madgwick,
+    /// VQF (ours), with its own gyroscope-bias estimation.
+    Vqf,
+}
+
+/// The orientation filter of one channel.
+#[derive(Debug, Clone)]
+enum OrientationFilter {
+    Madgwick(Madgwick),
+    Vqf(Box<Vqf>),
+}
+
+impl OrientationFilter {
+    fn orientation(&self) -> Quat {
+        match self {
+            OrientationFilter::Madgwick(m) => m.orientation(),
+            OrientationFilter::Vqf(v) => v.orientation(),
+        }
+    }
+
+    fn update(&mut self, gyro: Vec3, accel: Vec3, dt: f32) -> Quat {
+        match self {
+            OrientationFilter::Madgwick(m) => m.update(gyro, accel, dt),
+            OrientationFilter::Vqf(v) => v.update(gyro, accel, dt),
+        }
+    }
+
+    /// Starts over from gravity: the first sample, or the first after a gap.
+    fn restart(&mut self, accel: Vec3) {
+        match self {
+            OrientationFilter::Madgwick(m) => m.level_from_accel(accel),
+            // What VQF learnt of the gyroscope's bias still holds.
+            OrientationFilter::Vqf(v) => v.restart(accel),
+        }
+    }
+}
 
 /// Earth frame (z up, as the orientation filters use) to camera space (y up), before heading.
 pub(crate) fn earth_to_camera_tilt() -> Quat {
@@ -55,7 +98,7 @@ pub struct ImuChannel {
     pub placement: ImuPlacement,
     temperature: Option<TemperatureCompensation>,
     bias: Option<GyroBiasEstimator>,
-    filter: Madgwick,
+    filter: OrientationFilter,
     last_timestamp: Option<f64>,
     history: VecDeque<(f64, Quat)>,
     /// Set by calibration ([`ImuChannel::set_alignment`]).
@@ -89,12 +132,20 @@ impl ImuChannel {
         config: &LimbFuseConfig,
         temperature: bool,
         bias: bool,
+        orientation: OrientationFilterKind,
     ) -> ImuChannel {
         ImuChannel {
             placement,
             temperature: temperature.then_some(config.temperature),
             bias: bias.then(|| GyroBiasEstimator::new(config.gyro_bias)),
-            filter: Madgwick::new(config.madgwick),
+            filter: match orientation {
+                OrientationFilterKind::Madgwick => {
+                    OrientationFilter::Madgwick(Madgwick::new(config.madgwick))
+                }
+                OrientationFilterKind::Vqf => {
+                    OrientationFilter::Vqf(Box::new(Vqf::new(config.vqf)))
+                }
+            },
             last_timestamp: None,
             history: VecDeque::new(),
             alignment: None,
@@ -115,11 +166,11 @@ impl ImuChannel {
             None => sample.gyro,
         };
         match self.last_timestamp {
-            None => self.filter.level_from_accel(accel),
+            None => self.filter.restart(accel),
             // Back after a gap (unplugged, out of range): what the filter knew is stale. Level it
             // from gravity again; the heading is found anew from Kinect (see `resumed`).
             Some(last) if sample.timestamp - last > Self::GAP_S => {
-                self.filter.level_from_accel(accel);
+                self.filter.restart(accel);
                 self.history.clear();
                 self.resumed = true;
             }
@@ -206,8 +257,13 @@ impl ImuChannel {
         alignment.sensor_to_segment = (strap.calibrated * turn.inverse()).normalize();
     }
 
-    /// The gyroscope bias estimate, rad/s, where the channel estimates one.
+    /// The gyroscope bias estimate, rad/s, where the channel estimates one (the rest estimator
+    /// of §3, or VQF's own).
     pub fn gyro_bias(&self) -> Option<Vec3> {
-        self.bias.as_ref().map(GyroBiasEstimator::bias)
+        match (&self.bias, &self.filter) {
+            (Some(estimator), _) => Some(estimator.bias()),
+            (None, OrientationFilter::Vqf(vqf)) => Some(vqf.bias()),
+            (None, OrientationFilter::Madgwick(_)) => None,
+        }
     }
 }

@@ -36,6 +36,7 @@ use crate::skeleton::{JointId, Side, SkeletonFrame, TrackingState};
 
 use calibration::{ArmCalibration, TposeCalibration, align_imu, signed_yaw};
 use imu_channel::ImuChannel;
+pub use imu_channel::OrientationFilterKind;
 use position_kalman::JointKalman;
 
 /// The fusion methods limbfuse can run; see the module docs for what each does.
@@ -91,6 +92,7 @@ impl FusionMethod {
             gate: false,
             temperature: false,
             gyro_bias: false,
+            orientation: OrientationFilterKind::Madgwick,
             back_end: BackEnd::Kinect,
         };
         match self {
@@ -125,7 +127,9 @@ impl FusionMethod {
                 joint_filter: true,
                 gate: true,
                 temperature: true,
-                gyro_bias: true,
+                // VQF estimates the bias itself, at rest and in motion.
+                gyro_bias: false,
+                orientation: OrientationFilterKind::Vqf,
                 back_end: BackEnd::Orientation,
             },
         }
@@ -148,6 +152,7 @@ struct Stages {
     gate: bool,
     temperature: bool,
     gyro_bias: bool,
+    orientation: OrientationFilterKind,
     back_end: BackEnd,
 }
 
@@ -421,7 +426,15 @@ impl LimbTracker {
             decision: FacingDecision::default(),
             imus: placements
                 .iter()
-                .map(|p| ImuChannel::new(*p, config, stages.temperature, stages.gyro_bias))
+                .map(|p| {
+                    ImuChannel::new(
+                        *p,
+                        config,
+                        stages.temperature,
+                        stages.gyro_bias,
+                        stages.orientation,
+                    )
+                })
                 .collect(),
             calibration: TposeCalibration::default(),
             calibration_start: None,
