@@ -5,10 +5,12 @@
 //!   0.033, over the VQF test recording (13,500 samples at 285.7 Hz), per sample;
 //! - `orientation/vqf/limbfuse`, `orientation/vqf/limbfuse_every_sample` and
 //!   `orientation/vqf/vqf-rs`: our VQF port (f32, filter states in f64) with its defaults (the
-//!   accelerometer step at ≤ 100 Hz on averaged samples), the same with the step every sample as
+//!   accelerometer step at ≤ 50 Hz on averaged samples), the same with the step every sample as
 //!   the reference runs it, and the `vqf-rs` crate (f64, defaults), on the same samples;
 //! - `pipeline/paper_protocol`: the `limbfuse` method over one simulated protocol (114 s, four
-//!   IMUs at 100 Hz, Kinect at 30 Hz).
+//!   IMUs at 100 Hz, Kinect at 30 Hz);
+//! - `pipeline/one_body_2imu_1khz_10s`: the `limbfuse` method, calibrated, over 10 s of one arm's
+//!   two IMUs at 1 kHz and Kinect at 30 Hz (µs per iteration / 10 = µs of CPU per second).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use limbfuse::glam::Vec3;
@@ -114,6 +116,49 @@ fn pipeline(c: &mut Criterion) {
             }
             tracker.arm(limbfuse::Side::Left).map(|a| a.wrist)
         })
+    });
+    // The plugin issue's load: one body, two IMUs (the left arm's) at 1 kHz, Kinect at 30 Hz. One
+    // iteration is 10 s of tracking after calibration, so µs per iteration / 10 = µs of CPU per
+    // second of tracking.
+    let mut fast = limbfuse_sim::SimConfig::default();
+    fast.imu.rate_hz = 1000.0;
+    let fast = limbfuse_sim::simulate(&fast);
+    let placements: Vec<_> = fast
+        .placements
+        .iter()
+        .filter(|p| p.device_id < 2)
+        .copied()
+        .collect();
+    let events: Vec<_> = fast
+        .events
+        .iter()
+        .filter(|e| !matches!(e, limbfuse::SensorEvent::Imu(s) if s.device_id >= 2))
+        .cloned()
+        .collect();
+    let (warm_up, measured): (Vec<_>, Vec<_>) = events
+        .into_iter()
+        .filter(|e| e.timestamp() < 30.0)
+        .partition(|e| e.timestamp() < 20.0);
+    let mut calibrated = limbfuse::fusion::LimbTracker::new(
+        limbfuse::fusion::FusionMethod::Limbfuse,
+        &config,
+        &placements,
+    );
+    for event in &warm_up {
+        calibrated.process(event);
+    }
+    assert!(calibrated.is_calibrated());
+    group.bench_function("one_body_2imu_1khz_10s", |b| {
+        b.iter_batched(
+            || calibrated.clone(),
+            |mut tracker| {
+                for event in &measured {
+                    tracker.process(event);
+                }
+                tracker.arm(limbfuse::Side::Left).map(|a| a.wrist)
+            },
+            criterion::BatchSize::LargeInput,
+        )
     });
     group.finish();
 }

@@ -97,7 +97,7 @@ fn write_rows(trackers: Option<Res<Trackers>>, mut recorder: ResMut<CsvRecorder>
         let row = PoseRow {
             t,
             body: body_id,
-            arms,
+            arms: [arms[0].as_ref(), arms[1].as_ref()],
             kinect_reliable: tracker.facing().is_reliable(),
         };
         if let Err(e) = exporter.write(&row).and_then(|()| exporter.flush()) {

@@ -287,7 +287,7 @@ fn publish(
         for side in [Side::Left, Side::Right] {
             let limb = body.tracker.arm(side).map(|arm| {
                 limb_pose(
-                    arm,
+                    &arm,
                     &sensor,
                     pose.kinect_reliable,
                     now,

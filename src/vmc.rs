@@ -111,8 +111,8 @@ fn send_vmc(trackers: Option<Res<Trackers>>, time: Res<Time>, mut sender: ResMut
     let (Some(left), Some(right)) = (tracker.arm(Side::Left), tracker.arm(Side::Right)) else {
         return;
     };
-    let (root, rotations) = limbfuse_io::export::bvh_local_rotations(left, right);
-    let body = limbfuse_io::export::BvhBody::from_poses(left, right);
+    let (root, rotations) = limbfuse_io::export::bvh_local_rotations(&left, &right);
+    let body = limbfuse_io::export::BvhBody::from_poses(&left, &right);
     let mut content = vec![OscPacket::Message(OscMessage {
         addr: "/VMC/Ext/Root/Pos".into(),
         args: std::iter::once(OscType::String("root".into()))

@@ -8,7 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::polynomial::{Polynomial, horner};
+use crate::polynomial::{Polynomial, horner, horner_with_derivative};
 use crate::skeleton::SkeletonFrame;
 
 /// The paper's depth error model `g(z)` [eq. 2], ascending powers `a0..a3`.
@@ -95,21 +95,14 @@ impl DepthCorrection {
         if !self.enabled {
             return z;
         }
-        let derivative = |x: f64| {
-            self.correction
-                .iter()
-                .enumerate()
-                .skip(1)
-                .rev()
-                .fold(0.0, |acc, (k, &c)| acc * x + k as f64 * c)
-        };
         let mut estimate = self.corrected_depth(z);
         for _ in 0..3 {
-            let slope = 1.0 - derivative(estimate);
+            let (offset, derivative) = horner_with_derivative(&self.correction, estimate);
+            let slope = 1.0 - derivative;
             if !(slope.abs() > 0.1) {
                 return self.corrected_depth(z);
             }
-            estimate -= (estimate - self.offset(estimate) - z) / slope;
+            estimate -= (estimate - offset - z) / slope;
         }
         if estimate.is_finite() && (estimate - z).abs() < 1.0 {
             estimate

@@ -5,7 +5,6 @@
 //! [`Rejection`] and never passed on. A skeleton joint with a non-finite position is demoted to
 //! `NotTracked` (the rest of the frame is still good) and counted.
 
-use std::collections::HashMap;
 use std::fmt;
 
 use glam::Vec3;
@@ -84,8 +83,9 @@ impl RejectionCounts {
 /// ```
 #[derive(Debug, Clone, Default)]
 pub struct InputGuard {
-    last_imu: HashMap<u32, f64>,
-    last_skeleton: HashMap<u32, f64>,
+    // (device or body id, last timestamp): a handful of devices, searched faster than hashed.
+    last_imu: Vec<(u32, f64)>,
+    last_skeleton: Vec<(u32, f64)>,
     counts: RejectionCounts,
 }
 
@@ -146,23 +146,35 @@ impl InputGuard {
     }
 }
 
+/// Devices (and bodies) whose timestamps are checked for order.
+const MAX_IDS: usize = 64;
+
 fn check_order(
-    last: &mut HashMap<u32, f64>,
+    last: &mut Vec<(u32, f64)>,
     counts: &mut RejectionCounts,
     device: u32,
     timestamp: f64,
 ) -> Result<(), Rejection> {
-    if let Some(&previous) = last.get(&device)
-        && timestamp <= previous
-    {
-        counts.timestamp_not_increasing += 1;
-        return Err(Rejection::TimestampNotIncreasing {
-            last: previous,
-            got: timestamp,
-        });
+    match last.iter_mut().find(|(id, _)| *id == device) {
+        Some((_, previous)) if timestamp <= *previous => {
+            counts.timestamp_not_increasing += 1;
+            Err(Rejection::TimestampNotIncreasing {
+                last: *previous,
+                got: timestamp,
+            })
+        }
+        Some((_, previous)) => {
+            *previous = timestamp;
+            Ok(())
+        }
+        None => {
+            // Ids past the limit are not order-checked; a stream inventing ids cannot grow this.
+            if last.len() < MAX_IDS {
+                last.push((device, timestamp));
+            }
+            Ok(())
+        }
     }
-    last.insert(device, timestamp);
-    Ok(())
 }
 
 #[cfg(test)]

@@ -10,6 +10,21 @@ pub fn horner(coefficients: &[f64], x: f64) -> f64 {
     coefficients.iter().rev().fold(0.0, |acc, &c| acc * x + c)
 }
 
+/// The polynomial and its derivative at `x` in one Horner pass: `(p(x), p'(x))`.
+///
+/// ```
+/// use limbfuse::polynomial::horner_with_derivative;
+///
+/// // p(x) = 1 + 2x + 3x², p(2) = 17, p'(2) = 2 + 6·2 = 14
+/// assert_eq!(horner_with_derivative(&[1.0, 2.0, 3.0], 2.0), (17.0, 14.0));
+/// ```
+pub fn horner_with_derivative(coefficients: &[f64], x: f64) -> (f64, f64) {
+    coefficients
+        .iter()
+        .rev()
+        .fold((0.0, 0.0), |(p, dp), &c| (p * x + c, dp * x + p))
+}
+
 /// A polynomial `a0 + a1 x + a2 x² + …`, coefficients in ascending powers.
 ///
 /// ```

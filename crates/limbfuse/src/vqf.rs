@@ -79,7 +79,7 @@ impl Default for VqfConfig {
             rest_filter_tau_s: 0.5,
             rest_threshold_gyro_deg_s: 2.0,
             rest_threshold_accel_m_s2: 0.5,
-            max_correction_rate_hz: 100.0,
+            max_correction_rate_hz: 50.0,
         }
     }
 }
@@ -227,7 +227,7 @@ impl Coefficients {
             decimation,
             acc_ts,
             acc_lp: Butterworth::new(f64::from(config.tau_acc_s), acc_ts),
-            rest_gyro_lp: Butterworth::new(f64::from(config.rest_filter_tau_s), gyro_ts),
+            rest_gyro_lp: Butterworth::new(f64::from(config.rest_filter_tau_s), acc_ts),
             rest_acc_lp: Butterworth::new(f64::from(config.rest_filter_tau_s), acc_ts),
             bias_p0,
             bias_v,
@@ -283,8 +283,17 @@ struct State {
     rest_gyro: Vec3,
     rest_s: f64,
     at_rest: bool,
-    /// Samples gathered toward the next accelerometer step: count, sensor-frame and I-frame sums.
-    pending: (u32, Vec3, Vec3),
+    pending: Pending,
+}
+
+/// Samples gathered toward the next accelerometer step (sums).
+#[derive(Debug, Clone, Copy, Default)]
+struct Pending {
+    count: u32,
+    gyro: Vec3,
+    accel: Vec3,
+    /// Accelerometer rotated into the almost-inertial frame, each sample by its own q_gyr.
+    inertial: Vec3,
 }
 
 impl Vqf {
@@ -338,18 +347,24 @@ impl Vqf {
         let (Some(c), state) = (&self.coefficients, &mut self.state) else {
             return self.orientation();
         };
-        state.update_gyro(gyro, dt, c, &self.config);
-        let (count, sensor_sum, inertial_sum) = &mut state.pending;
-        *count += 1;
-        *sensor_sum += accel;
-        *inertial_sum += state.gyro_quat * accel;
+        state.update_gyro(gyro, dt);
+        let pending = &mut state.pending;
+        pending.count += 1;
+        pending.gyro += gyro;
+        pending.accel += accel;
+        pending.inertial += state.gyro_quat * accel;
         // The first sample levels the filter at once, as the reference does.
-        if *count >= c.decimation || state.acc_lp.is_empty() {
-            let n = *count as f32;
-            let (sensor, inertial) = (*sensor_sum / n, *inertial_sum / n);
-            state.pending = (0, Vec3::ZERO, Vec3::ZERO);
-            if sensor != Vec3::ZERO {
-                state.update_accel(sensor, inertial, c, &self.config);
+        if pending.count >= c.decimation || state.acc_lp.is_empty() {
+            let n = pending.count as f32;
+            let (gyro, accel, inertial) =
+                (pending.gyro / n, pending.accel / n, pending.inertial / n);
+            state.pending = Pending::default();
+            state.gyro_quat = state.gyro_quat.normalize();
+            if self.config.rest_bias_estimation {
+                state.detect_gyro_motion(gyro, c);
+            }
+            if accel != Vec3::ZERO {
+                state.update_accel(accel, inertial, c, &self.config);
             }
         }
         state.orientation()
@@ -395,48 +410,55 @@ impl State {
             rest_gyro: Vec3::ZERO,
             rest_s: 0.0,
             at_rest: false,
-            pending: (0, Vec3::ZERO, Vec3::ZERO),
+            pending: Pending::default(),
         }
     }
 
+    /// Both factors are unit to f32 precision, and so is their product.
     fn orientation(&self) -> Quat {
-        (self.acc_quat * self.gyro_quat).normalize()
+        self.acc_quat * self.gyro_quat
     }
 
-    fn update_gyro(&mut self, gyro: Vec3, dt: f32, c: &Coefficients, config: &VqfConfig) {
-        if config.rest_bias_estimation {
-            let lp = self.rest_gyro_lp.update(
-                to_f64(gyro.to_array()),
-                &c.rest_gyro_lp,
-                c.rest_tau,
-                c.gyro_ts,
-            );
-            let lp = Vec3::from_array(to_f32(lp));
-            self.rest_gyro = lp;
-            if (gyro - lp).length_squared() >= c.rest_gyro_threshold_sq
-                || lp.abs().max_element() > c.bias_clip
-            {
-                self.rest_s = 0.0;
-                self.at_rest = false;
-            }
+    /// The gyroscope half of rest detection, on the step's mean gyroscope reading.
+    fn detect_gyro_motion(&mut self, gyro: Vec3, c: &Coefficients) {
+        let lp = self.rest_gyro_lp.update(
+            to_f64(gyro.to_array()),
+            &c.rest_gyro_lp,
+            c.rest_tau,
+            c.acc_ts,
+        );
+        let lp = Vec3::from_array(to_f32(lp));
+        self.rest_gyro = lp;
+        if (gyro - lp).length_squared() >= c.rest_gyro_threshold_sq
+            || lp.abs().max_element() > c.bias_clip
+        {
+            self.rest_s = 0.0;
+            self.at_rest = false;
         }
+    }
+
+    /// Strapdown integration of one gyroscope sample.
+    fn update_gyro(&mut self, gyro: Vec3, dt: f32) {
         let rate = gyro - self.bias;
-        let norm = rate.length();
-        if norm > f32::EPSILON {
-            let half = 0.5 * norm * dt;
-            // exp(½ω Δt); the series is exact in f32 for the small angles of one sample.
-            let (s, c) = if half < 0.05 {
-                let h2 = half * half;
+        let norm_sq = rate.length_squared();
+        if norm_sq > f32::EPSILON * f32::EPSILON {
+            let h2 = 0.25 * norm_sq * dt * dt;
+            // exp(½ω Δt) = (ω/|ω| sin h, cos h), h = ½|ω|Δt. The series is exact in f32 for the
+            // small angles of one sample, and needs no square root.
+            let (s, c) = if h2 < 0.0025 {
                 (
                     0.5 * dt * (1.0 - h2 / 6.0 + h2 * h2 / 120.0),
                     1.0 - h2 / 2.0 + h2 * h2 / 24.0,
                 )
             } else {
-                let (s, c) = half.sin_cos();
+                let norm = norm_sq.sqrt();
+                let (s, c) = (0.5 * norm * dt).sin_cos();
                 (s / norm, c)
             };
             let step = Quat::from_xyzw(s * rate.x, s * rate.y, s * rate.z, c);
-            self.gyro_quat = (self.gyro_quat * step).normalize();
+            // Normalised at each accelerometer step (every sample at the reference's rates);
+            // a few unit-quaternion products in between stay unit to f32 precision.
+            self.gyro_quat *= step;
         }
     }
 

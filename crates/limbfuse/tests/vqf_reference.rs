@@ -112,7 +112,7 @@ fn a_changed_parameter_is_caught_by_the_reference() {
 
 #[test]
 fn the_default_averaged_correction_stays_close_to_the_reference() {
-    // Our default runs the accelerometer step at ≤ 100 Hz on averaged samples (every third
+    // Our default runs the accelerometer step at ≤ 50 Hz on averaged samples (every sixth
     // sample here): once the 3-s warm-up is over (both then follow the running mean of the
     // accelerometer sample by sample), the inclination barely moves.
     let (worst, inclination, at) = run_from(VqfConfig::default(), 3 * 286);

@@ -632,14 +632,14 @@ impl Exporter {
                 let row = limbfuse_io::export::PoseRow {
                     t,
                     body: 1,
-                    arms: [left, right],
+                    arms: [left.as_ref(), right.as_ref()],
                     kinect_reliable: tracker.facing().is_reliable(),
                 };
                 csv.write(&row).map_err(|e| e.to_string())
             }
             Exporter::Bvh { frames, .. } => {
                 if let (Some(l), Some(r)) = (left, right) {
-                    frames.push((*l, *r));
+                    frames.push((l, r));
                 }
                 Ok(())
             }

@@ -218,7 +218,7 @@ fn bvh_reads_back_the_same_rotations() {
                 tracker.arm(limbfuse::Side::Right),
             );
             if let (Some(l), Some(r)) = (l, r) {
-                let (root, rotations) = limbfuse_io::export::bvh_local_rotations(l, r);
+                let (root, rotations) = limbfuse_io::export::bvh_local_rotations(&l, &r);
                 let values = &bvh.frames[frame];
                 assert!((values[0] - f64::from(root.x)).abs() < 1e-3);
                 let mut at = 3;

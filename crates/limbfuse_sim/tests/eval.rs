@@ -200,3 +200,35 @@ fn the_gate_turns_kinect_down_when_the_user_turns_past_50_degrees() {
             < get(&results, FusionMethod::Limbfuse).wrist.mean_m
     );
 }
+
+#[test]
+fn an_arm_without_imus_is_tracked_by_kinect_and_the_other_is_fused() {
+    // IMUs on the left arm only (devices 0 and 1): calibration must not wait for the right arm.
+    let session = simulate(&SimConfig {
+        seed: 5,
+        ..SimConfig::default()
+    });
+    let placements: Vec<_> = session
+        .placements
+        .iter()
+        .filter(|p| p.side == limbfuse::Side::Left)
+        .copied()
+        .collect();
+    assert_eq!(placements.len(), 2);
+    for method in [FusionMethod::Limbfuse, FusionMethod::Compensated] {
+        let mut tracker = LimbTracker::new(method, &LimbFuseConfig::default(), &placements);
+        for event in session.events.iter().filter(|e| e.timestamp() < 20.0) {
+            if !matches!(event, SensorEvent::Imu(s) if s.device_id >= 2) {
+                tracker.process(event);
+            }
+        }
+        assert!(tracker.is_calibrated(), "{method:?}");
+        let left = tracker.arm(limbfuse::Side::Left).expect("left arm");
+        let right = tracker.arm(limbfuse::Side::Right).expect("right arm");
+        assert!(left.wrist.is_finite() && right.wrist.is_finite());
+        if method == FusionMethod::Limbfuse {
+            assert_eq!(left.source, limbfuse::fusion::PoseSource::Fused);
+            assert_eq!(right.source, limbfuse::fusion::PoseSource::Kinect);
+        }
+    }
+}

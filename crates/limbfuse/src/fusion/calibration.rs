@@ -124,10 +124,10 @@ pub fn align_imu(bone: Vec3, sensor_to_earth: Quat) -> Option<ImuAlignment> {
     let y = (Vec3::Y - x * x.dot(Vec3::Y)).try_normalize()?;
     let z = x.cross(y);
     let segment_to_camera = Quat::from_mat3(&Mat3::from_cols(x, y, z));
-    Some(ImuAlignment {
+    Some(ImuAlignment::new(
         heading_rad,
-        sensor_to_segment: (segment_to_camera.inverse() * sensor_to_camera).normalize(),
-    })
+        (segment_to_camera.inverse() * sensor_to_camera).normalize(),
+    ))
 }
 
 /// The rotation about +y, radians, that turns the horizontal vector `from` onto `to`.
@@ -166,7 +166,7 @@ mod tests {
         let sensor_to_camera = segment * strap;
         let sensor_to_earth = earth_to_camera.inverse() * sensor_to_camera;
         let a = align_imu(Vec3::X, sensor_to_earth).unwrap();
-        assert!((a.heading_rad - true_heading).abs() < 1e-4);
+        assert!((a.heading_rad() - true_heading).abs() < 1e-4);
         // Later, the arm rotates 90° down about the camera's z: the segment follows.
         let moved = Quat::from_rotation_z(-std::f32::consts::FRAC_PI_2);
         let later = earth_to_camera.inverse() * moved * sensor_to_camera;

@@ -47,13 +47,15 @@ impl OrientationFilter {
         }
     }
 
-    /// Starts over from gravity: the first sample, or the first after a gap.
-    fn restart(&mut self, accel: Vec3) {
+    /// Starts over from gravity (the first sample, or the first after a gap); returns the
+    /// orientation.
+    fn restart(&mut self, accel: Vec3) -> Quat {
         match self {
             OrientationFilter::Madgwick(m) => m.level_from_accel(accel),
             // What VQF learnt of the gyroscope's bias still holds.
             OrientationFilter::Vqf(v) => v.restart(accel),
         }
+        self.orientation()
     }
 }
 
@@ -66,20 +68,41 @@ pub(crate) fn earth_to_camera_tilt() -> Quat {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ImuAlignment {
     /// Heading of the filter's earth frame in camera space: rotation about camera +y, radians.
-    pub heading_rad: f32,
+    heading_rad: f32,
+    /// `heading_rad` as a rotation, earth frame to camera space (kept: every pose needs it).
+    earth_to_camera: Quat,
     /// Sensor frame to segment frame.
     pub sensor_to_segment: Quat,
 }
 
 impl ImuAlignment {
+    /// An alignment with this heading (radians about camera +y) and sensor-to-segment rotation.
+    pub fn new(heading_rad: f32, sensor_to_segment: Quat) -> ImuAlignment {
+        ImuAlignment {
+            heading_rad,
+            earth_to_camera: Quat::from_rotation_y(heading_rad) * earth_to_camera_tilt(),
+            sensor_to_segment,
+        }
+    }
+
+    /// Heading of the filter's earth frame in camera space: rotation about camera +y, radians.
+    pub fn heading_rad(&self) -> f32 {
+        self.heading_rad
+    }
+
+    /// Turns the heading by `delta_rad` about camera +y.
+    pub fn turn_heading(&mut self, delta_rad: f32) {
+        *self = ImuAlignment::new(self.heading_rad + delta_rad, self.sensor_to_segment);
+    }
+
     /// Earth frame to camera space.
     pub fn earth_to_camera(&self) -> Quat {
-        Quat::from_rotation_y(self.heading_rad) * earth_to_camera_tilt()
+        self.earth_to_camera
     }
 
     /// The segment's orientation (segment frame to camera space) for a filter orientation.
     pub fn segment_orientation(&self, sensor_to_earth: Quat) -> Quat {
-        (self.earth_to_camera() * sensor_to_earth * self.sensor_to_segment.inverse()).normalize()
+        (self.earth_to_camera * sensor_to_earth * self.sensor_to_segment.inverse()).normalize()
     }
 }
 
@@ -165,24 +188,22 @@ impl ImuChannel {
             Some(estimator) => estimator.update(sample.timestamp, sample.gyro, accel),
             None => sample.gyro,
         };
-        match self.last_timestamp {
+        let orientation = match self.last_timestamp {
             None => self.filter.restart(accel),
             // Back after a gap (unplugged, out of range): what the filter knew is stale. Level it
             // from gravity again; the heading is found anew from Kinect (see `resumed`).
             Some(last) if sample.timestamp - last > Self::GAP_S => {
-                self.filter.restart(accel);
                 self.history.clear();
                 self.resumed = true;
+                self.filter.restart(accel)
             }
-            Some(last) => {
-                self.filter
-                    .update(gyro, accel, (sample.timestamp - last) as f32);
-            }
-        }
+            Some(last) => self
+                .filter
+                .update(gyro, accel, (sample.timestamp - last) as f32),
+        };
         self.last_timestamp = Some(sample.timestamp);
         self.samples += 1;
-        self.history
-            .push_back((sample.timestamp, self.filter.orientation()));
+        self.history.push_back((sample.timestamp, orientation));
         while self
             .history
             .front()
@@ -194,7 +215,9 @@ impl ImuChannel {
 
     /// The filter's current orientation, sensor to earth.
     pub fn sensor_to_earth(&self) -> Quat {
-        self.filter.orientation()
+        self.history
+            .back()
+            .map_or_else(|| self.filter.orientation(), |(_, q)| *q)
     }
 
     /// The filter's orientation at `t` (the nearest sample at or before it within the history).

@@ -328,6 +328,8 @@ struct ArmState {
     shoulder: Option<Vec3>,
     lengths: BoneLengths,
     pose: Option<ArmPose>,
+    /// An IMU sample arrived at this time since `pose` was computed.
+    chain_due: Option<f64>,
 }
 
 /// Running means of an arm's bone lengths over every reliable frame since calibration began.
@@ -414,6 +416,7 @@ impl LimbTracker {
             shoulder: None,
             lengths: BoneLengths::default(),
             pose: None,
+            chain_due: None,
         };
         LimbTracker {
             method,
@@ -457,9 +460,13 @@ impl LimbTracker {
         self.calibrated
     }
 
-    /// The latest pose of one arm, once Kinect has seen it.
-    pub fn arm(&self, side: Side) -> Option<&ArmPose> {
-        self.arms[side as usize].pose.as_ref()
+    /// The latest pose of one arm, once Kinect has seen it: as of the newest sample taken.
+    /// Between frames the IMU chain is evaluated here, when asked, rather than on every sample.
+    pub fn arm(&self, side: Side) -> Option<ArmPose> {
+        let arm = &self.arms[side as usize];
+        arm.chain_due
+            .and_then(|t| self.chain_pose_at(side, t))
+            .or(arm.pose)
     }
 
     /// The facing gate's decision on the latest frame.
@@ -517,7 +524,11 @@ impl LimbTracker {
         match self.stages.back_end {
             BackEnd::Kinect => {}
             BackEnd::PositionKalman => self.predict_joints(side, sample.timestamp),
-            BackEnd::Imu | BackEnd::Orientation => self.chain_pose(side, sample.timestamp),
+            // The chain pose is computed when asked for ([`LimbTracker::arm`]) or at the next
+            // frame, not on every sample: at 1 kHz most would never be read.
+            BackEnd::Imu | BackEnd::Orientation => {
+                self.arms[side as usize].chain_due = Some(sample.timestamp);
+            }
         }
     }
 
@@ -612,9 +623,13 @@ impl LimbTracker {
             };
             channel.set_alignment(align_imu(bone, channel.sensor_to_earth()));
         }
+        // An arm is ready with both its IMUs aligned, or with none placed on it (it is then
+        // tracked by Kinect alone, as an arm whose IMU is unplugged).
         let ready = |side: Side| {
+            let placed = self.imus.iter().any(|c| c.placement.side == side);
             self.arms[side as usize].calibration.is_some()
                 && (self.stages.back_end == BackEnd::Kinect
+                    || !placed
                     || [Segment::UpperArm, Segment::Forearm].iter().all(|s| {
                         self.channel(side, *s)
                             .is_some_and(|c| c.alignment.is_some())
@@ -655,9 +670,14 @@ impl LimbTracker {
     }
 
     fn kinect_pose(&mut self, side: Side, timestamp: f64) {
-        let arm = &mut self.arms[side as usize];
-        let Some(k) = arm.kinect else { return };
-        arm.pose = Some(ArmPose {
+        if let Some(pose) = self.kinect_pose_at(side, timestamp) {
+            self.arms[side as usize].pose = Some(pose);
+        }
+    }
+
+    fn kinect_pose_at(&self, side: Side, timestamp: f64) -> Option<ArmPose> {
+        let k = self.arms[side as usize].kinect?;
+        Some(ArmPose {
             timestamp,
             shoulder: k.shoulder,
             elbow: k.elbow,
@@ -666,11 +686,21 @@ impl LimbTracker {
             upper_arm: bone_rotation(k.elbow - k.shoulder),
             forearm: bone_rotation(k.wrist - k.elbow),
             source: PoseSource::Kinect,
-        });
+        })
     }
 
-    /// The IMU chain: segment directions from the IMUs hung on a shoulder position.
+    /// The IMU chain: segment directions from the IMUs hung on a shoulder position. Stores the
+    /// pose (or Kinect's, with an IMU gone quiet); leaves the last one where there is neither.
     fn chain_pose(&mut self, side: Side, timestamp: f64) {
+        let arm = &mut self.arms[side as usize];
+        arm.chain_due = None;
+        if let Some(pose) = self.chain_pose_at(side, timestamp) {
+            self.arms[side as usize].pose = Some(pose);
+        }
+    }
+
+    /// [`LimbTracker::chain_pose`]'s pose, computed without storing it.
+    fn chain_pose_at(&self, side: Side, timestamp: f64) -> Option<ArmPose> {
         let imu_only = self.stages.back_end == BackEnd::Imu;
         // An IMU gone quiet (or just back, its heading not yet found) is not used: the arm
         // follows Kinect until it is back.
@@ -678,24 +708,18 @@ impl LimbTracker {
             .iter()
             .all(|&s| self.channel(side, s).is_some_and(|c| c.is_fresh(timestamp)));
         if !fresh {
-            if !imu_only && self.kinect_fresh(timestamp) {
-                self.kinect_pose(side, timestamp);
-            }
-            return;
+            return (!imu_only && self.kinect_fresh(timestamp))
+                .then(|| self.kinect_pose_at(side, timestamp))
+                .flatten();
         }
         let kinect_fresh = self.kinect_fresh(timestamp);
-        let Some((upper, fore)) = self.segments(side, None) else {
-            return;
-        };
-        let arm = &mut self.arms[side as usize];
-        let Some(cal) = arm.calibration else { return };
+        let (upper, fore) = self.segments(side, None)?;
+        let arm = &self.arms[side as usize];
+        let cal = arm.calibration?;
         let shoulder = if imu_only {
             cal.shoulder
         } else {
-            match arm.shoulder {
-                Some(s) => s,
-                None => cal.shoulder,
-            }
+            arm.shoulder.unwrap_or(cal.shoulder)
         };
         let (upper_m, fore_m) = if imu_only {
             (cal.upper_arm_m, cal.forearm_m)
@@ -704,7 +728,7 @@ impl LimbTracker {
         };
         let elbow = shoulder + upper * Vec3::X * upper_m;
         let wrist = elbow + fore * Vec3::X * fore_m;
-        arm.pose = Some(ArmPose {
+        Some(ArmPose {
             timestamp,
             shoulder,
             elbow,
@@ -717,7 +741,7 @@ impl LimbTracker {
             } else {
                 PoseSource::Fused
             },
-        });
+        })
     }
 
     /// Whether a skeleton frame arrived recently at session time `now`.
@@ -855,14 +879,14 @@ impl LimbTracker {
             if channel.resumed {
                 // Back after a gap: take Kinect's heading at once, then refine as usual.
                 if let Some(alignment) = channel.alignment.as_mut() {
-                    alignment.heading_rad += signed_yaw(from, to);
+                    alignment.turn_heading(signed_yaw(from, to));
                 }
                 channel.resumed = false;
                 continue;
             }
             let error = signed_yaw(from, to).clamp(-0.35, 0.35);
             if let Some(alignment) = channel.alignment.as_mut() {
-                alignment.heading_rad += error * weight * rate;
+                alignment.turn_heading(error * weight * rate);
             }
             channel.refine_axis(seen, seen_at, axis_rate);
         }
