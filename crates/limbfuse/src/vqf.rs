@@ -290,6 +290,7 @@ struct State {
 #[derive(Debug, Clone, Copy, Default)]
 struct Pending {
     count: u32,
+    seconds: f32,
     gyro: Vec3,
     accel: Vec3,
     /// Accelerometer rotated into the almost-inertial frame, each sample by its own q_gyr.
@@ -340,16 +341,20 @@ impl Vqf {
     /// Takes one sample (gyroscope rad/s, accelerometer m/s²) over `dt` seconds and returns the
     /// new orientation. A `dt` that is not positive or a non-finite input changes nothing.
     pub fn update(&mut self, gyro: Vec3, accel: Vec3, dt: f32) -> Quat {
-        if !(dt > 0.0) || !gyro.is_finite() || !accel.is_finite() {
+        // One check for both vectors: the sum is finite exactly when both are (bar overflow).
+        if !(dt > 0.0) || !(gyro + accel).is_finite() {
             return self.orientation();
         }
-        self.follow_period(f64::from(dt));
-        let (Some(c), state) = (&self.coefficients, &mut self.state) else {
-            return self.orientation();
+        let Some(c) = &self.coefficients else {
+            self.period = f64::from(dt);
+            self.coefficients = Some(Coefficients::new(&self.config, self.period));
+            return self.update(gyro, accel, dt);
         };
+        let state = &mut self.state;
         state.update_gyro(gyro, dt);
         let pending = &mut state.pending;
         pending.count += 1;
+        pending.seconds += dt;
         pending.gyro += gyro;
         pending.accel += accel;
         pending.inertial += state.gyro_quat * accel;
@@ -358,6 +363,7 @@ impl Vqf {
             let n = pending.count as f32;
             let (gyro, accel, inertial) =
                 (pending.gyro / n, pending.accel / n, pending.inertial / n);
+            let mean_dt = f64::from(pending.seconds / n);
             state.pending = Pending::default();
             state.gyro_quat = state.gyro_quat.normalize();
             if self.config.rest_bias_estimation {
@@ -366,22 +372,19 @@ impl Vqf {
             if accel != Vec3::ZERO {
                 state.update_accel(accel, inertial, c, &self.config);
             }
+            self.follow_period(mean_dt);
         }
-        state.orientation()
+        self.state.orientation()
     }
 
+    /// Follows a sampling rate that changes (a device reconfigured, a serial link that slows):
+    /// the coefficients are derived again when the smoothed period moves by more than 5 %.
     fn follow_period(&mut self, dt: f64) {
-        match &self.coefficients {
-            Some(c) => {
-                self.period += (dt - self.period) / 64.0;
-                if (self.period - c.gyro_ts).abs() > 0.05 * c.gyro_ts {
-                    self.coefficients = Some(Coefficients::new(&self.config, self.period));
-                }
-            }
-            None => {
-                self.period = dt;
-                self.coefficients = Some(Coefficients::new(&self.config, dt));
-            }
+        self.period += (dt - self.period) / 8.0;
+        if let Some(c) = &self.coefficients
+            && (self.period - c.gyro_ts).abs() > 0.05 * c.gyro_ts
+        {
+            self.coefficients = Some(Coefficients::new(&self.config, self.period));
         }
     }
 }

@@ -58,10 +58,18 @@ fn change(value: f64, baseline: f64) -> String {
     format!("{:+.1}%", 100.0 * (value - baseline) / baseline)
 }
 
-/// `limbfuse eval paper`.
-pub fn paper(conditions: PaperConditions, json: bool) -> Result<String, String> {
+/// `limbfuse eval paper`, with the default configuration or one read from a RON file.
+pub fn paper(
+    conditions: PaperConditions,
+    config: Option<&Path>,
+    json: bool,
+) -> Result<String, String> {
     validate(&conditions)?;
-    let results = run_paper(&conditions, &LimbFuseConfig::default());
+    let config = match config {
+        Some(path) => limbfuse_io::config::load_config(path).map_err(|e| e.to_string())?,
+        None => LimbFuseConfig::default(),
+    };
+    let results = run_paper(&conditions, &config);
     if json {
         return Ok(json!({
             "protocol": "paper",

@@ -7,6 +7,7 @@
 //! limbfuse eval sweep [--seed N] [--imu-rate HZ] [--json] [--plot FILE.png|.svg]
 //! limbfuse eval session FILE [--method NAME] [--json]
 //! limbfuse eval broad --data DIR [--filter NAME|all] [--json]
+//! limbfuse eval keraal --data DIR [--json]
 //! limbfuse record (--simulate [--seed N] | --imu-serial PATH[,PATH…] [--baud N] [--skeleton-udp ADDR]) [--seconds S] --out FILE
 //! limbfuse replay FILE [--speed X | --as-fast-as-possible] [--method NAME] [--export OUT.csv|OUT.bvh] [--rate HZ]
 //! limbfuse send FILE [--to ADDR] [--speed X]
@@ -26,6 +27,7 @@
 mod broad;
 mod calibrate;
 mod eval;
+mod keraal;
 mod sessions;
 
 use std::path::PathBuf;
@@ -156,6 +158,9 @@ enum EvalCommand {
         /// IMU sample rate, Hz.
         #[arg(long = "imu-rate", default_value_t = 100.0)]
         imu_rate: f64,
+        /// A configuration file (RON) to run instead of the defaults.
+        #[arg(long)]
+        config: Option<PathBuf>,
         /// Print one JSON object instead of the table.
         #[arg(long)]
         json: bool,
@@ -183,6 +188,16 @@ enum EvalCommand {
         /// One filter, or `all`.
         #[arg(long, default_value = "all")]
         filter: String,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Kinect v2 arm-segment directions against Vicon on KERAAL recordings, raw and after each
+    /// joint filter.
+    Keraal {
+        /// The folder of KERAAL `…-Kinect-….txt` / `…-Vicon-….txt` pairs.
+        #[arg(long)]
+        data: PathBuf,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -266,6 +281,7 @@ fn main() -> ExitCode {
             distance,
             facing,
             imu_rate,
+            config,
             json,
         }) => eval::paper(
             limbfuse_sim::eval::PaperConditions {
@@ -274,6 +290,7 @@ fn main() -> ExitCode {
                 facing_deg: facing,
                 imu_rate_hz: imu_rate,
             },
+            config.as_deref(),
             json,
         ),
         Command::Eval(EvalCommand::Sweep {
@@ -293,6 +310,7 @@ fn main() -> ExitCode {
         Command::Eval(EvalCommand::Broad { data, filter, json }) => {
             broad::eval_broad(&data, &filter, json)
         }
+        Command::Eval(EvalCommand::Keraal { data, json }) => keraal::eval_keraal(&data, json),
         Command::Eval(EvalCommand::Session { file, method, json }) => {
             sessions::eval_session(&file, method.as_deref(), json)
         }

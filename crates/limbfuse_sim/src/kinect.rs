@@ -120,15 +120,17 @@ impl Default for KinectModel {
             rate_hz: 30.0,
             latency_s: 0.06,
             depth_error: PAPER_ERROR_MODEL.to_vec(),
-            // Frame-to-frame noise of a still joint: a few millimetres at 2 m, larger down the
-            // arm; an assumption, not a measurement. Structured-light depth noise grows with the
-            // square of the distance (Khoshelham & Elberink, Sensors 2012), hence the (z/2)².
+            // Frame-to-frame noise: a few millimetres at 2 m. Elbow and wrist are fitted to the
+            // frame-to-frame direction noise of KERAAL's real Kinect (`limbfuse eval keraal`:
+            // 3.5°/frame upper arm, 4.5°/frame forearm; module docs), the hand scaled with the
+            // wrist. Structured-light depth noise grows with the square of the distance
+            // (Khoshelham & Elberink, Sensors 2012), hence the (z/2)².
             jitter: JointNoise {
                 torso: 0.002,
                 shoulder: 0.002,
-                elbow: 0.004,
-                wrist: 0.006,
-                hand: 0.008,
+                elbow: 0.0047,
+                wrist: 0.004,
+                hand: 0.0053,
             },
             // The fit error that dominates the position error; elbow from the KERAAL comparison
             // (module docs), others scaled by how Kinect's error grows down the arm.
