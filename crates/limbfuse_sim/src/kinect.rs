@@ -24,21 +24,28 @@
 //!
 //! # Against real data
 //!
-//! The KERAAL recordings (Kinect v2 beside a Vicon, three low-back-pain exercises; resampled over
-//! their shared interval, aligned by a rigid Kabsch fit, each Vicon target's constant offset from
-//! its bone removed) give these mean arm-direction errors of the raw Kinect joints:
+//! `limbfuse eval keraal --data ../shared/data/keraal` compares KERAAL's Kinect v2 with its Vicon
+//! (three low-back-pain exercises; Vicon interpolated at each Kinect frame, a rigid fit on seven
+//! torso and hand points, each Vicon target's constant offset from its bone fitted out). Raw
+//! Kinect's mean arm-direction error, and its frame-to-frame direction noise (the change of
+//! Kinect-minus-Vicon between consecutive frames, the motion taken out):
 //!
 //! | segment | KERAAL, calmest exercise (CTK) | KERAAL, all three | this model, facing the camera at 2 m | this model, turned 60° |
 //! | --- | --- | --- | --- | --- |
-//! | upper arm | 9.5° (right), 12.0° (left) | 12.1° / 19.7° | 5.8° | 17° |
-//! | forearm | 6.8° / 9.2° | 17.4° / 22.0° | 8.3° | 25° |
+//! | upper arm, error | 9.5° (right), 12.0° (left) | 12.3° / 19.8° | 5.8° | 17° |
+//! | forearm, error | 6.8° / 9.2° | 17.5° / 22.2° | 8.3° | 25° |
+//! | upper arm, noise | | 3.5°/frame | 3.2°/frame | |
+//! | forearm, noise | | 4.5°/frame | 5.2°/frame | |
 //!
 //! KERAAL's exercises bend and turn the trunk, which the paper's protocol does not; facing the
 //! camera the model sits below KERAAL's calmest exercise for the upper arm and at it for the
-//! forearm, and turned away it reaches KERAAL's range. The elbow's wander was raised from 13 to
-//! 18 mm after this comparison (the upper arm had been the further from KERAAL), which also brings
-//! the simulated Kalkbrenner baseline to the paper's 2.9 cm. Kinect v1, which the paper used, is
-//! noisier than the v2 in KERAAL, so if anything the model is kind to Kinect.
+//! forearm, and turned away it reaches KERAAL's range. Two parameters come from this data: the
+//! elbow's wander (13 → 18 mm, which also brings the simulated Kalkbrenner baseline to the
+//! paper's 2.9 cm) and the elbow and wrist jitter (4/6 mm → 4.7/4.0 mm, fitted to the noise rows;
+//! `tests/kinect_noise.rs` keeps the model within 30 % of them). The model's forearm noise stays
+//! above KERAAL's because of its glitches and its 60 ms lag during the protocol's faster reaches.
+//! Kinect v1, which the paper used, is noisier than the v2 in KERAAL, so if anything the model is
+//! kind to Kinect.
 
 use glam::{DVec3, Vec3};
 use limbfuse::depth::PAPER_ERROR_MODEL;
