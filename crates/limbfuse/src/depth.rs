@@ -102,7 +102,12 @@ impl DepthCorrection {
             if !(slope.abs() > 0.1) {
                 return self.corrected_depth(z);
             }
-            estimate -= (estimate - offset - z) / slope;
+            let step = (estimate - offset - z) / slope;
+            estimate -= step;
+            // Newton converges quadratically: most joints are done after two steps.
+            if step.abs() < 1e-9 {
+                break;
+            }
         }
         if estimate.is_finite() && (estimate - z).abs() < 1.0 {
             estimate

@@ -92,6 +92,13 @@ pub struct InputGuard {
 impl InputGuard {
     /// Accepts an IMU sample, possibly with its temperature dropped, or rejects it.
     pub fn check_imu(&mut self, mut sample: ImuSample) -> Result<ImuSample, Rejection> {
+        self.accept_imu(&mut sample)?;
+        Ok(sample)
+    }
+
+    /// [`InputGuard::check_imu`] in place: on `Ok` the sample is accepted (its temperature
+    /// dropped if it was not finite); on `Err` it is rejected and left as it was.
+    pub fn accept_imu(&mut self, sample: &mut ImuSample) -> Result<(), Rejection> {
         let non_finite = if !sample.timestamp.is_finite() {
             Some("timestamp")
         } else if !sample.accel.is_finite() {
@@ -115,7 +122,7 @@ impl InputGuard {
             sample.temperature_c = None;
             self.counts.non_finite_temperatures += 1;
         }
-        Ok(sample)
+        Ok(())
     }
 
     /// Accepts a skeleton frame, with non-finite joints demoted to `NotTracked`, or rejects it.

@@ -505,9 +505,10 @@ impl LimbTracker {
 
     /// Takes one IMU sample.
     pub fn on_imu(&mut self, sample: &ImuSample) {
-        let Ok(sample) = self.guard.check_imu(*sample) else {
+        let mut sample = *sample;
+        if self.guard.accept_imu(&mut sample).is_err() {
             return;
-        };
+        }
         let Some(index) = self
             .imus
             .iter()
