@@ -2,7 +2,8 @@
 //! `cargo test -p limbfuse_sim --test faults -- --nocapture` prints the table of docs/faults.md.
 
 use limbfuse::fusion::{FusionMethod, LimbTracker, PoseSource};
-use limbfuse::{LimbFuseConfig, SensorEvent, Side};
+use limbfuse::glam::Vec3;
+use limbfuse::{LimbFuseConfig, SensorEvent, Side, TrackingState};
 use limbfuse_sim::body::Facing;
 use limbfuse_sim::{SimConfig, SimSession, simulate};
 
@@ -14,6 +15,11 @@ struct Run {
 }
 
 fn run(session: &SimSession, keep: impl Fn(&SensorEvent) -> bool) -> Run {
+    run_changed(session, |e| keep(e).then(|| e.clone()))
+}
+
+/// Runs the session with each event replaced by what `change` makes of it (`None`: dropped).
+fn run_changed(session: &SimSession, change: impl Fn(&SensorEvent) -> Option<SensorEvent>) -> Run {
     let mut tracker = LimbTracker::new(
         FusionMethod::Limbfuse,
         &LimbFuseConfig::default(),
@@ -25,8 +31,8 @@ fn run(session: &SimSession, keep: impl Fn(&SensorEvent) -> bool) -> Run {
         let is_frame = matches!(event, SensorEvent::Skeleton(_));
         let t = if is_frame { truth.next() } else { None };
         // A dropped frame is still an instant to score: the pose the user sees then.
-        if keep(event) {
-            tracker.process(event);
+        if let Some(event) = change(event) {
+            tracker.process(&event);
         }
         let Some(t) = t else { continue };
         let (Some(l), Some(r)) = (tracker.arm(Side::Left), tracker.arm(Side::Right)) else {
@@ -232,4 +238,59 @@ fn an_imu_at_half_its_rate() {
         during < 1.2 * full.mean(START, START + 10.0, 0) + 0.002,
         "{during}"
     );
+}
+
+#[test]
+fn a_gyroscope_saturating_in_fast_swings() {
+    // Clipped at ±60 °/s for 10 s: the protocol's moves peak near 110 °/s, so every swing in the
+    // window saturates, as a ±250 °/s MPU-6050 would in a fast game swing.
+    let s = default_session();
+    let limit = 60f32.to_radians();
+    let r = run_changed(&s, |e| match e {
+        SensorEvent::Imu(i) if (START..START + 10.0).contains(&i.timestamp) => {
+            let mut i = *i;
+            i.gyro = i.gyro.clamp(Vec3::splat(-limit), Vec3::splat(limit));
+            Some(SensorEvent::Imu(i))
+        }
+        other => Some(other.clone()),
+    });
+    let (before, during, recovery) = row(
+        "all gyroscopes saturating at ±60 °/s for 10 s",
+        &r,
+        START + 10.0,
+        0,
+        "clipping detected; the arm follows Kinect through the swing, then its IMU re-levels",
+    );
+    assert!(
+        during > before,
+        "saturation must show: {during} vs {before}"
+    );
+    // Undetected, the lost rotation left the wrist 13.5 cm off with a 15 s recovery.
+    assert!(during < 0.05, "{during}");
+    assert!(recovery < 5.0, "{recovery}");
+}
+
+#[test]
+fn the_user_walks_out_of_view_and_back() {
+    // Frames keep coming but track no one for 10 s (the camera sees an empty room).
+    let s = default_session();
+    let r = run_changed(&s, |e| match e {
+        SensorEvent::Skeleton(f) if (START..START + 10.0).contains(&f.timestamp) => {
+            let mut f = (**f).clone();
+            for joint in f.joints.iter_mut() {
+                joint.state = TrackingState::NotTracked;
+            }
+            Some(SensorEvent::Skeleton(Box::new(f)))
+        }
+        other => Some(other.clone()),
+    });
+    let (_, during, recovery) = row(
+        "user out of view 10 s (frames with nobody tracked)",
+        &r,
+        START + 10.0,
+        1,
+        "arms on their IMU chains from the last shoulder position",
+    );
+    assert!(during < 0.06, "{during}");
+    assert!(recovery < 5.0, "{recovery}");
 }

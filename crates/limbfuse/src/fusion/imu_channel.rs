@@ -129,8 +129,51 @@ pub struct ImuChannel {
     strap: Option<Strap>,
     /// Samples taken.
     pub samples: u64,
+    /// Episodes of a clipping gyroscope seen.
+    pub saturations: u64,
     /// Back after a gap, its heading not yet found again from Kinect.
     pub resumed: bool,
+    saturation: Saturation,
+}
+
+/// Detects a gyroscope at its full-scale limit: a clipped axis repeats its reading exactly, which
+/// a moving sensor's noise never does.
+#[derive(Debug, Clone, Copy, Default)]
+struct Saturation {
+    last: Vec3,
+    repeats: u32,
+    /// When the last clipped sample was seen, while the episode lasts.
+    since: Option<f64>,
+}
+
+impl Saturation {
+    /// Consecutive identical readings on a fast axis that mean clipping.
+    const REPEATS: u32 = 5;
+    /// Only a fast axis can be clipped, rad/s.
+    const FAST: f32 = 0.5;
+    /// An episode ends this long after its last clipped sample, s.
+    const END_S: f64 = 0.1;
+
+    /// Takes a sample; returns `true` when an episode has just ended.
+    fn update(&mut self, t: f64, gyro: Vec3) -> bool {
+        let clipped = (0..3).any(|i| gyro[i].abs() > Self::FAST && gyro[i] == self.last[i]);
+        self.last = gyro;
+        self.repeats = if clipped { self.repeats + 1 } else { 0 };
+        if self.repeats >= Self::REPEATS {
+            self.since = Some(t);
+        }
+        match self.since {
+            Some(since) if t - since > Self::END_S => {
+                self.since = None;
+                true
+            }
+            _ => false,
+        }
+    }
+
+    fn active(&self) -> bool {
+        self.since.is_some()
+    }
 }
 
 impl ImuChannel {
@@ -141,9 +184,11 @@ impl ImuChannel {
     /// A channel whose newest sample is older than this, s, is not used for the pose.
     pub const STALE_S: f64 = 0.25;
 
-    /// Whether the channel has a recent sample at session time `now` and a valid heading.
+    /// Whether the channel has a recent sample at session time `now`, a valid heading, and a
+    /// gyroscope that is not clipping.
     pub fn is_fresh(&self, now: f64) -> bool {
         !self.resumed
+            && !self.saturation.active()
             && self
                 .last_timestamp
                 .is_some_and(|t| now - t <= Self::STALE_S)
@@ -175,6 +220,8 @@ impl ImuChannel {
             strap: None,
             samples: 0,
             resumed: false,
+            saturation: Saturation::default(),
+            saturations: 0,
         }
     }
 
@@ -188,8 +235,17 @@ impl ImuChannel {
             Some(estimator) => estimator.update(sample.timestamp, sample.gyro, accel),
             None => sample.gyro,
         };
+        // After a clipped gyroscope the integrated orientation is wrong by what was cut off:
+        // start over as after a gap.
+        let saturation_ended = self.saturation.update(sample.timestamp, sample.gyro);
         let orientation = match self.last_timestamp {
             None => self.filter.restart(accel),
+            Some(_) if saturation_ended => {
+                self.saturations += 1;
+                self.history.clear();
+                self.resumed = true;
+                self.filter.restart(accel)
+            }
             // Back after a gap (unplugged, out of range): what the filter knew is stale. Level it
             // from gravity again; the heading is found anew from Kinect (see `resumed`).
             Some(last) if sample.timestamp - last > Self::GAP_S => {
@@ -288,5 +344,42 @@ impl ImuChannel {
             (None, OrientationFilter::Vqf(vqf)) => Some(vqf.bias()),
             (None, OrientationFilter::Madgwick(_)) => None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_clipped_axis_is_saturation_and_a_noisy_one_is_not() {
+        let mut s = Saturation::default();
+        // Fast but changing: never saturation, even with repeats on a slow axis.
+        for i in 0..100 {
+            let g = Vec3::new(2.0 + 1e-4 * i as f32, 0.1, 0.1);
+            assert!(!s.update(f64::from(i) * 0.001, g));
+            assert!(!s.active());
+        }
+        // Clipped at 4.36 rad/s (±250 °/s): detected after five repeats, over 0.1 s later.
+        let mut ended = false;
+        for i in 100..200 {
+            let g = if i < 150 {
+                Vec3::new(4.36, 0.3, 0.0)
+            } else {
+                Vec3::new(3.0 - 1e-3 * i as f32, 0.3, 0.0)
+            };
+            ended |= s.update(f64::from(i) * 0.001, g);
+            if i == 110 {
+                assert!(s.active());
+            }
+        }
+        assert!(
+            !ended,
+            "the episode lasts 0.1 s after the last clipped sample"
+        );
+        for i in 200..400 {
+            ended |= s.update(f64::from(i) * 0.001, Vec3::new(1e-3 * i as f32, 0.3, 0.0));
+        }
+        assert!(ended && !s.active());
     }
 }
