@@ -181,6 +181,8 @@ impl ImuChannel {
     const HISTORY_S: f64 = 0.3;
     /// A silence longer than this, s, restarts the filter when samples come back.
     pub const GAP_S: f64 = 1.0;
+    /// How far the refined strap axis may turn from the calibrated one, rad (5°).
+    pub const MAX_AXIS_REFINEMENT_RAD: f32 = 0.087;
     /// A channel whose newest sample is older than this, s, is not used for the pose.
     pub const STALE_S: f64 = 0.25;
 
@@ -327,10 +329,21 @@ impl ImuChannel {
             return;
         };
         let seen_in_sensor = (alignment.earth_to_camera() * q).inverse() * seen;
-        strap.axis = strap
+        let axis = strap
             .axis
             .lerp(seen_in_sensor, rate)
             .normalize_or(strap.axis);
+        // A strap sits within a few degrees of the bone. Kept inside that cone, the refinement
+        // cannot wander off in a long run of one pose (where heading and axis errors trade off
+        // unseen) and come back slowly when the pose changes.
+        let angle = axis.angle_between(strap.calibrated_axis);
+        strap.axis = if angle > Self::MAX_AXIS_REFINEMENT_RAD {
+            Quat::from_rotation_arc(strap.calibrated_axis, axis)
+                .slerp(Quat::IDENTITY, 1.0 - Self::MAX_AXIS_REFINEMENT_RAD / angle)
+                * strap.calibrated_axis
+        } else {
+            axis
+        };
         // Recomputed from the calibration each time: small steps would vanish in f32.
         let turn = Quat::from_rotation_arc(strap.calibrated_axis, strap.axis);
         alignment.sensor_to_segment = (strap.calibrated * turn.inverse()).normalize();
