@@ -75,6 +75,7 @@ pub mod alert;
 pub mod config_asset;
 pub mod pose;
 pub mod record;
+pub mod rehab;
 pub mod schedule;
 pub mod source;
 pub mod status;

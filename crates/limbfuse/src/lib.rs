@@ -23,6 +23,7 @@
 //! | VQF orientation filter (Laidig & Seel 2023), the limbfuse method's | [`vqf`] | ours, beside §4.2 |
 //! | limb fusion: the paper's methods and ours | [`fusion`] | §4.3 |
 //! | every parameter above, with the paper's defaults | [`config`] | – |
+//! | rehab exercises: joint angles, repetitions, trunk-lean compensation | [`exercise`] | – |
 //!
 //! # Coordinates and units
 //!
@@ -53,6 +54,7 @@
 pub mod config;
 pub mod depth;
 pub mod event;
+pub mod exercise;
 pub mod facing;
 pub mod fusion;
 pub mod gyro_bias;

@@ -68,8 +68,17 @@ impl std::error::Error for ConfigFileError {}
 /// # Ok::<(), limbfuse_io::config::ConfigFileError>(())
 /// ```
 pub fn parse_config(text: &str, origin: &str) -> Result<LimbFuseConfig, ConfigFileError> {
+    parse_validated(text, origin, LimbFuseConfig::validate)
+}
+
+/// Parses RON into `T` and validates it, with errors that place the problem by line and field.
+pub(crate) fn parse_validated<T: serde::de::DeserializeOwned>(
+    text: &str,
+    origin: &str,
+    validate: impl FnOnce(&T) -> Result<(), limbfuse::ConfigError>,
+) -> Result<T, ConfigFileError> {
     let options = ron::Options::default().with_default_extension(Extensions::IMPLICIT_SOME);
-    let config: LimbFuseConfig = options.from_str(text).map_err(|err| {
+    let value: T = options.from_str(text).map_err(|err| {
         let start = &err.span.start;
         let offset = offset_of(text, start.line, start.col);
         let mut field = field_path_at(text, offset);
@@ -87,7 +96,7 @@ pub fn parse_config(text: &str, origin: &str) -> Result<LimbFuseConfig, ConfigFi
             message: err.code.to_string(),
         }
     })?;
-    config.validate().map_err(|err| {
+    validate(&value).map_err(|err| {
         let place = find_field(text, &err.field).map(|offset| line_col(text, offset));
         ConfigFileError {
             file: origin.to_string(),
@@ -97,7 +106,18 @@ pub fn parse_config(text: &str, origin: &str) -> Result<LimbFuseConfig, ConfigFi
             message: err.reason.to_string(),
         }
     })?;
-    Ok(config)
+    Ok(value)
+}
+
+/// Reads a file for [`parse_validated`], or an error naming it.
+pub(crate) fn read_text(path: &Path) -> Result<String, ConfigFileError> {
+    std::fs::read_to_string(path).map_err(|err| ConfigFileError {
+        file: path.display().to_string(),
+        line: None,
+        column: None,
+        field: None,
+        message: format!("cannot read the file: {err}"),
+    })
 }
 
 /// Reads, parses and validates the config file at `path`.
@@ -107,15 +127,7 @@ pub fn parse_config(text: &str, origin: &str) -> Result<LimbFuseConfig, ConfigFi
 /// A [`ConfigFileError`] naming the file when it cannot be read, or as [`parse_config`].
 pub fn load_config(path: impl AsRef<Path>) -> Result<LimbFuseConfig, ConfigFileError> {
     let path = path.as_ref();
-    let origin = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|err| ConfigFileError {
-        file: origin.clone(),
-        line: None,
-        column: None,
-        field: None,
-        message: format!("cannot read the file: {err}"),
-    })?;
-    parse_config(&text, &origin)
+    parse_config(&read_text(path)?, &path.display().to_string())
 }
 
 /// Writes `config` as pretty RON, the form `assets/limbfuse.ron` takes.

@@ -19,6 +19,7 @@
 #![warn(missing_docs)]
 
 pub mod config;
+pub mod exercise;
 pub mod export;
 pub mod import;
 pub mod plot;

@@ -2,6 +2,7 @@
 //! panic, never a non-finite sample.
 
 use limbfuse_io::config::parse_config;
+use limbfuse_io::exercise::parse_exercise;
 use limbfuse_io::serial::line::{Line, LineParser, StreamConfig};
 use limbfuse_io::session::{SessionHeader, SessionRecord, parse_session};
 use limbfuse_io::table::parse_columns;
@@ -74,6 +75,14 @@ proptest! {
     fn arbitrary_configs_parse_or_name_a_place(text in prop_oneof![any::<String>(), "[(){}\\[\\]:,a-z_0-9. \\n\"/*-]{0,200}"]) {
         if let Err(e) = parse_config(&text, "fuzz.ron") {
             prop_assert!(e.to_string().starts_with("fuzz.ron"));
+        }
+    }
+
+    #[test]
+    fn arbitrary_exercises_parse_or_name_a_place(text in prop_oneof![any::<String>(), "[(){}\\[\\]:,a-zA-Z_0-9. \\n\"/*-]{0,200}"]) {
+        match parse_exercise(&text, "fuzz.ron") {
+            Err(e) => prop_assert!(e.to_string().starts_with("fuzz.ron")),
+            Ok(exercise) => prop_assert!(exercise.validate().is_ok()),
         }
     }
 
