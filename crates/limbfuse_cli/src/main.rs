@@ -8,6 +8,7 @@
 //! limbfuse eval session FILE [--method NAME] [--json]
 //! limbfuse eval broad --data DIR [--filter NAME|all] [--json]
 //! limbfuse eval keraal --data DIR [--json]
+//! limbfuse exercise --exercise FILE --session FILE [--method NAME] [--report-csv F] [--plot F] [--json]
 //! limbfuse record (--simulate [--seed N] | --imu-serial PATH[,PATH…] [--baud N] [--skeleton-udp ADDR]) [--seconds S] --out FILE
 //! limbfuse replay FILE [--speed X | --as-fast-as-possible] [--method NAME] [--export OUT.csv|OUT.bvh] [--rate HZ]
 //! limbfuse send FILE [--to ADDR] [--speed X]
@@ -27,6 +28,7 @@
 mod broad;
 mod calibrate;
 mod eval;
+mod exercise;
 mod keraal;
 mod sessions;
 
@@ -54,6 +56,27 @@ enum Command {
     /// Check or print a configuration file.
     #[command(subcommand)]
     Config(ConfigCommand),
+    /// Count a rehab exercise (a RON file) over a recorded session and write its report.
+    Exercise {
+        /// The exercise file, e.g. assets/exercises/shoulder_abduction.ron.
+        #[arg(long)]
+        exercise: PathBuf,
+        /// The session file.
+        #[arg(long)]
+        session: PathBuf,
+        /// The fusion method (default: the one in the session's config).
+        #[arg(long)]
+        method: Option<String>,
+        /// Write one CSV row per attempt here.
+        #[arg(long = "report-csv")]
+        report_csv: Option<PathBuf>,
+        /// Plot the angle over time with the targets here (.png or .svg).
+        #[arg(long)]
+        plot: Option<PathBuf>,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
     /// Record serial IMUs and a UDP skeleton stream (or the simulator) into a session file.
     Record {
         /// Record the simulated protocol instead of devices.
@@ -331,6 +354,23 @@ fn main() -> ExitCode {
             },
             seconds,
             &out,
+        ),
+        Command::Exercise {
+            exercise,
+            session,
+            method,
+            report_csv,
+            plot,
+            json,
+        } => exercise::run_exercise(
+            &exercise,
+            &session,
+            method.as_deref(),
+            exercise::ReportFiles {
+                csv: report_csv.as_deref(),
+                plot: plot.as_deref(),
+            },
+            json,
         ),
         Command::Replay {
             file,

@@ -242,7 +242,7 @@ fn describe(sources: &RecordSources) -> String {
     parts.join(", ")
 }
 
-fn parse_method(name: &str) -> Result<FusionMethod, String> {
+pub(crate) fn parse_method(name: &str) -> Result<FusionMethod, String> {
     FusionMethod::from_name(name).ok_or_else(|| {
         let names: Vec<&str> = FusionMethod::ALL.iter().map(|m| m.name()).collect();
         format!("unknown method {name:?}; one of {}", names.join(", "))
