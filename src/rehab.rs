@@ -1,5 +1,6 @@
 //! Rehab exercises in an app: an exercise ([`ExerciseConfig`], usually from an
-//! `assets/exercises/*.ron` file) counted on the first tracked body's fused pose every frame.
+//! `assets/exercises/*.ron` file) counted on the first tracked body's fused pose every frame,
+//! from the first time the arm is at rest (so the calibration T-pose is no repetition).
 //!
 //! The logic is `limbfuse::exercise` (engine-agnostic, unit-tested); this module feeds it
 //! [`FusedLimbPoses`] and publishes [`ExerciseProgress`] and [`ExerciseEvent`] messages. The

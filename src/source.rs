@@ -176,6 +176,25 @@ impl SimulatorSource {
         self
     }
 
+    /// Starts the session at session time `offset_s` instead of 0: a simulator added to a
+    /// running app (after a method switch, say) then begins with its T-pose now.
+    ///
+    /// ```
+    /// use bevy_limbfuse::{SampleSource, SimulatorSource};
+    ///
+    /// let mut simulator = SimulatorSource::seeded(1).starting_at(60.0);
+    /// let mut events = Vec::new();
+    /// simulator.poll(59.9, &mut events);
+    /// assert!(events.is_empty());
+    /// simulator.poll(60.1, &mut events);
+    /// assert!(events.iter().all(|e| e.timestamp() >= 60.0));
+    /// ```
+    pub fn starting_at(mut self, offset_s: f64) -> SimulatorSource {
+        self.offset_s = offset_s;
+        self.script = shifted_script(&self.session, offset_s);
+        self
+    }
+
     /// The session being played (its truth is what tests and examples measure against); its
     /// timestamps start at [`SimulatorSource::offset_s`].
     pub fn session(&self) -> &SimSession {
@@ -199,15 +218,7 @@ impl SampleSource for SimulatorSource {
             self.offset_s += self.session.protocol.duration_s;
             self.config.seed = self.config.seed.wrapping_add(1);
             self.session = simulate(&self.config);
-            let offset = self.offset_s;
-            let shifted = self.session.events.iter().cloned().map(|mut e| {
-                match &mut e {
-                    SensorEvent::Skeleton(frame) => frame.timestamp += offset,
-                    SensorEvent::Imu(sample) => sample.timestamp += offset,
-                }
-                e
-            });
-            self.script = ScriptedSource::new("simulator", shifted.collect());
+            self.script = shifted_script(&self.session, self.offset_s);
             self.script.poll(until, out);
         }
     }
@@ -219,6 +230,18 @@ impl SampleSource for SimulatorSource {
     fn placements(&self) -> Option<Vec<ImuPlacement>> {
         Some(self.session.placements.clone())
     }
+}
+
+/// The session's events moved `offset_s` later.
+fn shifted_script(session: &SimSession, offset_s: f64) -> ScriptedSource {
+    let shifted = session.events.iter().cloned().map(|mut e| {
+        match &mut e {
+            SensorEvent::Skeleton(frame) => frame.timestamp += offset_s,
+            SensorEvent::Imu(sample) => sample.timestamp += offset_s,
+        }
+        e
+    });
+    ScriptedSource::new("simulator", shifted.collect())
 }
 
 /// The sending half a [`ThreadSource`]'s reader uses.

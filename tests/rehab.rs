@@ -1,6 +1,6 @@
-//! An exercise counted on the fused pose in a headless app: a scripted skeleton stream raises the
-//! right arm to the side three times (one held too briefly, one with the trunk leaning), and the
-//! plugin counts, flags and reports it.
+//! An exercise counted on the fused pose in a headless app: after the calibration T-pose, a
+//! scripted skeleton stream raises the right arm to the side three times (one held too briefly,
+//! one with the trunk leaning), and the plugin counts, flags and reports it.
 
 use std::time::Duration;
 
@@ -9,80 +9,32 @@ use bevy::time::TimeUpdateStrategy;
 use bevy_limbfuse::ScriptedSource;
 use bevy_limbfuse::prelude::*;
 use bevy_limbfuse::rehab::{ExerciseEvent, ExerciseProgress, LimbFuseExercisePlugin};
+use limbfuse::SensorEvent;
 use limbfuse::exercise::ExerciseConfig;
-use limbfuse::glam::Vec3;
-use limbfuse::{JointId, SensorEvent, SkeletonFrame, TrackingState};
-
-/// A user 2 m from the camera; the right arm at `abduction_deg` to the side, the trunk leaning
-/// `lean_deg` to the user's left.
-fn frame(t: f64, abduction_deg: f32, lean_deg: f32) -> SkeletonFrame {
-    let mut f = SkeletonFrame::empty(t, 1);
-    let hip = Vec3::new(0.0, 0.9, 2.0);
-    let up = Vec3::new(
-        -lean_deg.to_radians().sin(),
-        lean_deg.to_radians().cos(),
-        0.0,
-    );
-    let lateral = Vec3::new(up.y, -up.x, 0.0); // toward the right shoulder (+x when upright)
-    let neck = hip + up * 0.5;
-    let mut set = |id, p| {
-        *f.joint_mut(id) = limbfuse::Joint {
-            position: p,
-            state: TrackingState::Tracked,
-        }
-    };
-    set(JointId::HipCenter, hip);
-    set(JointId::Spine, hip + up * 0.25);
-    set(JointId::ShoulderCenter, neck);
-    set(JointId::Head, neck + up * 0.2);
-    let a = abduction_deg.to_radians();
-    for (side, sign, arm_dir) in [
-        (limbfuse::Side::Left, -1.0f32, -up),
-        (limbfuse::Side::Right, 1.0, lateral * a.sin() - up * a.cos()),
-    ] {
-        let shoulder = neck + lateral * 0.18 * sign;
-        set(JointId::shoulder(side), shoulder);
-        set(JointId::elbow(side), shoulder + arm_dir * 0.3);
-        set(JointId::wrist(side), shoulder + arm_dir * 0.55);
-        set(JointId::hand(side), shoulder + arm_dir * 0.63);
-        let hip_joint = hip + lateral * 0.1 * sign;
-        let [h, k, a, f] = match side {
-            limbfuse::Side::Left => [
-                JointId::HipLeft,
-                JointId::KneeLeft,
-                JointId::AnkleLeft,
-                JointId::FootLeft,
-            ],
-            limbfuse::Side::Right => [
-                JointId::HipRight,
-                JointId::KneeRight,
-                JointId::AnkleRight,
-                JointId::FootRight,
-            ],
-        };
-        set(h, hip_joint);
-        set(k, hip_joint - Vec3::Y * 0.45);
-        set(a, hip_joint - Vec3::Y * 0.85);
-        set(f, hip_joint - Vec3::Y * 0.9 - Vec3::Z * 0.1);
-    }
-    f
-}
+use limbfuse_sim::posed::{self, StandingPose};
 
 fn script() -> Vec<SensorEvent> {
-    (0..(30 * 16))
-        .map(|i| {
-            let t = f64::from(i) / 30.0;
-            // Raised 2 s, 0.5 s, and 2 s with a 15° lean.
-            let (angle, lean) = if (2.0..4.0).contains(&t) || (6.0..6.5).contains(&t) {
-                (100.0, 0.0)
-            } else if (9.0..11.0).contains(&t) {
-                (100.0, 15.0)
-            } else {
-                (5.0, 0.0)
-            };
-            SensorEvent::Skeleton(Box::new(frame(t, angle, lean)))
-        })
-        .collect()
+    // The calibration T-pose (not a repetition), then raised 2 s, 0.5 s, and 2 s with a 15° lean
+    // toward the user's left.
+    posed::script(19.0 - 1.0 / 30.0, 30.0, |t| {
+        if t < 3.0 {
+            return StandingPose::t_pose();
+        }
+        let (right_abduction_deg, lean_deg) = if (5.0..7.0).contains(&t) || (9.0..9.5).contains(&t)
+        {
+            (100.0, 0.0)
+        } else if (12.0..14.0).contains(&t) {
+            (100.0, 15.0)
+        } else {
+            (5.0, 0.0)
+        };
+        StandingPose {
+            right_abduction_deg,
+            left_abduction_deg: 0.0,
+            lean_deg,
+            ..StandingPose::default()
+        }
+    })
 }
 
 #[derive(Resource, Default)]
@@ -114,7 +66,7 @@ fn repetitions_are_counted_flagged_and_reported() {
         repetitions: 2,
         ..ExerciseConfig::default()
     }));
-    for _ in 0..(60 * 17) {
+    for _ in 0..(60 * 20) {
         app.update();
     }
     let progress = app.world().resource::<ExerciseProgress>();

@@ -282,7 +282,9 @@ pub struct ExerciseState {
 ///
 /// A repetition starts when the angle rises above `start_deg`, counts once it has stayed at or
 /// above `target_deg` for `hold_s`, and ends when the angle is back at or below `start_deg`. A
-/// 3° hysteresis on both thresholds keeps a jittering joint from flickering between phases.
+/// 3° hysteresis on both thresholds keeps a jittering joint from flickering between phases. The
+/// set starts the first time the arm is at rest: an arm already raised when counting begins (the
+/// T-pose held for calibration) is not a repetition.
 #[derive(Debug, Clone)]
 pub struct RepetitionCounter {
     config: ExerciseConfig,
@@ -295,6 +297,9 @@ pub struct RepetitionCounter {
     repetitions: Vec<Repetition>,
     counted: u32,
     samples: Vec<(f64, f32)>,
+    /// Whether the arm has been at rest since the counter started: a set starts from rest, so a
+    /// raised arm seen first (a T-pose held for calibration, say) is no repetition.
+    rested: bool,
 }
 
 impl RepetitionCounter {
@@ -314,6 +319,7 @@ impl RepetitionCounter {
             repetitions: Vec::new(),
             counted: 0,
             samples: Vec::new(),
+            rested: false,
         }
     }
 
@@ -359,6 +365,10 @@ impl RepetitionCounter {
             self.config.target_deg,
             self.config.hold_s,
         );
+        if !self.rested {
+            self.rested = angle <= start;
+            return None;
+        }
         if self.phase == Phase::Rest {
             if angle <= start + h {
                 return None;
@@ -564,6 +574,18 @@ mod tests {
             counter.range_of_motion_deg().map(|r| r.1.round()),
             Some(90.0)
         );
+    }
+
+    #[test]
+    fn an_arm_raised_before_the_first_rest_is_no_repetition() {
+        // The calibration T-pose for 3 s, down, then one held raise.
+        let counter = run(ExerciseConfig::default(), |t| {
+            let up = t < 3.0 || (5.0..7.0).contains(&t);
+            (if up { 90.0 } else { 5.0 }, 0.0)
+        });
+        let reps = counter.repetitions();
+        assert_eq!(reps.len(), 1, "{reps:?}");
+        assert!(reps[0].counted && (reps[0].start_s - 5.0).abs() < 0.02);
     }
 
     #[test]

@@ -12,6 +12,7 @@
 //!   arm beyond 50° of facing, latency).
 //! - [`imu`]: the MPU-6050 model (noise densities, bias drifting with temperature, eq. 4's gain,
 //!   warm-up, misalignment, the specific force of the real motion).
+//! - [`posed`]: noiseless camera frames of a user standing in a chosen pose (scripted demos).
 //! - [`eval`]: the paper's evaluation of every fusion method on simulated sessions.
 //!
 //! Seeded and deterministic: the same [`SimConfig`] gives the same session, bit for bit.
@@ -29,6 +30,7 @@ pub mod body;
 pub mod eval;
 pub mod imu;
 pub mod kinect;
+pub mod posed;
 pub mod protocol;
 pub mod rng;
 
