@@ -1,0 +1,228 @@
+//! The avatar: a humanoid of Bevy primitives whose arms follow the fused pose, mirrored like a
+//! mirror, with a HUD (sources, rates, the method, the facing angle and the paper's turn-back
+//! alert) and gizmo overlays.
+//!
+//! ```sh
+//! cargo run --release --features render --example avatar                      # the simulator
+//! cargo run --release --features render --example avatar -- --session assets/sessions/keraal_ctk_g3_p1t1.session
+//! cargo run --release --features render --example avatar -- --serial /dev/ttyACM0 --udp 0.0.0.0:9000
+//! ```
+//!
+//! Keys: `M` switches the fusion method (kalkbrenner → compensated → limbfuse; tracking, and the
+//! T-pose calibration, restart with it), `G` shows the overlays (white: the camera's raw joints;
+//! fused joints coloured by provenance, green both devices, blue camera, yellow IMU; the
+//! segment axes with the IMU's roll; on the floor, the facing angle α, green while the camera is
+//! trusted, red when the facing gate has closed).
+
+mod support;
+
+use bevy::prelude::*;
+use bevy::window::{PresentMode, WindowResolution};
+use bevy_limbfuse::prelude::*;
+use bevy_limbfuse::{SimulatorSource, Sources};
+use support::command_line::{Options, SourceChoice, USAGE};
+use support::humanoid::{HumanoidPlugin, Overlay};
+use support::screenshot::ScreenshotPlugin;
+
+const OWN_USAGE: &str = "  --overlays          start with the overlays shown (G toggles them)";
+
+/// The methods `M` cycles through: the paper's baseline, the paper's method, ours.
+const METHODS: [FusionMethod; 3] = [
+    FusionMethod::Kalkbrenner,
+    FusionMethod::Compensated,
+    FusionMethod::Limbfuse,
+];
+
+fn main() -> AppExit {
+    let mut overlays = false;
+    let options = Options::parse(|option, _| {
+        overlays |= option == "--overlays";
+        Ok(option == "--overlays")
+    });
+    let options = match options {
+        Ok(Some(options)) => options,
+        Ok(None) => {
+            println!("usage: avatar [options]\n{OWN_USAGE}\n{USAGE}");
+            return AppExit::Success;
+        }
+        Err(e) => {
+            eprintln!("error: {e}\n\nusage: avatar [options]\n{OWN_USAGE}\n{USAGE}");
+            return AppExit::error();
+        }
+    };
+    let plugin = match options.plugin() {
+        Ok(plugin) => plugin,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return AppExit::error();
+        }
+    };
+    let mut app = App::new();
+    app.add_plugins((
+        DefaultPlugins.set(WindowPlugin {
+            primary_window: Some(Window {
+                title: "limbfuse avatar".into(),
+                resolution: WindowResolution::from((1280, 720)),
+                present_mode: PresentMode::AutoNoVsync,
+                ..default()
+            }),
+            ..default()
+        }),
+        plugin,
+        HumanoidPlugin,
+    ))
+    .insert_resource(ClearColor(Color::srgb(0.09, 0.10, 0.13)))
+    .insert_resource(Overlay { visible: overlays })
+    .insert_resource(SimulatorChosen(options.source == SourceChoice::Simulator))
+    .init_resource::<TurnBack>()
+    .add_systems(Startup, spawn_hud)
+    .add_systems(Update, (switch_method, follow_alerts, update_hud).chain());
+    if let Some(path) = &options.screenshot {
+        app.add_plugins(ScreenshotPlugin {
+            path: path.clone(),
+            frames: options.frames,
+        });
+    }
+    app.run()
+}
+
+/// Whether the built-in simulator plays: a method switch then restarts it, so that the new
+/// method calibrates on the simulated user's T-pose.
+#[derive(Resource)]
+struct SimulatorChosen(bool);
+
+/// Whether the paper's alert to turn back to the camera is up.
+#[derive(Resource, Default)]
+struct TurnBack(bool);
+
+#[derive(Component)]
+struct HudText;
+
+#[derive(Component)]
+struct AlertText;
+
+fn spawn_hud(mut commands: Commands) {
+    commands
+        .spawn((
+            Node {
+                position_type: PositionType::Absolute,
+                top: Val::Px(12.0),
+                left: Val::Px(12.0),
+                padding: UiRect::all(Val::Px(10.0)),
+                ..default()
+            },
+            BackgroundColor(Color::srgba(0.0, 0.0, 0.0, 0.55)),
+        ))
+        .with_child((
+            HudText,
+            Text::new("limbfuse"),
+            TextFont::from_font_size(18.0),
+            TextColor(Color::srgb(0.92, 0.94, 0.96)),
+        ));
+    commands.spawn((
+        AlertText,
+        Text::new("Turn back toward the camera"),
+        TextFont::from_font_size(34.0),
+        TextColor(Color::srgb(1.0, 0.3, 0.25)),
+        Node {
+            position_type: PositionType::Absolute,
+            bottom: Val::Px(40.0),
+            left: Val::Px(420.0),
+            ..default()
+        },
+        Visibility::Hidden,
+    ));
+}
+
+fn switch_method(
+    keys: Res<ButtonInput<KeyCode>>,
+    mut config: ResMut<ActiveConfig>,
+    simulator: Res<SimulatorChosen>,
+    poses: Res<FusedLimbPoses>,
+    mut sources: ResMut<Sources>,
+) {
+    if !keys.just_pressed(KeyCode::KeyM) {
+        return;
+    }
+    let now = METHODS.iter().position(|m| *m == config.0.fusion.method);
+    let next = METHODS[now.map_or(0, |i| (i + 1) % METHODS.len())];
+    info!("fusion method: {}", next.name());
+    config.0.fusion.method = next;
+    if simulator.0 {
+        sources.0.clear();
+        sources.0.push(Box::new(
+            SimulatorSource::seeded(1)
+                .looping()
+                .starting_at(poses.session_time),
+        ));
+    }
+}
+
+fn follow_alerts(mut alerts: MessageReader<TrackingAlert>, mut turn_back: ResMut<TurnBack>) {
+    for alert in alerts.read() {
+        match alert {
+            TrackingAlert::TurnedAway { .. } => turn_back.0 = true,
+            TrackingAlert::BackInRange { .. } => turn_back.0 = false,
+            _ => {}
+        }
+    }
+}
+
+fn update_hud(
+    poses: Res<FusedLimbPoses>,
+    status: Res<TrackingStatus>,
+    config: Res<ActiveConfig>,
+    turn_back: Res<TurnBack>,
+    mut hud: Single<&mut Text, With<HudText>>,
+    mut alert: Single<&mut Visibility, With<AlertText>>,
+) {
+    let mut lines = vec![format!(
+        "method: {}   (M: switch, G: overlays)",
+        config.0.fusion.method.name()
+    )];
+    for source in &status.sources {
+        lines.push(format!(
+            "{}: {:?}, {} events, {} dropped",
+            source.name, source.state, source.events, source.dropped
+        ));
+    }
+    let imu: Vec<String> = status
+        .imu_rates_hz
+        .iter()
+        .map(|(id, hz)| format!("#{id} {hz:.0}"))
+        .collect();
+    lines.push(format!(
+        "camera {:.0} Hz   IMU {}",
+        status.kinect_rate_hz,
+        if imu.is_empty() {
+            "none".to_string()
+        } else {
+            format!("{} Hz", imu.join(", "))
+        }
+    ));
+    match poses.first() {
+        None => lines.push("no body in view".into()),
+        Some(body) => {
+            lines.push(match body.facing_deg {
+                Some(a) => format!(
+                    "facing alpha {a:.0} deg   camera {}",
+                    if body.kinect_reliable {
+                        "trusted"
+                    } else {
+                        "not trusted"
+                    }
+                ),
+                None => "facing alpha unknown".into(),
+            });
+            if !body.calibrated {
+                lines.push("calibrating: hold a T-pose (arms out) for 3 s".into());
+            }
+        }
+    }
+    hud.0 = lines.join("\n");
+    **alert = if turn_back.0 {
+        Visibility::Inherited
+    } else {
+        Visibility::Hidden
+    };
+}
