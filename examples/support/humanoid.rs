@@ -23,7 +23,7 @@ impl Plugin for HumanoidPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<Overlay>()
             .init_resource::<RawSkeleton>()
-            .add_systems(Startup, spawn_scene)
+            .add_systems(Startup, (spawn_scene, overlay_on_top))
             .add_systems(
                 PreUpdate,
                 keep_raw_skeleton
@@ -245,6 +245,13 @@ fn place(
         }
         BodyPart::Knee(side) => Some(ball(body.leg(side)?.knee.position, 0.065)),
     }
+}
+
+/// The overlay is drawn over the body (the joints it marks are inside the limbs), a little wider.
+fn overlay_on_top(mut store: ResMut<GizmoConfigStore>) {
+    let (config, _) = store.config_mut::<DefaultGizmoConfigGroup>();
+    config.depth_bias = -1.0;
+    config.line.width = 3.0;
 }
 
 fn keep_raw_skeleton(queue: Res<SampleQueue>, mut raw: ResMut<RawSkeleton>) {
