@@ -334,18 +334,22 @@ impl RepetitionCounter {
         let measured = posture.angle_deg(config.angle, config.side);
         if let Some(angle) = measured {
             self.angle_deg = angle;
-            self.samples.push((t, angle));
-            self.range_deg = Some(match self.range_deg {
-                Some((lo, hi)) => (lo.min(angle), hi.max(angle)),
-                None => (angle, angle),
-            });
+            self.rested |= angle <= config.start_deg;
+            // The set, its plot and its range of motion start at the first rest.
+            if self.rested {
+                self.samples.push((t, angle));
+                self.range_deg = Some(match self.range_deg {
+                    Some((lo, hi)) => (lo.min(angle), hi.max(angle)),
+                    None => (angle, angle),
+                });
+            }
         }
         if let Some(lean) = posture.trunk_lean_deg() {
             self.trunk_lean_deg = lean;
         }
         let compensating = self.trunk_lean_deg > config.max_trunk_lean_deg;
         let mut finished = None;
-        if measured.is_some() {
+        if measured.is_some() && self.rested {
             finished = self.step(t, compensating);
         }
         ExerciseState {
@@ -365,10 +369,6 @@ impl RepetitionCounter {
             self.config.target_deg,
             self.config.hold_s,
         );
-        if !self.rested {
-            self.rested = angle <= start;
-            return None;
-        }
         if self.phase == Phase::Rest {
             if angle <= start + h {
                 return None;
@@ -578,14 +578,27 @@ mod tests {
 
     #[test]
     fn an_arm_raised_before_the_first_rest_is_no_repetition() {
-        // The calibration T-pose for 3 s, down, then one held raise.
-        let counter = run(ExerciseConfig::default(), |t| {
-            let up = t < 3.0 || (5.0..7.0).contains(&t);
-            (if up { 90.0 } else { 5.0 }, 0.0)
+        // The calibration T-pose for 3 s, down, then one held raise to 80°.
+        let config = ExerciseConfig {
+            target_deg: 70.0,
+            ..ExerciseConfig::default()
+        };
+        let counter = run(config, |t| {
+            let angle = match t {
+                t if t < 3.0 => 90.0,
+                t if (5.0..7.0).contains(&t) => 80.0,
+                _ => 5.0,
+            };
+            (angle, 0.0)
         });
         let reps = counter.repetitions();
         assert_eq!(reps.len(), 1, "{reps:?}");
         assert!(reps[0].counted && (reps[0].start_s - 5.0).abs() < 0.02);
+        // Nor is it in the range of motion or the plot.
+        assert_eq!(
+            counter.range_of_motion_deg().map(|r| r.1.round()),
+            Some(80.0)
+        );
     }
 
     #[test]
