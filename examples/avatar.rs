@@ -17,14 +17,13 @@
 mod support;
 
 use bevy::prelude::*;
-use bevy::window::{PresentMode, WindowResolution};
 use bevy_limbfuse::prelude::*;
 use bevy_limbfuse::{SimulatorSource, Sources};
-use support::command_line::{Options, SourceChoice, USAGE};
-use support::humanoid::{HumanoidPlugin, Overlay};
-use support::screenshot::ScreenshotPlugin;
+use support::TurnBack;
+use support::command_line::SourceChoice;
+use support::humanoid::Overlay;
 
-const OWN_USAGE: &str = "  --overlays          start with the overlays shown (G toggles them)";
+const OWN_USAGE: &str = "  --overlays          start with the overlays shown (G toggles them)\n";
 
 /// The methods `M` cycles through: the paper's baseline, the paper's method, ours.
 const METHODS: [FusionMethod; 3] = [
@@ -35,54 +34,19 @@ const METHODS: [FusionMethod; 3] = [
 
 fn main() -> AppExit {
     let mut overlays = false;
-    let options = Options::parse(|option, _| {
+    let app = support::windowed_app("avatar", OWN_USAGE, |option, _| {
         overlays |= option == "--overlays";
         Ok(option == "--overlays")
     });
-    let options = match options {
-        Ok(Some(options)) => options,
-        Ok(None) => {
-            println!("usage: avatar [options]\n{OWN_USAGE}\n{USAGE}");
-            return AppExit::Success;
-        }
-        Err(e) => {
-            eprintln!("error: {e}\n\nusage: avatar [options]\n{OWN_USAGE}\n{USAGE}");
-            return AppExit::error();
-        }
+    let (mut app, options) = match app {
+        Ok(app) => app,
+        Err(exit) => return exit,
     };
-    let plugin = match options.plugin() {
-        Ok(plugin) => plugin,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return AppExit::error();
-        }
-    };
-    let mut app = App::new();
-    app.add_plugins((
-        DefaultPlugins.set(WindowPlugin {
-            primary_window: Some(Window {
-                title: "limbfuse avatar".into(),
-                resolution: WindowResolution::from((1280, 720)),
-                present_mode: PresentMode::AutoNoVsync,
-                ..default()
-            }),
-            ..default()
-        }),
-        plugin,
-        HumanoidPlugin,
-    ))
-    .insert_resource(ClearColor(Color::srgb(0.09, 0.10, 0.13)))
-    .insert_resource(Overlay { visible: overlays })
-    .insert_resource(SimulatorChosen(options.source == SourceChoice::Simulator))
-    .init_resource::<TurnBack>()
-    .add_systems(Startup, spawn_hud)
-    .add_systems(Update, (switch_method, follow_alerts, update_hud).chain());
-    if let Some(path) = &options.screenshot {
-        app.add_plugins(ScreenshotPlugin {
-            path: path.clone(),
-            frames: options.frames,
-        });
-    }
+    app.insert_resource(ClearColor(Color::srgb(0.09, 0.10, 0.13)))
+        .insert_resource(Overlay { visible: overlays })
+        .insert_resource(SimulatorChosen(options.source == SourceChoice::Simulator))
+        .add_systems(Startup, spawn_hud)
+        .add_systems(Update, (switch_method, update_hud).chain());
     app.run()
 }
 
@@ -91,10 +55,6 @@ fn main() -> AppExit {
 #[derive(Resource)]
 struct SimulatorChosen(bool);
 
-/// Whether the paper's alert to turn back to the camera is up.
-#[derive(Resource, Default)]
-struct TurnBack(bool);
-
 #[derive(Component)]
 struct HudText;
 
@@ -102,23 +62,10 @@ struct HudText;
 struct AlertText;
 
 fn spawn_hud(mut commands: Commands) {
-    commands
-        .spawn((
-            Node {
-                position_type: PositionType::Absolute,
-                top: Val::Px(12.0),
-                left: Val::Px(12.0),
-                padding: UiRect::all(Val::Px(10.0)),
-                ..default()
-            },
-            BackgroundColor(Color::srgba(0.0, 0.0, 0.0, 0.55)),
-        ))
-        .with_child((
-            HudText,
-            Text::new("limbfuse"),
-            TextFont::from_font_size(18.0),
-            TextColor(Color::srgb(0.92, 0.94, 0.96)),
-        ));
+    support::spawn_panel(
+        &mut commands,
+        (HudText, Text::new("limbfuse"), support::hud_text(18.0)),
+    );
     commands.spawn((
         AlertText,
         Text::new("Turn back toward the camera"),
@@ -155,16 +102,6 @@ fn switch_method(
                 .looping()
                 .starting_at(poses.session_time),
         ));
-    }
-}
-
-fn follow_alerts(mut alerts: MessageReader<TrackingAlert>, mut turn_back: ResMut<TurnBack>) {
-    for alert in alerts.read() {
-        match alert {
-            TrackingAlert::TurnedAway { .. } => turn_back.0 = true,
-            TrackingAlert::BackInRange { .. } => turn_back.0 = false,
-            _ => {}
-        }
     }
 }
 

@@ -13,11 +13,8 @@
 mod support;
 
 use bevy::prelude::*;
-use bevy::window::{PresentMode, WindowResolution};
 use bevy_limbfuse::prelude::*;
-use support::command_line::{Options, USAGE};
-use support::humanoid::HumanoidPlugin;
-use support::screenshot::ScreenshotPlugin;
+use support::TurnBack;
 
 /// Seconds in a round.
 const ROUND_S: f32 = 60.0;
@@ -31,59 +28,25 @@ const HAND_SLACK: f32 = 0.05;
 const PLAY_Z: f32 = -2.0;
 
 fn main() -> AppExit {
-    let options = match Options::parse(|_, _| Ok(false)) {
-        Ok(Some(options)) => options,
-        Ok(None) => {
-            println!("usage: balloons [options]\n{USAGE}");
-            return AppExit::Success;
-        }
-        Err(e) => {
-            eprintln!("error: {e}\n\nusage: balloons [options]\n{USAGE}");
-            return AppExit::error();
-        }
+    let mut app = match support::windowed_app("balloons", "", |_, _| Ok(false)) {
+        Ok((app, _)) => app,
+        Err(exit) => return exit,
     };
-    let plugin = match options.plugin() {
-        Ok(plugin) => plugin,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return AppExit::error();
-        }
-    };
-    let mut app = App::new();
-    app.add_plugins((
-        DefaultPlugins.set(WindowPlugin {
-            primary_window: Some(Window {
-                title: "limbfuse balloons".into(),
-                resolution: WindowResolution::from((1280, 720)),
-                present_mode: PresentMode::AutoNoVsync,
-                ..default()
-            }),
-            ..default()
-        }),
-        plugin,
-        HumanoidPlugin,
-    ))
-    .insert_resource(ClearColor(Color::srgb(0.62, 0.80, 0.90)))
-    .insert_resource(Round::new())
-    .add_systems(Startup, (spawn_hud, load_balloon_assets))
-    .add_systems(
-        Update,
-        (
-            restart_round,
-            spawn_balloons,
-            float_balloons,
-            pop_balloons,
-            fade_pops,
-            update_hud,
-        )
-            .chain(),
-    );
-    if let Some(path) = &options.screenshot {
-        app.add_plugins(ScreenshotPlugin {
-            path: path.clone(),
-            frames: options.frames,
-        });
-    }
+    app.insert_resource(ClearColor(Color::srgb(0.62, 0.80, 0.90)))
+        .insert_resource(Round::new())
+        .add_systems(Startup, (spawn_hud, load_balloon_assets))
+        .add_systems(
+            Update,
+            (
+                restart_round,
+                spawn_balloons,
+                float_balloons,
+                pop_balloons,
+                fade_pops,
+                update_hud,
+            )
+                .chain(),
+        );
     app.run()
 }
 
@@ -169,23 +132,10 @@ fn load_balloon_assets(
 }
 
 fn spawn_hud(mut commands: Commands) {
-    commands
-        .spawn((
-            Node {
-                position_type: PositionType::Absolute,
-                top: Val::Px(12.0),
-                left: Val::Px(12.0),
-                padding: UiRect::all(Val::Px(10.0)),
-                ..default()
-            },
-            BackgroundColor(Color::srgba(0.0, 0.0, 0.0, 0.55)),
-        ))
-        .with_child((
-            HudText,
-            Text::new(""),
-            TextFont::from_font_size(26.0),
-            TextColor(Color::srgb(0.95, 0.95, 0.95)),
-        ));
+    support::spawn_panel(
+        &mut commands,
+        (HudText, Text::new(""), support::hud_text(26.0)),
+    );
 }
 
 fn restart_round(
@@ -311,9 +261,11 @@ fn fade_pops(
 fn update_hud(
     round: Res<Round>,
     poses: Res<FusedLimbPoses>,
+    turn_back: Res<TurnBack>,
     mut hud: Single<&mut Text, With<HudText>>,
 ) {
     hud.0 = match poses.first() {
+        Some(_) if turn_back.0 => "Turn back toward the camera".to_string(),
         None => "Step in front of the camera".to_string(),
         Some(body) if !body.calibrated => "Arms out to the sides (T-pose) to start".to_string(),
         Some(_) if round.left_s <= 0.0 => {

@@ -19,17 +19,15 @@ mod support;
 use std::path::PathBuf;
 
 use bevy::prelude::*;
-use bevy::window::{PresentMode, WindowResolution};
 use bevy_limbfuse::prelude::*;
 use bevy_limbfuse::rehab::{ExerciseProgress, LimbFuseExercisePlugin};
 use limbfuse::exercise::Phase;
-use support::command_line::{Options, USAGE};
-use support::humanoid::HumanoidPlugin;
-use support::screenshot::ScreenshotPlugin;
+use support::TurnBack;
 
-const OWN_USAGE: &str = "\
-  --exercise FILE     the exercise, a RON file (assets/exercises/shoulder_abduction.ron)
-  --report DIR        where the session report goes (rehab-report)";
+const OWN_USAGE: &str =
+    "  --exercise FILE     the exercise, a RON file (assets/exercises/shoulder_abduction.ron)
+  --report DIR        where the session report goes (rehab-report)
+";
 
 /// Where the report is written, and for how many attempts it was last written.
 #[derive(Resource)]
@@ -41,65 +39,26 @@ struct Report {
 fn main() -> AppExit {
     let mut exercise = PathBuf::from("assets/exercises/shoulder_abduction.ron");
     let mut report = PathBuf::from("rehab-report");
-    let options = Options::parse(|option, value| match option {
+    let app = support::windowed_app("rehab", OWN_USAGE, |option, value| match option {
         "--exercise" => value().map(|v| exercise = v.into()).map(|()| true),
         "--report" => value().map(|v| report = v.into()).map(|()| true),
         _ => Ok(false),
     });
-    let options = match options {
-        Ok(Some(options)) => options,
-        Ok(None) => {
-            println!("usage: rehab [options]\n{OWN_USAGE}\n{USAGE}");
-            return AppExit::Success;
-        }
-        Err(e) => {
-            eprintln!("error: {e}\n\nusage: rehab [options]\n{OWN_USAGE}\n{USAGE}");
-            return AppExit::error();
-        }
+    let mut app = match app {
+        Ok((app, _)) => app,
+        Err(exit) => return exit,
     };
-    let plugin = match options.plugin() {
-        Ok(plugin) => plugin,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return AppExit::error();
-        }
-    };
-    let mut app = App::new();
-    app.add_plugins((
-        DefaultPlugins.set(WindowPlugin {
-            primary_window: Some(Window {
-                title: "limbfuse rehab".into(),
-                resolution: WindowResolution::from((1280, 720)),
-                present_mode: PresentMode::AutoNoVsync,
-                ..default()
-            }),
-            ..default()
-        }),
-        plugin,
-        HumanoidPlugin,
-        LimbFuseExercisePlugin::from_file(exercise),
-    ))
-    .insert_resource(ClearColor(Color::srgb(0.09, 0.10, 0.13)))
-    .insert_resource(Report {
-        dir: report,
-        written_for: None,
-    })
-    .init_resource::<TurnBack>()
-    .add_systems(Startup, spawn_panel)
-    .add_systems(Update, (follow_alerts, update_panel))
-    .add_systems(Last, write_report);
-    if let Some(path) = &options.screenshot {
-        app.add_plugins(ScreenshotPlugin {
-            path: path.clone(),
-            frames: options.frames,
-        });
-    }
+    app.add_plugins(LimbFuseExercisePlugin::from_file(exercise))
+        .insert_resource(ClearColor(Color::srgb(0.09, 0.10, 0.13)))
+        .insert_resource(Report {
+            dir: report,
+            written_for: None,
+        })
+        .add_systems(Startup, spawn_panel)
+        .add_systems(Update, update_panel)
+        .add_systems(Last, write_report);
     app.run()
 }
-
-/// Whether the paper's alert to turn back to the camera is up.
-#[derive(Resource, Default)]
-struct TurnBack(bool);
 
 #[derive(Component)]
 struct PanelText;
@@ -116,24 +75,14 @@ struct RepetitionsFill;
 struct AngleFill;
 
 fn spawn_panel(mut commands: Commands) {
-    let text = |size: f32| {
+    support::spawn_panel(
+        &mut commands,
         (
-            TextFont::from_font_size(size),
-            TextColor(Color::srgb(0.92, 0.94, 0.96)),
-        )
-    };
-    commands
-        .spawn((
-            Node {
-                position_type: PositionType::Absolute,
-                top: Val::Px(12.0),
-                left: Val::Px(12.0),
-                padding: UiRect::all(Val::Px(10.0)),
-                ..default()
-            },
-            BackgroundColor(Color::srgba(0.0, 0.0, 0.0, 0.55)),
-        ))
-        .with_child((PanelText, Text::new("limbfuse rehab"), text(20.0)));
+            PanelText,
+            Text::new("limbfuse rehab"),
+            support::hud_text(20.0),
+        ),
+    );
     // Two bars top right: repetitions done (green), live angle toward the target (teal).
     let bar = |commands: &mut Commands, top: f32, label: &str, fill: Color, marker: Entity| {
         commands
@@ -147,7 +96,7 @@ fn spawn_panel(mut commands: Commands) {
                 ..default()
             })
             .with_children(|parent| {
-                parent.spawn((Text::new(label), text(16.0)));
+                parent.spawn((Text::new(label), support::hud_text(16.0)));
                 parent
                     .spawn((
                         Node {
@@ -196,16 +145,6 @@ fn spawn_panel(mut commands: Commands) {
             ..default()
         },
     ));
-}
-
-fn follow_alerts(mut alerts: MessageReader<TrackingAlert>, mut turn_back: ResMut<TurnBack>) {
-    for alert in alerts.read() {
-        match alert {
-            TrackingAlert::TurnedAway { .. } => turn_back.0 = true,
-            TrackingAlert::BackInRange { .. } => turn_back.0 = false,
-            _ => {}
-        }
-    }
 }
 
 fn update_panel(

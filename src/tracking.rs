@@ -419,21 +419,7 @@ fn leg_pose(
     reliable: bool,
     now: f64,
 ) -> Option<LegPose> {
-    let ids = match side {
-        Side::Left => [
-            JointId::HipLeft,
-            JointId::KneeLeft,
-            JointId::AnkleLeft,
-            JointId::FootLeft,
-        ],
-        Side::Right => [
-            JointId::HipRight,
-            JointId::KneeRight,
-            JointId::AnkleRight,
-            JointId::FootRight,
-        ],
-    };
-    let joints = ids.map(|id| *frame.joint(id));
+    let joints = JointId::leg(side).map(|id| *frame.joint(id));
     if joints.iter().any(|j| !j.has_position()) {
         return None;
     }

@@ -121,6 +121,30 @@ impl JointId {
             Side::Right => JointId::HandRight,
         }
     }
+
+    /// The leg of one side, hip to foot: hip, knee, ankle, foot.
+    ///
+    /// ```
+    /// use limbfuse::{JointId, Side};
+    ///
+    /// assert_eq!(JointId::leg(Side::Left)[1], JointId::KneeLeft);
+    /// ```
+    pub fn leg(side: Side) -> [JointId; 4] {
+        match side {
+            Side::Left => [
+                JointId::HipLeft,
+                JointId::KneeLeft,
+                JointId::AnkleLeft,
+                JointId::FootLeft,
+            ],
+            Side::Right => [
+                JointId::HipRight,
+                JointId::KneeRight,
+                JointId::AnkleRight,
+                JointId::FootRight,
+            ],
+        }
+    }
 }
 
 /// The user's left or right side (not the camera's).

@@ -88,20 +88,7 @@ impl StandingPose {
             set(JointId::elbow(side), shoulder + arm * 0.3);
             set(JointId::wrist(side), shoulder + arm * 0.55);
             set(JointId::hand(side), shoulder + arm * 0.63);
-            let [h, k, ankle, foot] = match side {
-                Side::Left => [
-                    JointId::HipLeft,
-                    JointId::KneeLeft,
-                    JointId::AnkleLeft,
-                    JointId::FootLeft,
-                ],
-                Side::Right => [
-                    JointId::HipRight,
-                    JointId::KneeRight,
-                    JointId::AnkleRight,
-                    JointId::FootRight,
-                ],
-            };
+            let [h, k, ankle, foot] = JointId::leg(side);
             // Legs stay vertical under the hips whatever the lean.
             let hip_joint = hip + outward * 0.1;
             set(h, hip_joint);
