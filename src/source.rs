@@ -154,7 +154,7 @@ impl SimulatorSource {
     pub fn new(config: SimConfig) -> SimulatorSource {
         let session = simulate(&config);
         SimulatorSource {
-            script: ScriptedSource::new("simulator", session.events.clone()),
+            script: shifted_script(&session, 0.0),
             session,
             config,
             looping: false,
@@ -187,7 +187,7 @@ impl SimulatorSource {
     /// simulator.poll(59.9, &mut events);
     /// assert!(events.is_empty());
     /// simulator.poll(60.1, &mut events);
-    /// assert!(events.iter().all(|e| e.timestamp() >= 60.0));
+    /// assert!(!events.is_empty() && events.iter().all(|e| e.timestamp() >= 60.0));
     /// ```
     pub fn starting_at(mut self, offset_s: f64) -> SimulatorSource {
         self.offset_s = offset_s;
