@@ -156,6 +156,16 @@ pub enum Side {
     Right,
 }
 
+impl Side {
+    /// The other arm's side.
+    pub fn other(self) -> Side {
+        match self {
+            Side::Left => Side::Right,
+            Side::Right => Side::Left,
+        }
+    }
+}
+
 /// How the camera obtained a joint's position [§2].
 ///
 /// The paper names the middle state *Interfered*; the SDK calls it `Inferred`.

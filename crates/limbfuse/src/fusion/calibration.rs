@@ -1,15 +1,23 @@
-//! Calibration from the session's first T-pose, as a user would do it: stand still with both
-//! arms out to the sides for a few seconds.
+//! Calibration from the first still pose, as a user would do it: stand still for a few seconds,
+//! arms out to the sides (the T-pose, recommended) or anywhere else, hanging at the sides being the
+//! common case. Each arm calibrates on its own, so an arm is tracked while the other is out of
+//! view, and an arm that wears no IMU needs only the camera.
 //!
-//! From the Kinect frames of that window it takes each arm's bone lengths and shoulder position
-//! (means), and each bone's direction (mean over the window). For each IMU it then solves the two
-//! things a 6-axis IMU cannot know:
+//! An [`ArmCalibrator`] collects the arm's Kinect frames while the arm is still: its bone
+//! directions within [`ArmCalibrator::MAX_SPREAD_DEG`] of the window's mean (a frame or three of a
+//! Kinect glitch are skipped, not counted) and every IMU on the arm at rest. From
+//! [`crate::fusion::FusionConfig::calibration_s`] seconds of such frames it takes the bone lengths,
+//! the shoulder position and each bone's mean direction. For each IMU, [`align_imu`] then solves
+//! the two things a 6-axis IMU cannot know:
 //!
 //! - **heading**: the rotation about the vertical from the filter's arbitrary earth frame into
 //!   camera space, chosen so that the sensor's x axis (strapped along the bone) points, seen from
-//!   above, where Kinect sees the bone;
+//!   above, where Kinect sees the bone. A bone near vertical (an arm hanging) shows no heading:
+//!   the heading is then provisional, and the arm follows Kinect until the user lifts it, when
+//!   the heading is taken from Kinect and the segment frame rebuilt;
 //! - **roll of the strap** about the bone: the segment frame is defined at calibration with x
-//!   along the bone and y as close to up as the bone allows, and the sensor-to-segment rotation
+//!   along the bone and y the T-pose's up carried along with the arm (for a T-pose, as close to
+//!   up as the bone allows; for an arm hanging, outward), and the sensor-to-segment rotation
 //!   follows from the filter's orientation.
 //!
 //! Tilt comes from the IMU's own accelerometer, so Kinect's direction errors during calibration
@@ -20,7 +28,7 @@ use glam::{Mat3, Quat, Vec3};
 use crate::fusion::imu_channel::{ImuAlignment, earth_to_camera_tilt};
 use crate::skeleton::{JointId, Side, SkeletonFrame};
 
-/// Each arm's measurements from the T-pose.
+/// Each arm's measurements from its still pose.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ArmCalibration {
     /// Mean shoulder position, camera space.
@@ -35,12 +43,48 @@ pub struct ArmCalibration {
     pub upper_arm_direction: Vec3,
     /// Mean forearm direction (unit), camera space.
     pub forearm_direction: Vec3,
+    /// The arm's outward direction (unit, horizontal, camera space): from the other shoulder
+    /// through this one, where the T-pose's bones point.
+    pub outward: Vec3,
 }
 
-/// Accumulates the T-pose frames.
-#[derive(Debug, Clone, Default)]
-pub struct TposeCalibration {
-    sums: [ArmSums; 2],
+/// Why an arm's calibration has not finished yet.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum CalibrationWait {
+    /// The camera does not see the arm (its shoulder, elbow, wrist or hand has no position).
+    ArmNotSeen,
+    /// The arm, or an IMU on it, is moving: calibration needs it still.
+    NotStill,
+    /// An IMU placed on the arm has sent no sample yet.
+    ImuSilent {
+        /// The IMU.
+        device_id: u32,
+    },
+    /// Still, and collecting: a moment more.
+    Collecting,
+}
+
+impl CalibrationWait {
+    /// What the user is waited for, as a short phrase ("not still yet").
+    pub fn describe(self) -> &'static str {
+        match self {
+            CalibrationWait::ArmNotSeen => "arm not seen",
+            CalibrationWait::NotStill => "not still yet",
+            CalibrationWait::ImuSilent { .. } => "IMU silent",
+            CalibrationWait::Collecting => "hold still",
+        }
+    }
+}
+
+/// Collects one arm's still frames; see the module docs.
+#[derive(Debug, Clone, Copy)]
+pub struct ArmCalibrator {
+    side: Side,
+    window_start: Option<f64>,
+    sums: ArmSums,
+    outliers: u32,
+    outliers_in_row: u32,
+    wait: CalibrationWait,
 }
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -52,82 +96,227 @@ struct ArmSums {
     hand: f32,
     upper_dir: Vec3,
     fore_dir: Vec3,
+    outward: Vec3,
 }
 
-impl TposeCalibration {
-    /// Adds a frame; arms whose shoulder, elbow, wrist or hand has no position are skipped.
-    pub fn add(&mut self, frame: &SkeletonFrame) {
-        for (i, side) in [Side::Left, Side::Right].into_iter().enumerate() {
-            let joints = [
-                frame.joint(JointId::shoulder(side)),
-                frame.joint(JointId::elbow(side)),
-                frame.joint(JointId::wrist(side)),
-                frame.joint(JointId::hand(side)),
-            ];
-            if joints.iter().any(|j| !j.has_position()) {
-                continue;
+/// What a frame told an [`ArmCalibrator`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CalibrationStep {
+    /// Not yet, and why.
+    Waiting(CalibrationWait),
+    /// Done.
+    Done(ArmCalibration),
+}
+
+impl ArmCalibrator {
+    /// A frame whose bone directions are further than this from the window's mean, degrees, is
+    /// not still.
+    pub const MAX_SPREAD_DEG: f32 = 15.0;
+    /// Frames the window needs at least.
+    pub const MIN_FRAMES: u32 = 10;
+    /// This many unsteady frames in a row (longer than a Kinect glitch) mean the arm moved.
+    const OUTLIERS_IN_ROW: u32 = 4;
+
+    /// A calibrator for the arm `side`.
+    pub fn new(side: Side) -> ArmCalibrator {
+        ArmCalibrator {
+            side,
+            window_start: None,
+            sums: ArmSums::default(),
+            outliers: 0,
+            outliers_in_row: 0,
+            wait: CalibrationWait::ArmNotSeen,
+        }
+    }
+
+    /// Why it is still waiting, as of the last frame.
+    pub fn wait(&self) -> CalibrationWait {
+        self.wait
+    }
+
+    fn restart(&mut self, at: Option<f64>, wait: CalibrationWait) -> CalibrationStep {
+        self.window_start = at;
+        self.sums = ArmSums::default();
+        self.outliers = 0;
+        self.outliers_in_row = 0;
+        self.wait = wait;
+        CalibrationStep::Waiting(wait)
+    }
+
+    /// Takes a frame. `imus_moving_at` is the latest time any IMU on the arm moved (`Err` with the
+    /// device of one that has sent nothing; `Ok(None)` for an arm without IMUs); `duration_s` how
+    /// long the arm must be still.
+    pub fn update(
+        &mut self,
+        frame: &SkeletonFrame,
+        imus_moving_at: Result<Option<f64>, u32>,
+        duration_s: f64,
+    ) -> CalibrationStep {
+        let side = self.side;
+        let joints = [
+            frame.joint(JointId::shoulder(side)),
+            frame.joint(JointId::elbow(side)),
+            frame.joint(JointId::wrist(side)),
+            frame.joint(JointId::hand(side)),
+        ];
+        if joints.iter().any(|j| !j.has_position()) {
+            return self.restart(None, CalibrationWait::ArmNotSeen);
+        }
+        let moving_at = match imus_moving_at {
+            Ok(at) => at,
+            Err(device_id) => return self.restart(None, CalibrationWait::ImuSilent { device_id }),
+        };
+        let t = frame.timestamp;
+        let [s, e, w, h] = joints.map(|j| j.position);
+        let (Some(upper), Some(fore)) = ((e - s).try_normalize(), (w - e).try_normalize()) else {
+            return self.restart(None, CalibrationWait::NotStill);
+        };
+        let start = *self.window_start.get_or_insert(t);
+        if moving_at.is_some_and(|m| m >= start) {
+            return self.restart(Some(t), CalibrationWait::NotStill);
+        }
+        if self.sums.frames > 0 {
+            // Kinect's direction noise grows with distance.
+            let spread = Self::MAX_SPREAD_DEG * (s.z / 2.0).max(1.0);
+            let max_cos = spread.to_radians().cos();
+            let steady = |sum: Vec3, dir: Vec3| sum.normalize_or_zero().dot(dir) >= max_cos;
+            if !(steady(self.sums.upper_dir, upper) && steady(self.sums.fore_dir, fore)) {
+                self.outliers += 1;
+                self.outliers_in_row += 1;
+                // An IMU tells motion far better than Kinect: with one on the arm, an unsteady
+                // frame is Kinect's noise, skipped, unless Kinect disagrees with most of the window.
+                let moved = if moving_at.is_some() {
+                    self.outliers > self.sums.frames
+                } else {
+                    self.outliers_in_row >= Self::OUTLIERS_IN_ROW
+                        || self.outliers > 3 + self.sums.frames / 5
+                };
+                if moved {
+                    return self.restart(Some(t), CalibrationWait::NotStill);
+                }
+                self.wait = CalibrationWait::Collecting;
+                return CalibrationStep::Waiting(self.wait);
             }
-            let [s, e, w, h] = joints.map(|j| j.position);
-            let sums = &mut self.sums[i];
-            sums.frames += 1;
-            sums.shoulder += s;
-            sums.upper_arm += s.distance(e);
-            sums.forearm += e.distance(w);
-            sums.hand += w.distance(h);
-            sums.upper_dir += (e - s).normalize_or_zero();
-            sums.fore_dir += (w - e).normalize_or_zero();
         }
-    }
-
-    /// Frames accepted for the arm `side`.
-    pub fn frames(&self, side: Side) -> u32 {
-        self.sums[side as usize].frames
-    }
-
-    /// The arm's calibration, once at least `min_frames` frames were accepted.
-    pub fn arm(&self, side: Side, min_frames: u32) -> Option<ArmCalibration> {
-        let s = &self.sums[side as usize];
-        if s.frames < min_frames.max(1) {
-            return None;
+        self.outliers_in_row = 0;
+        let sums = &mut self.sums;
+        sums.frames += 1;
+        sums.shoulder += s;
+        sums.upper_arm += s.distance(e);
+        sums.forearm += e.distance(w);
+        sums.hand += w.distance(h);
+        sums.upper_dir += upper;
+        sums.fore_dir += fore;
+        sums.outward += outward_direction(frame, side);
+        if t - start < duration_s || sums.frames < Self::MIN_FRAMES {
+            self.wait = CalibrationWait::Collecting;
+            return CalibrationStep::Waiting(self.wait);
         }
-        let n = s.frames as f32;
-        Some(ArmCalibration {
-            shoulder: s.shoulder / n,
-            upper_arm_m: s.upper_arm / n,
-            forearm_m: s.forearm / n,
-            hand_m: s.hand / n,
-            upper_arm_direction: s.upper_dir.try_normalize()?,
-            forearm_direction: s.fore_dir.try_normalize()?,
+        let n = sums.frames as f32;
+        let (Some(upper_arm_direction), Some(forearm_direction)) = (
+            sums.upper_dir.try_normalize(),
+            sums.fore_dir.try_normalize(),
+        ) else {
+            return self.restart(None, CalibrationWait::NotStill);
+        };
+        let fallback = match side {
+            Side::Left => Vec3::NEG_X,
+            Side::Right => Vec3::X,
+        };
+        CalibrationStep::Done(ArmCalibration {
+            shoulder: sums.shoulder / n,
+            upper_arm_m: sums.upper_arm / n,
+            forearm_m: sums.forearm / n,
+            hand_m: sums.hand / n,
+            upper_arm_direction,
+            forearm_direction,
+            outward: horizontal(sums.outward).unwrap_or(fallback),
         })
     }
 }
 
+fn horizontal(v: Vec3) -> Option<Vec3> {
+    Vec3::new(v.x, 0.0, v.z).try_normalize()
+}
+
+/// The arm's outward direction in a frame: from the other shoulder (or the shoulder centre)
+/// through this shoulder, horizontal; facing the camera, the user's left is the camera's −x.
+fn outward_direction(frame: &SkeletonFrame, side: Side) -> Vec3 {
+    let this = frame.joint(JointId::shoulder(side));
+    let other = frame.joint(JointId::shoulder(side.other()));
+    let centre = frame.joint(JointId::ShoulderCenter);
+    let from = if other.has_position() {
+        Some(other.position)
+    } else if centre.has_position() {
+        Some(centre.position)
+    } else {
+        None
+    };
+    let fallback = match side {
+        Side::Left => Vec3::NEG_X,
+        Side::Right => Vec3::X,
+    };
+    from.and_then(|from| horizontal(this.position - from))
+        .unwrap_or(fallback)
+}
+
+/// An IMU's alignment to its segment: see the module docs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Alignment {
+    /// The alignment.
+    pub alignment: ImuAlignment,
+    /// Whether its heading is known; `false` when the bone was too close to vertical, and the
+    /// heading is provisional.
+    pub heading_known: bool,
+}
+
 /// Aligns one IMU to its segment: see the module docs.
 ///
-/// `bone` is the bone's direction in camera space (from Kinect) and `sensor_to_earth` the
-/// orientation filter's estimate at the same moment. Returns `None` when the bone or the sensor's
-/// x axis is too close to vertical for a heading (not a T-pose).
-pub fn align_imu(bone: Vec3, sensor_to_earth: Quat) -> Option<ImuAlignment> {
+/// `bone` is the bone's direction in camera space (from Kinect), `outward` the arm's outward
+/// direction (horizontal; [`ArmCalibration::outward`]) and `sensor_to_earth` the orientation
+/// filter's estimate at the same moment.
+pub fn align_imu(bone: Vec3, outward: Vec3, sensor_to_earth: Quat) -> Alignment {
     let axis_tilted = earth_to_camera_tilt() * sensor_to_earth * Vec3::X;
     let from = Vec3::new(axis_tilted.x, 0.0, axis_tilted.z);
     let to = Vec3::new(bone.x, 0.0, bone.z);
-    if from.length() < 0.5 || to.length() < 0.5 {
-        return None;
+    let heading_known = from.length() >= 0.5 && to.length() >= 0.5;
+    // Near vertical the heading is a guess (kept if the projections say anything at all).
+    let heading_rad = if from.length() > 0.1 && to.length() > 0.1 {
+        signed_yaw(from, to)
+    } else {
+        0.0
+    };
+    Alignment {
+        alignment: align_with_heading(heading_rad, outward, sensor_to_earth),
+        heading_known,
     }
-    let heading_rad = signed_yaw(from, to);
+}
+
+/// The alignment for a known heading (radians about camera +y); see [`align_imu`].
+pub(crate) fn align_with_heading(
+    heading_rad: f32,
+    outward: Vec3,
+    sensor_to_earth: Quat,
+) -> ImuAlignment {
     let earth_to_camera = Quat::from_rotation_y(heading_rad) * earth_to_camera_tilt();
     let sensor_to_camera = earth_to_camera * sensor_to_earth;
-
-    // Segment frame at calibration: x along the sensor's x axis (strapped along the bone), y as
-    // close to camera up as that allows.
+    // Segment frame at calibration: x along the sensor's x axis (strapped along the bone), y the
+    // T-pose's up carried with the arm.
     let x = (sensor_to_camera * Vec3::X).normalize();
-    let y = (Vec3::Y - x * x.dot(Vec3::Y)).try_normalize()?;
+    let y = if x.dot(Vec3::Y).abs() < 0.7 {
+        // Far from vertical: as close to camera up as x allows (the T-pose's rule).
+        (Vec3::Y - x * x.dot(Vec3::Y)).normalize_or(Vec3::Z)
+    } else {
+        // Near vertical: the T-pose's up turned the shortest way from outward onto the bone.
+        let turned = Quat::from_rotation_arc(outward, x) * Vec3::Y;
+        (turned - x * x.dot(turned)).normalize_or(Vec3::Z)
+    };
     let z = x.cross(y);
     let segment_to_camera = Quat::from_mat3(&Mat3::from_cols(x, y, z));
-    Some(ImuAlignment::new(
+    ImuAlignment::new(
         heading_rad,
         (segment_to_camera.inverse() * sensor_to_camera).normalize(),
-    ))
+    )
 }
 
 /// The rotation about +y, radians, that turns the horizontal vector `from` onto `to`.
@@ -165,7 +354,9 @@ mod tests {
         let earth_to_camera = Quat::from_rotation_y(true_heading) * earth_to_camera_tilt();
         let sensor_to_camera = segment * strap;
         let sensor_to_earth = earth_to_camera.inverse() * sensor_to_camera;
-        let a = align_imu(Vec3::X, sensor_to_earth).unwrap();
+        let aligned = align_imu(Vec3::X, Vec3::X, sensor_to_earth);
+        assert!(aligned.heading_known);
+        let a = aligned.alignment;
         assert!((a.heading_rad() - true_heading).abs() < 1e-4);
         // Later, the arm rotates 90° down about the camera's z: the segment follows.
         let moved = Quat::from_rotation_z(-std::f32::consts::FRAC_PI_2);
@@ -174,19 +365,106 @@ mod tests {
         assert!(bone.distance(-Vec3::Y) < 1e-4, "{bone}");
     }
 
-    #[test]
-    fn t_pose_frames_give_lengths_and_directions() {
-        let mut cal = TposeCalibration::default();
-        let mut frame = SkeletonFrame::empty(0.0, 1);
+    fn t_pose(t: f64) -> SkeletonFrame {
+        let mut frame = SkeletonFrame::empty(t, 1);
         *frame.joint_mut(JointId::ShoulderLeft) = Joint::tracked(Vec3::new(-0.19, 0.45, 2.0));
+        *frame.joint_mut(JointId::ShoulderRight) = Joint::tracked(Vec3::new(0.19, 0.45, 2.0));
         *frame.joint_mut(JointId::ElbowLeft) = Joint::tracked(Vec3::new(-0.49, 0.45, 2.0));
         *frame.joint_mut(JointId::WristLeft) = Joint::tracked(Vec3::new(-0.74, 0.45, 2.0));
         *frame.joint_mut(JointId::HandLeft) = Joint::tracked(Vec3::new(-0.82, 0.45, 2.0));
-        cal.add(&frame);
-        cal.add(&frame);
-        let arm = cal.arm(Side::Left, 2).unwrap();
+        frame
+    }
+
+    #[test]
+    fn still_frames_give_lengths_and_directions() {
+        let mut cal = ArmCalibrator::new(Side::Left);
+        let mut right = ArmCalibrator::new(Side::Right);
+        let mut done = None;
+        for k in 0..40 {
+            let frame = t_pose(f64::from(k) / 30.0);
+            if let CalibrationStep::Done(arm) = cal.update(&frame, Ok(None), 1.0) {
+                done.get_or_insert((k, arm));
+            }
+            assert_eq!(
+                right.update(&frame, Ok(None), 1.0),
+                CalibrationStep::Waiting(CalibrationWait::ArmNotSeen)
+            );
+        }
+        let (k, arm) = done.unwrap();
+        assert_eq!(k, 30, "after one second of frames");
         assert!((arm.upper_arm_m - 0.30).abs() < 1e-5 && (arm.forearm_m - 0.25).abs() < 1e-5);
         assert!(arm.forearm_direction.distance(-Vec3::X) < 1e-6);
-        assert!(cal.arm(Side::Right, 1).is_none(), "no right arm seen");
+        assert!(arm.outward.distance(-Vec3::X) < 1e-6);
+    }
+
+    #[test]
+    fn a_moving_arm_or_imu_restarts_the_window_and_a_glitch_does_not() {
+        let mut cal = ArmCalibrator::new(Side::Left);
+        let mut steps = Vec::new();
+        for k in 0..90 {
+            let t = f64::from(k) / 30.0;
+            let mut frame = t_pose(t);
+            if k == 10 || k == 11 {
+                // A two-frame glitch: skipped.
+                frame.joint_mut(JointId::WristLeft).position.y += 0.3;
+            }
+            if (40..50).contains(&k) {
+                // The arm drops for a third of a second: the window starts again.
+                frame.joint_mut(JointId::WristLeft).position.y -= 0.3;
+            }
+            // The IMU moved at 0.2 s.
+            steps.push(cal.update(&frame, Ok(Some(0.2)), 1.0));
+        }
+        assert_eq!(
+            steps[6],
+            CalibrationStep::Waiting(CalibrationWait::NotStill)
+        );
+        assert_eq!(
+            steps[11],
+            CalibrationStep::Waiting(CalibrationWait::Collecting)
+        );
+        // The fourth unsteady frame in a row is motion; the window then restarts on the new
+        // pose, and again when the arm comes back at frame 50 (four frames to tell).
+        assert_eq!(
+            steps[43],
+            CalibrationStep::Waiting(CalibrationWait::NotStill)
+        );
+        assert_eq!(
+            steps[53],
+            CalibrationStep::Waiting(CalibrationWait::NotStill)
+        );
+        let first_done = steps
+            .iter()
+            .position(|s| matches!(s, CalibrationStep::Done(_)));
+        assert!(
+            first_done.is_some_and(|k| (82..=84).contains(&k)),
+            "one second after the window restarted: {first_done:?}"
+        );
+        let Some(CalibrationStep::Done(arm)) = first_done.map(|k| steps[k]) else {
+            unreachable!()
+        };
+        assert!(
+            arm.forearm_direction.distance(-Vec3::X) < 1e-5,
+            "the T-pose, not the drop"
+        );
+        let mut silent = ArmCalibrator::new(Side::Left);
+        assert_eq!(
+            silent.update(&t_pose(0.0), Err(7), 1.0),
+            CalibrationStep::Waiting(CalibrationWait::ImuSilent { device_id: 7 })
+        );
+    }
+
+    #[test]
+    fn a_hanging_arm_gives_a_provisional_heading_and_an_outward_segment_y() {
+        // Sensor x straight down (the filter's earth z is up): no heading from the bone.
+        let sensor_to_earth = Quat::from_rotation_y(std::f32::consts::FRAC_PI_2);
+        let aligned = align_imu(Vec3::NEG_Y, Vec3::NEG_X, sensor_to_earth);
+        assert!(!aligned.heading_known);
+        let segment = aligned.alignment.segment_orientation(sensor_to_earth);
+        assert!((segment * Vec3::X).distance(Vec3::NEG_Y) < 1e-4);
+        assert!(
+            (segment * Vec3::Y).distance(Vec3::NEG_X) < 1e-4,
+            "y outward"
+        );
     }
 }

@@ -133,7 +133,50 @@ pub struct ImuChannel {
     pub saturations: u64,
     /// Back after a gap, its heading not yet found again from Kinect.
     pub resumed: bool,
+    /// Calibrated on a bone too close to vertical for a heading: what is needed to align it
+    /// again once Kinect sees the bone away from vertical.
+    pub(crate) pending_heading: Option<PendingHeading>,
     saturation: Saturation,
+    stillness: Stillness,
+}
+
+/// An alignment found from a near-vertical bone (arms hanging): the heading is provisional, and
+/// the segment frame is rebuilt once the heading is known.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct PendingHeading {
+    /// The arm's outward direction at calibration (horizontal, camera space).
+    pub outward: Vec3,
+    /// The filter's orientation at calibration.
+    pub sensor_to_earth: Quat,
+}
+
+/// Whether the sensor is at rest: its accelerometer steady near gravity, its gyroscope slow.
+#[derive(Debug, Clone, Copy, Default)]
+struct Stillness {
+    mean_accel: Option<Vec3>,
+    moving_at: f64,
+}
+
+impl Stillness {
+    /// Time constant of the accelerometer's running mean, s.
+    const TAU_S: f64 = 0.5;
+    /// A deviation from that mean beyond this, m/s², is motion (about 3° of tilt).
+    const ACCEL_M_S2: f32 = 0.5;
+    /// An angular rate beyond this, rad/s, is motion whatever the gyroscope's bias (MPU-6050:
+    /// up to ±20 °/s uncalibrated; this is 34 °/s).
+    const GYRO_RAD_S: f32 = 0.6;
+
+    fn update(&mut self, t: f64, dt: f64, accel: Vec3, gyro: Vec3) {
+        let mean = self.mean_accel.get_or_insert(accel);
+        let moving = (accel - *mean).length_squared() > Self::ACCEL_M_S2 * Self::ACCEL_M_S2
+            || gyro.length_squared() > Self::GYRO_RAD_S * Self::GYRO_RAD_S
+            || (accel.length() - 9.81).abs() > 1.5;
+        let k = (dt / Self::TAU_S).clamp(0.0, 1.0) as f32;
+        *mean = mean.lerp(accel, k);
+        if moving {
+            self.moving_at = t;
+        }
+    }
 }
 
 /// Detects a gyroscope at its full-scale limit: a clipped axis repeats its reading exactly, which
@@ -178,7 +221,7 @@ impl Saturation {
 
 impl ImuChannel {
     /// Keeps this much orientation history, s, for looking up the past (latency compensation).
-    const HISTORY_S: f64 = 0.3;
+    const HISTORY_S: f64 = 0.4;
     /// A silence longer than this, s, restarts the filter when samples come back.
     pub const GAP_S: f64 = 1.0;
     /// How far the refined strap axis may turn from the calibrated one, rad (5°).
@@ -222,8 +265,13 @@ impl ImuChannel {
             strap: None,
             samples: 0,
             resumed: false,
+            pending_heading: None,
             saturation: Saturation::default(),
             saturations: 0,
+            stillness: Stillness {
+                mean_accel: None,
+                moving_at: f64::NEG_INFINITY,
+            },
         }
     }
 
@@ -240,6 +288,14 @@ impl ImuChannel {
         // After a clipped gyroscope the integrated orientation is wrong by what was cut off:
         // start over as after a gap.
         let saturation_ended = self.saturation.update(sample.timestamp, sample.gyro);
+        let dt = self
+            .last_timestamp
+            .map_or(0.0, |last| sample.timestamp - last);
+        if self.last_timestamp.is_none() {
+            // The first sample: nothing is known to have been still before it.
+            self.stillness.moving_at = sample.timestamp;
+        }
+        self.stillness.update(sample.timestamp, dt, accel, gyro);
         let orientation = match self.last_timestamp {
             None => self.filter.restart(accel),
             Some(_) if saturation_ended => {
@@ -278,14 +334,38 @@ impl ImuChannel {
             .map_or_else(|| self.filter.orientation(), |(_, q)| *q)
     }
 
-    /// The filter's orientation at `t` (the nearest sample at or before it within the history).
+    /// The filter's orientation at `t`: interpolated between the samples around it within the
+    /// history (at 40 Hz, samples are 25 ms apart, as much as a latency estimate's resolution),
+    /// the nearest one at its ends.
     pub fn sensor_to_earth_at(&self, t: f64) -> Quat {
-        self.history
-            .iter()
-            .rev()
-            .find(|(ts, _)| *ts <= t)
-            .or(self.history.front())
-            .map_or(self.filter.orientation(), |(_, q)| *q)
+        // The history is in time order: a binary search, not a walk back through it.
+        let after = self.history.partition_point(|(ts, _)| *ts <= t);
+        match (
+            after.checked_sub(1).and_then(|i| self.history.get(i)),
+            self.history.get(after),
+        ) {
+            (Some(&(t0, q0)), Some(&(t1, q1))) if t1 > t0 => {
+                q0.lerp(q1, ((t - t0) / (t1 - t0)) as f32)
+            }
+            (Some(&(_, q)), _) | (None, Some(&(_, q))) => q,
+            (None, None) => self.filter.orientation(),
+        }
+    }
+
+    /// The bone's direction (unit, camera space) at `t`, once calibrated: the segment's x axis,
+    /// computed without building the whole segment rotation.
+    pub fn bone_direction_at(&self, t: f64) -> Option<Vec3> {
+        let alignment = self.alignment.as_ref()?;
+        let axis = self.strap.map_or_else(
+            || alignment.sensor_to_segment.inverse() * Vec3::X,
+            |s| s.axis,
+        );
+        Some(alignment.earth_to_camera() * (self.sensor_to_earth_at(t) * axis))
+    }
+
+    /// The last time the sensor moved (or `None` before any sample): it has been at rest since.
+    pub fn moving_at(&self) -> Option<f64> {
+        self.last_timestamp.map(|_| self.stillness.moving_at)
     }
 
     /// Timestamp of the last sample.

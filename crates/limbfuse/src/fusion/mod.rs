@@ -20,7 +20,9 @@
 
 pub mod calibration;
 pub mod imu_channel;
+pub mod latency;
 pub mod position_kalman;
+pub mod shoulder;
 
 use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
@@ -31,13 +33,18 @@ use crate::event::{ImuPlacement, Segment, SensorEvent};
 use crate::facing::{FacingDecision, FacingGate};
 use crate::imu::ImuSample;
 use crate::input::{InputGuard, RejectionCounts};
-use crate::joint_filter::{JointFilter, JointFilterConfig, LowPassConfig, SkeletonFilter};
+use crate::joint_filter::SkeletonFilter;
 use crate::skeleton::{JointId, Side, SkeletonFrame, TrackingState};
 
-use calibration::{ArmCalibration, TposeCalibration, align_imu, signed_yaw};
-use imu_channel::ImuChannel;
+pub use calibration::CalibrationWait;
+use calibration::{
+    ArmCalibration, ArmCalibrator, CalibrationStep, align_imu, align_with_heading, signed_yaw,
+};
 pub use imu_channel::OrientationFilterKind;
+use imu_channel::{ImuChannel, PendingHeading};
+use latency::{CANDIDATES, LatencyEstimator};
 use position_kalman::JointKalman;
+use shoulder::ShoulderTracker;
 
 /// The fusion methods limbfuse can run; see the module docs for what each does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
@@ -180,14 +187,23 @@ pub struct FusionConfig {
     pub inferred_weight: f32,
     /// Weight of Kinect while the facing gate says unreliable, (0, 1] (compensated method).
     pub turned_away_weight: f32,
-    /// Kinect's skeleton latency, s, compensated by the limbfuse method.
+    /// Kinect's skeleton latency, s: where the limbfuse method starts. It estimates the latency
+    /// from the data ([`latency`]) once the arms have moved.
     pub kinect_latency_s: f64,
     /// Time constant with which Kinect corrects each IMU's heading, s (limbfuse method).
     pub heading_tau_s: f64,
-    /// Cut-off of the extra low-pass on the shoulders, Hz (limbfuse method).
-    pub shoulder_cutoff_hz: f64,
+    /// Standard deviation of the shoulder's acceleration while the trunk is still, m/s², in the
+    /// shoulder's track ([`shoulder`], limbfuse method).
+    pub shoulder_still_accel_m_s2: f32,
+    /// Standard deviation of the shoulder's acceleration while the trunk moves, m/s².
+    pub shoulder_moving_accel_m_s2: f32,
     /// Time constant with which Kinect refines each IMU's strap axis, s (limbfuse method).
     pub axis_tau_s: f64,
+    /// Read and ignored: session files and configs written before the shoulder track replaced
+    /// the shoulder low-pass carry its cut-off, and stay readable.
+    #[doc(hidden)]
+    #[serde(rename = "shoulder_cutoff_hz", skip_serializing)]
+    pub legacy_shoulder_cutoff_hz: Option<f64>,
 }
 
 impl Default for FusionConfig {
@@ -201,8 +217,10 @@ impl Default for FusionConfig {
             turned_away_weight: 0.01,
             kinect_latency_s: 0.06,
             heading_tau_s: 2.0,
-            shoulder_cutoff_hz: 2.0,
+            shoulder_still_accel_m_s2: 0.3,
+            shoulder_moving_accel_m_s2: 6.0,
             axis_tau_s: 10.0,
+            legacy_shoulder_cutoff_hz: None,
         }
     }
 }
@@ -235,8 +253,19 @@ impl FusionConfig {
         if !(self.axis_tau_s > 0.0 && self.axis_tau_s.is_finite()) {
             return Some(("axis_tau_s", "must be a positive number of seconds"));
         }
-        if !(self.shoulder_cutoff_hz > 0.0 && self.shoulder_cutoff_hz.is_finite()) {
-            return Some(("shoulder_cutoff_hz", "must be a positive number of Hz"));
+        if !(self.shoulder_still_accel_m_s2 > 0.0 && self.shoulder_still_accel_m_s2.is_finite()) {
+            return Some((
+                "shoulder_still_accel_m_s2",
+                "must be a positive acceleration in m/s²",
+            ));
+        }
+        if !(self.shoulder_moving_accel_m_s2 >= self.shoulder_still_accel_m_s2
+            && self.shoulder_moving_accel_m_s2.is_finite())
+        {
+            return Some((
+                "shoulder_moving_accel_m_s2",
+                "must be a finite acceleration of at least shoulder_still_accel_m_s2",
+            ));
         }
         None
     }
@@ -319,17 +348,52 @@ struct KinectArm {
 #[derive(Debug, Clone)]
 struct ArmState {
     side: Side,
+    /// The arm as Kinect last saw it.
     kinect: Option<KinectArm>,
+    calibrator: ArmCalibrator,
     calibration: Option<ArmCalibration>,
+    /// Indices into the tracker's IMU channels of the one on the upper arm and on the forearm.
+    channels: [Option<usize>; 2],
     elbow_kf: Option<JointKalman>,
     wrist_kf: Option<JointKalman>,
     last_directions: Option<(Vec3, Vec3, f64)>,
-    shoulder_filter: JointFilter,
-    shoulder: Option<Vec3>,
+    shoulder: ShoulderTracker,
+    /// Kinect's recent directions of the upper arm and the forearm (unfiltered), for the
+    /// latency estimate.
+    trails: [BoneTrail; 2],
     lengths: BoneLengths,
     pose: Option<ArmPose>,
     /// An IMU sample arrived at this time since `pose` was computed.
     chain_due: Option<f64>,
+}
+
+impl ArmState {
+    /// Whether both segments wear an IMU (what the position Kalman and the IMU chain need).
+    fn has_both_imus(&self) -> bool {
+        self.channels.iter().all(Option::is_some)
+    }
+}
+
+/// The last few directions Kinect gave one bone, with their times.
+#[derive(Debug, Clone, Copy, Default)]
+struct BoneTrail {
+    entries: [(f64, Vec3); BoneTrail::LEN],
+    len: usize,
+    next: usize,
+}
+
+impl BoneTrail {
+    /// Frames kept: the span compared is `LEN − 1` frames (0.1 s at 30 Hz).
+    const LEN: usize = 4;
+
+    /// Adds a direction; returns the one `LEN − 1` frames before it, once there is one.
+    fn push(&mut self, t: f64, direction: Vec3) -> Option<(f64, Vec3)> {
+        self.entries[self.next] = (t, direction);
+        self.next = (self.next + 1) % Self::LEN;
+        self.len = (self.len + 1).min(Self::LEN);
+        // `next` now points at the oldest entry.
+        (self.len == Self::LEN).then(|| self.entries[self.next])
+    }
 }
 
 /// Running means of an arm's bone lengths over every reliable frame since calibration began.
@@ -362,15 +426,20 @@ impl BoneLengths {
 
 /// Tracks both arms of one body from a time-ordered stream of skeleton frames and IMU samples.
 ///
+/// Each arm calibrates on its own from its first still pose ([`calibration`]), and is tracked
+/// with whatever it wears: an arm without IMUs follows the camera under every method that uses
+/// it (and has no pose under [`FusionMethod::ImuOnly`]).
+///
 /// ```
-/// use limbfuse::fusion::{FusionMethod, LimbTracker};
+/// use limbfuse::fusion::{CalibrationWait, FusionMethod, LimbTracker};
 /// use limbfuse::{ImuPlacement, LimbFuseConfig, Side};
 ///
 /// let mut tracker = LimbTracker::new(FusionMethod::Limbfuse, &LimbFuseConfig::default(), &ImuPlacement::both_arms());
-/// // Feed it events with `tracker.process(&event)`; until the T-pose calibration is done, the
-/// // arms follow Kinect alone.
+/// // Feed it events with `tracker.process(&event)`; until an arm is calibrated, it follows
+/// // Kinect alone, and the tracker says what it waits for.
 /// assert!(tracker.arm(Side::Left).is_none());
 /// assert!(!tracker.is_calibrated());
+/// assert_eq!(tracker.calibration_wait(Side::Left), Some(CalibrationWait::ArmNotSeen));
 /// ```
 #[derive(Debug, Clone)]
 pub struct LimbTracker {
@@ -383,14 +452,24 @@ pub struct LimbTracker {
     gate: FacingGate,
     decision: FacingDecision,
     imus: Vec<ImuChannel>,
-    calibration: TposeCalibration,
-    calibration_start: Option<f64>,
     calibrated: bool,
+    latency: LatencyEstimator,
     body_id: Option<u32>,
     last_frame_t: Option<f64>,
     arms: [ArmState; 2],
     last_frame: Option<SkeletonFrame>,
     unknown_devices: u64,
+}
+
+/// The position noise of a Kinect shoulder at depth `z`, m per axis (jitter and wander of a
+/// Kinect v1 shoulder, growing with distance); an inferred shoulder counts three times that.
+fn shoulder_sigma_m(z: f32, state: TrackingState) -> f32 {
+    let sigma = 0.007 * (z / 2.0).max(0.5);
+    if state == TrackingState::Tracked {
+        sigma
+    } else {
+        3.0 * sigma
+    }
 }
 
 impl LimbTracker {
@@ -401,23 +480,43 @@ impl LimbTracker {
         placements: &[ImuPlacement],
     ) -> LimbTracker {
         let stages = method.stages();
-        let shoulder_filter = JointFilterConfig::LowPass(LowPassConfig {
-            cutoff_hz: config.fusion.shoulder_cutoff_hz,
-            ..LowPassConfig::default()
-        });
-        let arm = |side| ArmState {
-            side,
-            kinect: None,
-            calibration: None,
-            elbow_kf: None,
-            wrist_kf: None,
-            last_directions: None,
-            shoulder_filter: JointFilter::new(&shoulder_filter),
-            shoulder: None,
-            lengths: BoneLengths::default(),
-            pose: None,
-            chain_due: None,
+        let imus: Vec<ImuChannel> = placements
+            .iter()
+            .map(|p| {
+                ImuChannel::new(
+                    *p,
+                    config,
+                    stages.temperature,
+                    stages.gyro_bias,
+                    stages.orientation,
+                )
+            })
+            .collect();
+        let arm = |side| {
+            let find = |segment| {
+                imus.iter()
+                    .position(|c| c.placement.side == side && c.placement.segment == segment)
+            };
+            ArmState {
+                side,
+                kinect: None,
+                calibrator: ArmCalibrator::new(side),
+                calibration: None,
+                channels: [find(Segment::UpperArm), find(Segment::Forearm)],
+                elbow_kf: None,
+                wrist_kf: None,
+                last_directions: None,
+                shoulder: ShoulderTracker::new(
+                    config.fusion.shoulder_still_accel_m_s2,
+                    config.fusion.shoulder_moving_accel_m_s2,
+                ),
+                trails: [BoneTrail::default(); 2],
+                lengths: BoneLengths::default(),
+                pose: None,
+                chain_due: None,
+            }
         };
+        let arms = [arm(Side::Left), arm(Side::Right)];
         LimbTracker {
             method,
             stages,
@@ -427,24 +526,12 @@ impl LimbTracker {
             filter: SkeletonFilter::new(&config.joint_filter),
             gate: FacingGate::new(config.facing),
             decision: FacingDecision::default(),
-            imus: placements
-                .iter()
-                .map(|p| {
-                    ImuChannel::new(
-                        *p,
-                        config,
-                        stages.temperature,
-                        stages.gyro_bias,
-                        stages.orientation,
-                    )
-                })
-                .collect(),
-            calibration: TposeCalibration::default(),
-            calibration_start: None,
+            imus,
             calibrated: false,
+            latency: LatencyEstimator::new(config.fusion.kinect_latency_s),
             body_id: None,
             last_frame_t: None,
-            arms: [arm(Side::Left), arm(Side::Right)],
+            arms,
             last_frame: None,
             unknown_devices: 0,
         }
@@ -455,13 +542,30 @@ impl LimbTracker {
         self.method
     }
 
-    /// Whether the T-pose calibration is done.
+    /// Whether tracking has begun: at least one arm is calibrated. Each arm's own state is
+    /// [`LimbTracker::calibration_wait`].
     pub fn is_calibrated(&self) -> bool {
         self.calibrated
     }
 
+    /// Why the arm `side` is not calibrated yet, or `None` once it is.
+    pub fn calibration_wait(&self, side: Side) -> Option<CalibrationWait> {
+        let arm = &self.arms[side as usize];
+        arm.calibration.is_none().then(|| arm.calibrator.wait())
+    }
+
+    /// Kinect's latency as the limbfuse method estimated it from the data, s; `None` before
+    /// the arms have moved enough to tell (the configured `kinect_latency_s` is used until then),
+    /// and under the other methods, which do not estimate it.
+    pub fn kinect_latency_estimate_s(&self) -> Option<f64> {
+        self.latency
+            .is_estimated()
+            .then(|| self.latency.estimate_s())
+    }
+
     /// The latest pose of one arm, once Kinect has seen it: as of the newest sample taken.
     /// Between frames the IMU chain is evaluated here, when asked, rather than on every sample.
+    /// `None` under [`FusionMethod::ImuOnly`] for an arm without both IMUs.
     pub fn arm(&self, side: Side) -> Option<ArmPose> {
         let arm = &self.arms[side as usize];
         arm.chain_due
@@ -518,13 +622,17 @@ impl LimbTracker {
             return;
         };
         self.imus[index].update(&sample);
-        if !self.calibrated {
+        let side = self.imus[index].placement.side;
+        let arm = &self.arms[side as usize];
+        if arm.calibration.is_none() {
             return;
         }
-        let side = self.imus[index].placement.side;
         match self.stages.back_end {
             BackEnd::Kinect => {}
-            BackEnd::PositionKalman => self.predict_joints(side, sample.timestamp),
+            BackEnd::PositionKalman if arm.has_both_imus() => {
+                self.predict_joints(side, sample.timestamp)
+            }
+            BackEnd::PositionKalman => {}
             // The chain pose is computed when asked for ([`LimbTracker::arm`]) or at the next
             // frame, not on every sample: at 1 kHz most would never be read.
             BackEnd::Imu | BackEnd::Orientation => {
@@ -542,131 +650,158 @@ impl LimbTracker {
         if *self.body_id.get_or_insert(frame.body_id) != frame.body_id {
             return;
         }
-        let mut frame = frame;
-        frame = match self.stages.depth {
+        let mut frame = match self.stages.depth {
             DepthStage::Off => frame,
             DepthStage::Paper => self.depth.update(&frame),
             DepthStage::Inverted => self.depth.update_inverting(&frame),
         };
+        let orientation = self.stages.back_end == BackEnd::Orientation;
+        // The shoulder track smooths for itself, and the latency is Kinect's own: both take the
+        // joints before the joint filter's lag.
+        let mut unfiltered_shoulders = [None; 2];
+        let mut unfiltered_arms = [None; 2];
+        if orientation {
+            let mut unfiltered = frame.clone();
+            reflect_hidden_shoulder(&mut unfiltered);
+            for side in [Side::Left, Side::Right] {
+                let joint = unfiltered.joint(JointId::shoulder(side));
+                if joint.has_position() {
+                    unfiltered_shoulders[side as usize] = Some((joint.position, joint.state));
+                }
+                unfiltered_arms[side as usize] = kinect_arm(&unfiltered, side);
+            }
+        }
         if self.stages.joint_filter {
             frame = self.filter.update(&frame);
         }
         self.decision = self.gate.update(&frame);
-        if self.stages.back_end == BackEnd::Orientation {
+        if orientation {
             reflect_hidden_shoulder(&mut frame);
         }
-        self.last_frame = Some(frame.clone());
         let frame_dt = self.last_frame_t.map_or(0.0, |t| frame.timestamp - t);
         self.last_frame_t = Some(frame.timestamp);
 
         let reliable = self.decision.is_reliable();
+        let seen_at = frame.timestamp - self.latency.estimate_s();
         for arm in self.arms.iter_mut() {
-            if let Some(k) = kinect_arm(&frame, arm.side) {
-                arm.kinect = Some(k);
-                let all_tracked = k.elbow_state == TrackingState::Tracked
-                    && k.wrist_state == TrackingState::Tracked
-                    && k.shoulder_state == TrackingState::Tracked;
-                if self.stages.back_end == BackEnd::Orientation && reliable && all_tracked {
-                    arm.lengths.add(&k);
-                }
-                arm.shoulder = Some(if self.stages.back_end == BackEnd::Orientation {
-                    arm.shoulder_filter
-                        .update(frame.timestamp, k.shoulder, TrackingState::Tracked)
-                } else {
-                    k.shoulder
-                });
+            if let Some((position, state)) = unfiltered_shoulders[arm.side as usize] {
+                let sigma = shoulder_sigma_m(position.z, state);
+                arm.shoulder.update(seen_at, position, sigma);
+            }
+            let Some(k) = kinect_arm(&frame, arm.side) else {
+                continue;
+            };
+            arm.kinect = Some(k);
+            let all_tracked = k.elbow_state == TrackingState::Tracked
+                && k.wrist_state == TrackingState::Tracked
+                && k.shoulder_state == TrackingState::Tracked;
+            if orientation && reliable && all_tracked {
+                arm.lengths.add(&k);
             }
         }
 
-        if !self.calibrated {
-            self.calibrate(&frame);
-            if !self.calibrated {
-                for side in [Side::Left, Side::Right] {
-                    self.kinect_pose(side, frame.timestamp);
-                }
-                return;
-            }
-        }
         for side in [Side::Left, Side::Right] {
+            if self.arms[side as usize].calibration.is_none() {
+                self.calibrate_arm(side, &frame);
+            }
+            let arm = &self.arms[side as usize];
+            if arm.calibration.is_none() {
+                // Kinect alone until calibrated; nothing for an arm the IMU chain cannot build.
+                let pose = if self.stages.back_end == BackEnd::Imu && !arm.has_both_imus() {
+                    None
+                } else {
+                    self.kinect_pose_at(side, frame.timestamp).or(arm.pose)
+                };
+                self.arms[side as usize].pose = pose;
+                continue;
+            }
+            let arm = &mut self.arms[side as usize];
             match self.stages.back_end {
                 BackEnd::Kinect => self.kinect_pose(side, frame.timestamp),
-                BackEnd::Imu => self.chain_pose(side, frame.timestamp),
-                BackEnd::PositionKalman => self.correct_joints(side, frame.timestamp),
+                BackEnd::Imu if arm.has_both_imus() => self.chain_pose(side, frame.timestamp),
+                BackEnd::Imu => {
+                    arm.pose = None;
+                    arm.chain_due = None;
+                }
+                BackEnd::PositionKalman if arm.has_both_imus() => {
+                    self.correct_joints(side, frame.timestamp)
+                }
+                BackEnd::PositionKalman => self.kinect_pose(side, frame.timestamp),
                 BackEnd::Orientation => {
                     self.correct_heading(side, frame.timestamp, frame_dt);
                     self.chain_pose(side, frame.timestamp);
                 }
             }
         }
+        if orientation && reliable {
+            self.estimate_latency(&unfiltered_arms, frame.timestamp, frame_dt);
+        }
+        self.last_frame = Some(frame);
     }
 
-    fn calibrate(&mut self, frame: &SkeletonFrame) {
-        let start = *self.calibration_start.get_or_insert(frame.timestamp);
-        self.calibration.add(frame);
-        if frame.timestamp - start < self.fusion.calibration_s {
+    /// The latest time an IMU on the arm moved, `Err` with an IMU that has sent nothing;
+    /// `Ok(None)` for an arm without IMUs, or a method that does not use them.
+    fn imus_moving_at(&self, side: Side) -> Result<Option<f64>, u32> {
+        if self.stages.back_end == BackEnd::Kinect {
+            return Ok(None);
+        }
+        let mut latest = None;
+        for &index in self.arms[side as usize].channels.iter().flatten() {
+            let channel = &self.imus[index];
+            let moved = channel.moving_at().ok_or(channel.placement.device_id)?;
+            latest = Some(latest.map_or(moved, |l: f64| l.max(moved)));
+        }
+        Ok(latest)
+    }
+
+    /// Feeds the arm's calibrator; once it is done, aligns the arm's IMUs.
+    fn calibrate_arm(&mut self, side: Side, frame: &SkeletonFrame) {
+        let moving = self.imus_moving_at(side);
+        let arm = &mut self.arms[side as usize];
+        let CalibrationStep::Done(cal) =
+            arm.calibrator
+                .update(frame, moving, self.fusion.calibration_s)
+        else {
             return;
-        }
-        let min_frames = 10;
-        for arm in self.arms.iter_mut() {
-            arm.calibration = self.calibration.arm(arm.side, min_frames);
-        }
-        // IMU alignment needs the arm's bone direction and a running filter.
-        for channel in self.imus.iter_mut() {
-            let Some(cal) = self.arms[channel.placement.side as usize].calibration else {
-                continue;
-            };
-            if channel.samples == 0 {
-                continue;
-            }
-            let bone = match channel.placement.segment {
-                Segment::UpperArm => cal.upper_arm_direction,
-                Segment::Forearm => cal.forearm_direction,
-            };
-            channel.set_alignment(align_imu(bone, channel.sensor_to_earth()));
-        }
-        // An arm is ready with both its IMUs aligned, or with none placed on it (it is then
-        // tracked by Kinect alone, as an arm whose IMU is unplugged).
-        let ready = |side: Side| {
-            let placed = self.imus.iter().any(|c| c.placement.side == side);
-            self.arms[side as usize].calibration.is_some()
-                && (self.stages.back_end == BackEnd::Kinect
-                    || !placed
-                    || [Segment::UpperArm, Segment::Forearm].iter().all(|s| {
-                        self.channel(side, *s)
-                            .is_some_and(|c| c.alignment.is_some())
-                    }))
         };
-        if !(ready(Side::Left) && ready(Side::Right)) {
-            // Not a usable T-pose (arms missing, IMUs silent): keep collecting, from now.
-            self.calibration = TposeCalibration::default();
-            self.calibration_start = Some(frame.timestamp);
-            return;
+        if self.stages.back_end != BackEnd::Kinect {
+            for (&index, bone) in arm
+                .channels
+                .iter()
+                .zip([cal.upper_arm_direction, cal.forearm_direction])
+                .filter_map(|(index, bone)| index.as_ref().map(|i| (i, bone)))
+            {
+                let channel = &mut self.imus[index];
+                let sensor_to_earth = channel.sensor_to_earth();
+                let aligned = align_imu(bone, cal.outward, sensor_to_earth);
+                channel.set_alignment(Some(aligned.alignment));
+                // A bone near vertical shows no heading: the segment follows Kinect until the
+                // arm is lifted (see `correct_heading`).
+                channel.pending_heading = (!aligned.heading_known).then_some(PendingHeading {
+                    outward: cal.outward,
+                    sensor_to_earth,
+                });
+                channel.resumed = !aligned.heading_known;
+            }
         }
+        arm.calibration = Some(cal);
         self.calibrated = true;
-        let variance = self.fusion.kinect_sigma_m.powi(2);
-        for arm in self.arms.iter_mut() {
-            if let Some(k) = arm.kinect {
-                arm.elbow_kf = Some(JointKalman::new(k.elbow, variance));
-                arm.wrist_kf = Some(JointKalman::new(k.wrist, variance));
-            }
+        if let Some(k) = arm.kinect {
+            let variance = self.fusion.kinect_sigma_m.powi(2);
+            arm.elbow_kf = Some(JointKalman::new(k.elbow, variance));
+            arm.wrist_kf = Some(JointKalman::new(k.wrist, variance));
         }
     }
 
+    /// The channel on one segment of an arm, if one is placed there.
     fn channel(&self, side: Side, segment: Segment) -> Option<&ImuChannel> {
-        self.imus
-            .iter()
-            .find(|c| c.placement.side == side && c.placement.segment == segment)
+        let index = self.arms[side as usize].channels[segment_index(segment)]?;
+        self.imus.get(index)
     }
 
-    /// Both segments' orientations at `t` (or now), once aligned.
-    fn segments(&self, side: Side, at: Option<f64>) -> Option<(Quat, Quat)> {
-        let get = |segment| {
-            let channel = self.channel(side, segment)?;
-            match at {
-                Some(t) => channel.segment_orientation_at(t),
-                None => channel.segment_orientation(),
-            }
-        };
+    /// Both segments' orientations now, once aligned.
+    fn segments(&self, side: Side) -> Option<(Quat, Quat)> {
+        let get = |segment| self.channel(side, segment)?.segment_orientation();
         Some((get(Segment::UpperArm)?, get(Segment::Forearm)?))
     }
 
@@ -691,7 +826,7 @@ impl LimbTracker {
     }
 
     /// The IMU chain: segment directions from the IMUs hung on a shoulder position. Stores the
-    /// pose (or Kinect's, with an IMU gone quiet); leaves the last one where there is neither.
+    /// pose (or Kinect's, with the IMUs gone quiet); leaves the last one where there is neither.
     fn chain_pose(&mut self, side: Side, timestamp: f64) {
         let arm = &mut self.arms[side as usize];
         arm.chain_due = None;
@@ -701,26 +836,42 @@ impl LimbTracker {
     }
 
     /// [`LimbTracker::chain_pose`]'s pose, computed without storing it.
+    ///
+    /// Under the limbfuse method each segment takes its IMU's direction where that IMU is worn,
+    /// fresh and aligned, and Kinect's otherwise (an arm with an IMU on the forearm only, or one
+    /// just back after a gap); the shoulder is its track brought to `timestamp`.
     fn chain_pose_at(&self, side: Side, timestamp: f64) -> Option<ArmPose> {
         let imu_only = self.stages.back_end == BackEnd::Imu;
-        // An IMU gone quiet (or just back, its heading not yet found) is not used: the arm
-        // follows Kinect until it is back.
-        let fresh = [Segment::UpperArm, Segment::Forearm]
-            .iter()
-            .all(|&s| self.channel(side, s).is_some_and(|c| c.is_fresh(timestamp)));
-        if !fresh {
-            return (!imu_only && self.kinect_fresh(timestamp))
-                .then(|| self.kinect_pose_at(side, timestamp))
-                .flatten();
-        }
         let kinect_fresh = self.kinect_fresh(timestamp);
-        let (upper, fore) = self.segments(side, None)?;
+        let imu_segment = |segment| {
+            self.channel(side, segment)
+                .filter(|c| c.is_fresh(timestamp))
+                .and_then(ImuChannel::segment_orientation)
+        };
+        let (upper, fore) = (
+            imu_segment(Segment::UpperArm),
+            imu_segment(Segment::Forearm),
+        );
         let arm = &self.arms[side as usize];
         let cal = arm.calibration?;
+        let (upper, fore) = match (upper, fore, arm.kinect) {
+            (Some(u), Some(f), _) => (u, f),
+            (None, None, _) | (_, _, None) => {
+                // No IMU to go on: Kinect, while it is there (never for the IMU-only method).
+                return (!imu_only && kinect_fresh)
+                    .then(|| self.kinect_pose_at(side, timestamp))
+                    .flatten();
+            }
+            _ if imu_only => return None,
+            (u, f, Some(k)) => (
+                u.unwrap_or_else(|| bone_rotation(k.elbow - k.shoulder)),
+                f.unwrap_or_else(|| bone_rotation(k.wrist - k.elbow)),
+            ),
+        };
         let shoulder = if imu_only {
             cal.shoulder
         } else {
-            arm.shoulder.unwrap_or(cal.shoulder)
+            arm.shoulder.at(timestamp).unwrap_or(cal.shoulder)
         };
         let (upper_m, fore_m) = if imu_only {
             (cal.upper_arm_m, cal.forearm_m)
@@ -752,7 +903,7 @@ impl LimbTracker {
 
     /// Kalkbrenner's prediction: move the joints as the IMU chain moves.
     fn predict_joints(&mut self, side: Side, timestamp: f64) {
-        let Some((upper, fore)) = self.segments(side, None) else {
+        let Some((upper, fore)) = self.segments(side) else {
             return;
         };
         let q = self.fusion.process_noise_m2_per_s;
@@ -782,7 +933,7 @@ impl LimbTracker {
             weight *= self.fusion.turned_away_weight;
         }
         let inferred = self.fusion.inferred_weight;
-        let segments = self.segments(side, None);
+        let segments = self.segments(side);
         let arm = &mut self.arms[side as usize];
         let (Some(k), Some(cal)) = (arm.kinect, arm.calibration) else {
             return;
@@ -827,6 +978,76 @@ impl LimbTracker {
         });
     }
 
+    /// Kinect's bone for a segment of the arm it saw, and whether both its ends were tracked.
+    fn kinect_bone(k: &KinectArm, segment: Segment) -> (Vec3, bool) {
+        match segment {
+            Segment::UpperArm => (
+                k.elbow - k.shoulder,
+                k.elbow_state == TrackingState::Tracked,
+            ),
+            Segment::Forearm => (
+                k.wrist - k.elbow,
+                k.elbow_state == TrackingState::Tracked && k.wrist_state == TrackingState::Tracked,
+            ),
+        }
+    }
+
+    /// limbfuse's latency estimate ([`latency`]): each tracked bone of an arm seen in this frame,
+    /// against its IMU's direction at every candidate latency.
+    fn estimate_latency(&mut self, seen: &[Option<KinectArm>; 2], timestamp: f64, frame_dt: f64) {
+        if frame_dt <= 0.0 {
+            return;
+        }
+        let mut errors = [0.0f32; CANDIDATES];
+        let mut motion = 0.0f32;
+        for side in [Side::Left, Side::Right] {
+            for segment in [Segment::UpperArm, Segment::Forearm] {
+                let trail = &mut self.arms[side as usize].trails[segment_index(segment)];
+                let bone = seen[side as usize].and_then(|k| {
+                    let (bone, tracked) = Self::kinect_bone(&k, segment);
+                    bone.try_normalize().filter(|_| tracked)
+                });
+                let Some(bone) = bone else {
+                    *trail = BoneTrail::default();
+                    continue;
+                };
+                let before = trail.push(timestamp, bone);
+                let Some((then, bone_then)) = before else {
+                    continue;
+                };
+                let channel = self.channel(side, segment);
+                let Some(channel) = channel.filter(|c| !c.resumed && c.is_fresh(timestamp)) else {
+                    continue;
+                };
+                // How the bone turned over the trail's span, as Kinect saw it and as the IMU
+                // did, shifted by each candidate latency: constant offsets cancel.
+                let turned = bone - bone_then;
+                let imu_turned = |i: usize| {
+                    let lag = LatencyEstimator::candidate_s(i);
+                    Some(
+                        channel.bone_direction_at(timestamp - lag)?
+                            - channel.bone_direction_at(then - lag)?,
+                    )
+                };
+                let Some(moved) = imu_turned(0).map(Vec3::length_squared) else {
+                    continue;
+                };
+                for (i, error) in errors.iter_mut().enumerate() {
+                    if let Some(d) = imu_turned(i) {
+                        *error += moved * (d - turned).length_squared();
+                    }
+                }
+                motion += moved;
+            }
+        }
+        if motion > 0.0 {
+            for error in errors.iter_mut() {
+                *error /= motion;
+            }
+            self.latency.add(&errors, motion, frame_dt);
+        }
+    }
+
     /// limbfuse's heading correction: where Kinect is reliable, turn each IMU's heading toward
     /// the bone direction Kinect saw, compared with the IMU's at the same (delayed) instant.
     fn correct_heading(&mut self, side: Side, timestamp: f64, frame_dt: f64) {
@@ -836,31 +1057,18 @@ impl LimbTracker {
         let Some(k) = self.arms[side as usize].kinect else {
             return;
         };
-        let seen_at = timestamp - self.fusion.kinect_latency_s;
+        let seen_at = timestamp - self.latency.estimate_s();
         let rate = (frame_dt / self.fusion.heading_tau_s).min(1.0) as f32;
         let axis_rate = (frame_dt / self.fusion.axis_tau_s).min(1.0) as f32;
         for segment in [Segment::UpperArm, Segment::Forearm] {
-            let (bone, tracked) = match segment {
-                Segment::UpperArm => (
-                    k.elbow - k.shoulder,
-                    k.elbow_state == TrackingState::Tracked,
-                ),
-                Segment::Forearm => (
-                    k.wrist - k.elbow,
-                    k.elbow_state == TrackingState::Tracked
-                        && k.wrist_state == TrackingState::Tracked,
-                ),
-            };
+            let (bone, tracked) = Self::kinect_bone(&k, segment);
             if !tracked {
                 continue;
             }
-            let Some(channel) = self
-                .imus
-                .iter_mut()
-                .find(|c| c.placement.side == side && c.placement.segment == segment)
-            else {
+            let Some(index) = self.arms[side as usize].channels[segment_index(segment)] else {
                 continue;
             };
+            let channel = &mut self.imus[index];
             let Some(imu_bone) = channel.segment_orientation_at(seen_at).map(|q| q * Vec3::X)
             else {
                 continue;
@@ -874,13 +1082,29 @@ impl LimbTracker {
             );
             // Heading is only observable from a bone that is far from vertical.
             let weight = from.length() * to.length();
-            if weight < 0.1 {
+            // A heading never found (calibrated hanging) waits for a clearly lifted arm.
+            let needed = if channel.pending_heading.is_some() {
+                0.5
+            } else {
+                0.1
+            };
+            if weight < needed {
                 continue;
             }
             if channel.resumed {
-                // Back after a gap: take Kinect's heading at once, then refine as usual.
+                // Back after a gap, or never known: take Kinect's heading at once, then refine
+                // as usual.
                 if let Some(alignment) = channel.alignment.as_mut() {
                     alignment.turn_heading(signed_yaw(from, to));
+                    let heading = alignment.heading_rad();
+                    if let Some(pending) = channel.pending_heading.take() {
+                        // The segment frame of the calibration, rebuilt with the heading now known.
+                        channel.set_alignment(Some(align_with_heading(
+                            heading,
+                            pending.outward,
+                            pending.sensor_to_earth,
+                        )));
+                    }
                 }
                 channel.resumed = false;
                 continue;
@@ -891,6 +1115,14 @@ impl LimbTracker {
             }
             channel.refine_axis(seen, seen_at, axis_rate);
         }
+    }
+}
+
+/// 0 for the upper arm, 1 for the forearm.
+fn segment_index(segment: Segment) -> usize {
+    match segment {
+        Segment::UpperArm => 0,
+        Segment::Forearm => 1,
     }
 }
 
