@@ -13,7 +13,14 @@
 //! | hold in T-pose after the last repetition | 1.0 s |
 //!
 //! so one repetition (a *sequence*, the unit the paper averages) lasts 5.5 s and the 20 sequences
-//! with the holds 114 s. The moves, in order:
+//! with the holds 114 s.
+//!
+//! With [`CalibrationPose::Down`] the user calibrates with the arms hanging still at the sides
+//! for the whole calibration hold, then raises them into T-pose with a minimum-jerk transition
+//! of `calibration_rise_s` (default 1.5 s) before the first sequence. The rise is added, not
+//! carved out of the hold: the hold stays as long as a calibration needs, every sequence starts
+//! `calibration_rise_s` later (the session lasts 115.5 s) and the 20 sequences are the same moves
+//! with the same timing relative to their start. The moves, in order:
 //!
 //! 1. [`Move::ArmsForward`]: both arms swing horizontally to point at the camera.
 //! 2. [`Move::ArmsDown`]: both arms drop to the sides.
@@ -58,11 +65,38 @@ impl Move {
     }
 }
 
+/// Where the arms are while the user holds still for calibration at the start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum CalibrationPose {
+    /// Arms straight out to the sides, as the paper's subjects calibrate (the default).
+    #[default]
+    Tpose,
+    /// Arms hanging still at the sides, then raised into T-pose before the first sequence (see
+    /// the module docs): what a user who skips the T-pose instruction does.
+    Down,
+}
+
+impl CalibrationPose {
+    /// The name the CLI spells, `"tpose"` or `"down"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            CalibrationPose::Tpose => "tpose",
+            CalibrationPose::Down => "down",
+        }
+    }
+}
+
 /// Durations of the protocol's phases, in seconds.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ProtocolTiming {
-    /// T-pose held at the start, for calibration.
+    /// Held still at the start, for calibration (in T-pose unless `calibration_pose` says
+    /// otherwise).
     pub calibration_hold_s: f64,
+    /// The arms' pose during the calibration hold.
+    pub calibration_pose: CalibrationPose,
+    /// With [`CalibrationPose::Down`]: the minimum-jerk rise from arms down to T-pose after the
+    /// hold (unused in T-pose).
+    pub calibration_rise_s: f64,
     /// T-pose held at the start of each repetition.
     pub tpose_hold_s: f64,
     /// Each transition, T-pose to final pose and back.
@@ -79,11 +113,23 @@ impl Default for ProtocolTiming {
     fn default() -> Self {
         ProtocolTiming {
             calibration_hold_s: 3.0,
+            calibration_pose: CalibrationPose::Tpose,
+            calibration_rise_s: 1.5,
             tpose_hold_s: 1.0,
             transition_s: 1.5,
             final_hold_s: 1.5,
             end_hold_s: 1.0,
             repetitions: 5,
+        }
+    }
+}
+
+impl ProtocolTiming {
+    /// When the first sequence starts: after the calibration hold and, arms down, the rise.
+    pub fn first_sequence_s(&self) -> f64 {
+        match self.calibration_pose {
+            CalibrationPose::Tpose => self.calibration_hold_s,
+            CalibrationPose::Down => self.calibration_hold_s + self.calibration_rise_s,
         }
     }
 }
@@ -116,7 +162,7 @@ impl Protocol {
     /// The paper's protocol with this timing.
     pub fn paper(timing: ProtocolTiming) -> Protocol {
         let length = timing.tpose_hold_s + 2.0 * timing.transition_s + timing.final_hold_s;
-        let mut t = timing.calibration_hold_s;
+        let mut t = timing.first_sequence_s();
         let mut sequences = Vec::new();
         for movement in Move::ALL {
             for repetition in 0..timing.repetitions {
@@ -147,7 +193,7 @@ impl Protocol {
     /// body frame (see [`crate::body`]). `lateral` is +1 for the left arm, −1 for the right.
     pub fn arm_rotations(&self, t: f64, lateral: f64) -> (DQuat, DQuat) {
         let Some(index) = self.sequence_at(t) else {
-            return (DQuat::IDENTITY, DQuat::IDENTITY);
+            return self.before_first_sequence(t, lateral);
         };
         let seq = &self.sequences[index];
         let timing = &self.timing;
@@ -168,6 +214,25 @@ impl Protocol {
         (
             DQuat::IDENTITY.slerp(upper, progress),
             DQuat::IDENTITY.slerp(fore, progress),
+        )
+    }
+
+    /// The arms outside every sequence: T-pose, except arms down during a
+    /// [`CalibrationPose::Down`] hold and the rise that follows it.
+    fn before_first_sequence(&self, t: f64, lateral: f64) -> (DQuat, DQuat) {
+        let timing = &self.timing;
+        if timing.calibration_pose == CalibrationPose::Tpose || t >= timing.first_sequence_s() {
+            return (DQuat::IDENTITY, DQuat::IDENTITY);
+        }
+        let (upper, fore) = final_pose(Move::ArmsDown, lateral);
+        let rise = if t < timing.calibration_hold_s {
+            0.0
+        } else {
+            minimum_jerk((t - timing.calibration_hold_s) / timing.calibration_rise_s.max(1e-9))
+        };
+        (
+            upper.slerp(DQuat::IDENTITY, rise),
+            fore.slerp(DQuat::IDENTITY, rise),
         )
     }
 }
@@ -267,6 +332,39 @@ mod tests {
                 bone(f, side).x * side < -0.9,
                 "forearm points across the body"
             );
+        }
+    }
+
+    #[test]
+    fn calibrating_arms_down_holds_them_down_then_rises_and_shifts_the_same_moves() {
+        let tpose = Protocol::paper(ProtocolTiming::default());
+        let down = Protocol::paper(ProtocolTiming {
+            calibration_pose: CalibrationPose::Down,
+            ..ProtocolTiming::default()
+        });
+        assert!((down.duration_s - 115.5).abs() < 1e-9);
+        assert_eq!(down.sequences.len(), 20);
+        for (a, b) in tpose.sequences.iter().zip(&down.sequences) {
+            assert_eq!(a.movement, b.movement);
+            assert!((b.start_s - a.start_s - 1.5).abs() < 1e-9);
+        }
+        for side in [1.0, -1.0] {
+            let bone = |q: DQuat| q * (DVec3::X * side);
+            // Still and down for the whole hold.
+            for t in [0.0, 1.0, 2.99] {
+                let (u, f) = down.arm_rotations(t, side);
+                assert!(bone(u).distance(-DVec3::Y) < 1e-9 && bone(f).distance(-DVec3::Y) < 1e-9);
+            }
+            // Halfway up at the rise's middle, in T-pose when the first sequence starts.
+            let (u, _) = down.arm_rotations(3.75, side);
+            assert!((bone(u).angle_between(-DVec3::Y).to_degrees() - 45.0).abs() < 1e-6);
+            let (u, f) = down.arm_rotations(4.5, side);
+            assert!(
+                u.angle_between(DQuat::IDENTITY) < 1e-9 && f.angle_between(DQuat::IDENTITY) < 1e-9
+            );
+            // The default protocol is in T-pose from the start.
+            let (u, _) = tpose.arm_rotations(0.0, side);
+            assert!(u.angle_between(DQuat::IDENTITY) < 1e-12);
         }
     }
 
