@@ -5,8 +5,8 @@
 //! repetitions each) on a simulated subject and returns what a Kinect v1 and four MPU-6050s would
 //! have reported, in time order, beside the truth at every Kinect frame.
 //!
-//! - [`body`]: the subject, where it stands and how it is turned; joint positions and segment
-//!   orientations at any instant.
+//! - [`body`]: the subject, where it stands and how it is turned, and, if asked, how its trunk
+//!   leans, twists and steps; joint positions and segment orientations at any instant.
 //! - [`protocol`]: the four moves, their timing, minimum-jerk transitions.
 //! - [`kinect`]: the Kinect v1 model (depth error of eq. 2, jitter, wander, occlusion, the far
 //!   arm beyond 50° of facing, latency).
@@ -36,7 +36,7 @@ pub mod rng;
 
 use limbfuse::{ImuPlacement, SensorEvent};
 
-use body::{ArmTruth, Facing, Subject, body_state};
+use body::{ArmTruth, Facing, Subject, TrunkMotion, TrunkPath, moving_body_state};
 use imu::{ImuModel, SimImu};
 use kinect::{KinectCamera, KinectModel};
 use protocol::{Protocol, ProtocolTiming};
@@ -55,8 +55,15 @@ pub struct SimConfig {
     pub timing: ProtocolTiming,
     /// The camera.
     pub kinect: KinectModel,
-    /// The IMUs (all four share the model; each draws its own errors).
+    /// The IMUs (all share the model; each draws its own errors).
     pub imu: ImuModel,
+    /// The IMUs worn: which device is on which segment (default the four of
+    /// [`ImuPlacement::both_arms`]). Each device draws its errors from stream `1 + device_id`, so
+    /// leaving one out does not change the others.
+    pub placements: Vec<ImuPlacement>,
+    /// How the trunk moves during the sequences (default `None`: it stands still, as in the
+    /// paper; see [`body`]'s docs).
+    pub trunk: Option<TrunkMotion>,
 }
 
 impl Default for SimConfig {
@@ -68,6 +75,8 @@ impl Default for SimConfig {
             timing: ProtocolTiming::default(),
             kinect: KinectModel::default(),
             imu: ImuModel::default(),
+            placements: ImuPlacement::both_arms(),
+            trunk: None,
         }
     }
 }
@@ -98,14 +107,29 @@ pub struct SimSession {
     pub truth: Vec<TruthFrame>,
     /// The simulated devices, with their drawn errors.
     pub imus: Vec<SimImu>,
+    /// The trunk's path, when the trunk moves.
+    pub trunk: Option<TrunkPath>,
 }
+
+/// The seed's stream for the trunk's motion (the camera draws from 0, the IMUs from 1 + device
+/// id).
+pub const TRUNK_STREAM: u64 = 100;
 
 /// Simulates the paper's protocol.
 pub fn simulate(config: &SimConfig) -> SimSession {
     let protocol = Protocol::paper(config.timing);
     let subject = &config.subject;
     let lengths = (subject.upper_arm_m, subject.forearm_m);
-    let state = |t: f64| body_state(subject, &protocol, &config.facing, t);
+    let trunk = config.trunk.as_ref().map(|motion| {
+        TrunkPath::new(
+            motion,
+            subject,
+            protocol.timing.first_sequence_s(),
+            protocol.duration_s,
+            SimRng::stream(config.seed, TRUNK_STREAM),
+        )
+    });
+    let state = |t: f64| moving_body_state(subject, &protocol, &config.facing, trunk.as_ref(), t);
 
     let mut events = Vec::new();
     let mut truth = Vec::new();
@@ -124,11 +148,13 @@ pub fn simulate(config: &SimConfig) -> SimSession {
         });
     }
 
-    let placements = ImuPlacement::both_arms();
+    let placements = config.placements.clone();
     let mut imus: Vec<SimImu> = placements
         .iter()
-        .enumerate()
-        .map(|(i, p)| SimImu::new(&config.imu, *p, SimRng::stream(config.seed, 1 + i as u64)))
+        .map(|p| {
+            let stream = SimRng::stream(config.seed, 1 + u64::from(p.device_id));
+            SimImu::new(&config.imu, *p, stream)
+        })
         .collect();
     let h = 0.002;
     for imu in imus.iter_mut() {
@@ -155,6 +181,7 @@ pub fn simulate(config: &SimConfig) -> SimSession {
         events,
         truth,
         imus,
+        trunk,
     }
 }
 
@@ -172,6 +199,64 @@ mod tests {
             ..SimConfig::default()
         });
         assert_ne!(a.events, c.events);
+    }
+
+    #[test]
+    fn trunk_motion_keeps_the_calibration_and_moves_what_every_sensor_sees_after_it() {
+        let still = simulate(&SimConfig::default());
+        let config = SimConfig {
+            trunk: Some(TrunkMotion::default()),
+            ..SimConfig::default()
+        };
+        let moving = simulate(&config);
+        assert_eq!(moving.events.len(), still.events.len());
+        let start = moving.protocol.timing.first_sequence_s();
+        let split = |s: &SimSession| s.events.partition_point(|e| e.timestamp() < start - 0.1);
+        assert_eq!(split(&moving), split(&still));
+        let n = split(&still);
+        assert_eq!(moving.events[..n], still.events[..n]);
+        // After it, the camera and every IMU see something else.
+        for device in 0..4 {
+            let differs = moving.events[n..]
+                .iter()
+                .zip(&still.events[n..])
+                .any(|(a, b)| {
+                    matches!((a, b), (SensorEvent::Imu(x), SensorEvent::Imu(y))
+                    if x.device_id == device && y.device_id == device && x.gyro != y.gyro)
+                });
+            assert!(differs, "IMU {device} feels the trunk");
+        }
+        assert_eq!(simulate(&config).events, moving.events);
+        let other = simulate(&SimConfig {
+            seed: 2,
+            ..config.clone()
+        });
+        assert_ne!(other.trunk, moving.trunk);
+    }
+
+    #[test]
+    fn the_imus_worn_are_the_ones_simulated_with_their_own_noise() {
+        let both = simulate(&SimConfig::default());
+        let right: Vec<ImuPlacement> = ImuPlacement::both_arms()
+            .into_iter()
+            .filter(|p| p.side == limbfuse::Side::Right)
+            .collect();
+        let only = simulate(&SimConfig {
+            placements: right.clone(),
+            ..SimConfig::default()
+        });
+        assert_eq!(only.placements, right);
+        let imu = |s: &SimSession, id: u32| -> Vec<SensorEvent> {
+            s.events
+                .iter()
+                .filter(|e| matches!(e, SensorEvent::Imu(i) if i.device_id == id))
+                .cloned()
+                .collect()
+        };
+        assert!(imu(&only, 0).is_empty() && imu(&only, 1).is_empty());
+        // Devices 2 and 3 keep their ids and their noise.
+        assert_eq!(imu(&only, 2), imu(&both, 2));
+        assert_eq!(imu(&only, 3), imu(&both, 3));
     }
 
     #[test]
