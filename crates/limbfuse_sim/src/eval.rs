@@ -4,11 +4,18 @@
 //! error is the Euclidean distance from the estimated to the true elbow and wrist (both arms).
 //! The **mean** is over all those frames of all 20 sequences; the **standard deviation** is that
 //! of the 20 per-sequence means (sample standard deviation), as Table 1 reports it.
+//!
+//! An arm is scored only on the frames where the method gave a pose for it: a method that gives
+//! none for an arm (IMU only, on an arm without IMUs) has no figures for that arm, and one that
+//! gives none for either arm has no figures at all ([`MethodResult::total`] is `None`: not
+//! applicable), rather than a zero that reads as perfect.
 
 use limbfuse::fusion::{FusionMethod, LimbTracker};
-use limbfuse::{LimbFuseConfig, SensorEvent, Side};
+use limbfuse::{ImuPlacement, LimbFuseConfig, SensorEvent, Side};
 
 use crate::SimSession;
+use crate::body::TrunkMotion;
+use crate::protocol::CalibrationPose;
 
 /// Mean and standard deviation of one joint's error, metres.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -19,17 +26,42 @@ pub struct JointError {
     pub std_m: f64,
 }
 
+/// One arm's errors, or both arms' together.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmResult {
+    /// Elbow error.
+    pub elbow: JointError,
+    /// Wrist error.
+    pub wrist: JointError,
+    /// Frames scored: each arm's frames counted once, so both arms on 3000 frames are 6000.
+    pub arm_frames: usize,
+}
+
 /// One method's result on one session.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MethodResult {
     /// The method.
     pub method: FusionMethod,
-    /// Elbow error.
-    pub elbow: JointError,
-    /// Wrist error.
-    pub wrist: JointError,
-    /// Frames scored (per arm).
+    /// Elbow and wrist error over every arm with data; `None` when the method gave no pose for
+    /// either arm on any scored frame (not applicable).
+    pub total: Option<ArmResult>,
+    /// Left and right arm on their own; `None` for an arm the method gave no pose for.
+    pub arms: [Option<ArmResult>; 2],
+    /// Frames scored: the Kinect frames inside a sequence on which the method gave a pose for at
+    /// least one arm.
     pub frames: usize,
+}
+
+impl MethodResult {
+    /// Whether the method produced any figures (a pose for some arm on some scored frame).
+    pub fn is_applicable(&self) -> bool {
+        self.total.is_some()
+    }
+
+    /// One arm's result.
+    pub fn arm(&self, side: Side) -> Option<&ArmResult> {
+        self.arms[side as usize].as_ref()
+    }
 }
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -39,6 +71,44 @@ struct Sums {
     count: usize,
 }
 
+impl Sums {
+    fn add(&mut self, other: &Sums) {
+        self.elbow += other.elbow;
+        self.wrist += other.wrist;
+        self.count += other.count;
+    }
+}
+
+/// Mean over every frame, standard deviation of the per-sequence means; `None` without data.
+fn summarise(per_sequence: &[Sums]) -> Option<ArmResult> {
+    let total = per_sequence.iter().fold(Sums::default(), |mut a, s| {
+        a.add(s);
+        a
+    });
+    if total.count == 0 {
+        return None;
+    }
+    let stats = |pick: fn(&Sums) -> f64| {
+        let means: Vec<f64> = per_sequence
+            .iter()
+            .filter(|s| s.count > 0)
+            .map(|s| pick(s) / s.count as f64)
+            .collect();
+        let n = means.len() as f64;
+        let centre = means.iter().sum::<f64>() / n.max(1.0);
+        let var = means.iter().map(|m| (m - centre).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+        JointError {
+            mean_m: pick(&total) / total.count as f64,
+            std_m: var.sqrt(),
+        }
+    };
+    Some(ArmResult {
+        elbow: stats(|s| s.elbow),
+        wrist: stats(|s| s.wrist),
+        arm_frames: total.count,
+    })
+}
+
 /// Runs `method` over `session` and scores it.
 pub fn evaluate(
     session: &SimSession,
@@ -46,7 +116,15 @@ pub fn evaluate(
     config: &LimbFuseConfig,
 ) -> MethodResult {
     let mut tracker = LimbTracker::new(method, config, &session.placements);
-    let mut per_sequence = vec![Sums::default(); session.protocol.sequences.len()];
+    let sequences = session.protocol.sequences.len();
+    // Per sequence: both arms in the order they come (the totals, summed as they always were so
+    // the figures stay the same to the last bit), and each arm alone.
+    let mut per_sequence = vec![Sums::default(); sequences];
+    let mut per_arm = [
+        vec![Sums::default(); sequences],
+        vec![Sums::default(); sequences],
+    ];
+    let mut frames = 0;
     let mut frame = 0;
     for event in &session.events {
         tracker.process(event);
@@ -58,41 +136,33 @@ pub fn evaluate(
         let Some(sequence) = truth.sequence else {
             continue;
         };
+        let mut any = false;
         for side in [Side::Left, Side::Right] {
             let Some(pose) = tracker.arm(side) else {
                 continue;
             };
+            any = true;
             let arm = &truth.arms[side as usize];
-            let sums = &mut per_sequence[sequence];
-            sums.elbow += pose.elbow.as_dvec3().distance(arm.elbow);
-            sums.wrist += pose.wrist.as_dvec3().distance(arm.wrist);
-            sums.count += 1;
+            let (elbow, wrist) = (
+                pose.elbow.as_dvec3().distance(arm.elbow),
+                pose.wrist.as_dvec3().distance(arm.wrist),
+            );
+            for sums in [
+                &mut per_sequence[sequence],
+                &mut per_arm[side as usize][sequence],
+            ] {
+                sums.elbow += elbow;
+                sums.wrist += wrist;
+                sums.count += 1;
+            }
         }
+        frames += usize::from(any);
     }
-    let total: Sums = per_sequence.iter().fold(Sums::default(), |a, s| Sums {
-        elbow: a.elbow + s.elbow,
-        wrist: a.wrist + s.wrist,
-        count: a.count + s.count,
-    });
-    let stats = |pick: fn(&Sums) -> f64| {
-        let means: Vec<f64> = per_sequence
-            .iter()
-            .filter(|s| s.count > 0)
-            .map(|s| pick(s) / s.count as f64)
-            .collect();
-        let n = means.len() as f64;
-        let centre = means.iter().sum::<f64>() / n.max(1.0);
-        let var = means.iter().map(|m| (m - centre).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
-        JointError {
-            mean_m: pick(&total) / (total.count.max(1)) as f64,
-            std_m: var.sqrt(),
-        }
-    };
     MethodResult {
         method,
-        elbow: stats(|s| s.elbow),
-        wrist: stats(|s| s.wrist),
-        frames: total.count / 2,
+        total: summarise(&per_sequence),
+        arms: [summarise(&per_arm[0]), summarise(&per_arm[1])],
+        frames,
     }
 }
 
@@ -102,6 +172,83 @@ pub fn evaluate_all(session: &SimSession, config: &LimbFuseConfig) -> Vec<Method
         .iter()
         .map(|&m| evaluate(session, m, config))
         .collect()
+}
+
+/// Whether and how the trunk moves in [`PaperConditions`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum TrunkCondition {
+    /// Still, as in the paper (the default).
+    #[default]
+    Off,
+    /// Leaning, twisting, swaying and stepping while standing ([`TrunkMotion::default`]).
+    Standing,
+    /// Leaning, twisting and swaying on a chair ([`TrunkMotion::seated`]).
+    Seated,
+}
+
+impl TrunkCondition {
+    /// The name the CLI and reports spell: `"off"`, `"standing"` or `"seated"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            TrunkCondition::Off => "off",
+            TrunkCondition::Standing => "standing",
+            TrunkCondition::Seated => "seated",
+        }
+    }
+
+    /// The simulator's trunk motion for this condition.
+    pub fn motion(self) -> Option<TrunkMotion> {
+        match self {
+            TrunkCondition::Off => None,
+            TrunkCondition::Standing => Some(TrunkMotion::default()),
+            TrunkCondition::Seated => Some(TrunkMotion::seated()),
+        }
+    }
+}
+
+/// Which arms wear IMUs (two each, upper arm and forearm).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum ArmsWithImus {
+    /// Both arms, the four IMUs of the paper (the default).
+    #[default]
+    Both,
+    /// The left arm only (devices 0 and 1).
+    Left,
+    /// The right arm only (devices 2 and 3).
+    Right,
+    /// No IMU at all: Kinect alone.
+    None,
+}
+
+impl ArmsWithImus {
+    /// The name the CLI and reports spell: `"both"`, `"left"`, `"right"` or `"none"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ArmsWithImus::Both => "both",
+            ArmsWithImus::Left => "left",
+            ArmsWithImus::Right => "right",
+            ArmsWithImus::None => "none",
+        }
+    }
+
+    /// Whether the arm of `side` wears IMUs.
+    pub fn includes(self, side: Side) -> bool {
+        match self {
+            ArmsWithImus::Both => true,
+            ArmsWithImus::Left => side == Side::Left,
+            ArmsWithImus::Right => side == Side::Right,
+            ArmsWithImus::None => false,
+        }
+    }
+
+    /// The IMUs worn, numbered as [`ImuPlacement::both_arms`] numbers them whichever are left
+    /// out (left upper arm 0, left forearm 1, right upper arm 2, right forearm 3).
+    pub fn placements(self) -> Vec<ImuPlacement> {
+        ImuPlacement::both_arms()
+            .into_iter()
+            .filter(|p| self.includes(p.side))
+            .collect()
+    }
 }
 
 /// The conditions of one run of the paper's protocol.
@@ -117,6 +264,15 @@ pub struct PaperConditions {
     pub facing_deg: f64,
     /// The IMUs' sample rate, Hz.
     pub imu_rate_hz: f64,
+    /// Whether the trunk moves during the sequences (see [`crate::body`]).
+    pub trunk_motion: TrunkCondition,
+    /// The camera's latency, s (sets [`crate::kinect::KinectModel::latency_s`]; the fusion
+    /// methods are not told, they run with their configured latency).
+    pub kinect_latency_s: f64,
+    /// Which arms wear IMUs.
+    pub imus: ArmsWithImus,
+    /// The arms' pose during the calibration hold.
+    pub calibration_pose: CalibrationPose,
 }
 
 impl Default for PaperConditions {
@@ -126,6 +282,10 @@ impl Default for PaperConditions {
             distance_m: 2.0,
             facing_deg: 0.0,
             imu_rate_hz: 100.0,
+            trunk_motion: TrunkCondition::Off,
+            kinect_latency_s: crate::kinect::KinectModel::default().latency_s,
+            imus: ArmsWithImus::Both,
+            calibration_pose: CalibrationPose::Tpose,
         }
     }
 }
@@ -137,7 +297,8 @@ impl PaperConditions {
             seed: self.seed,
             ..crate::SimConfig::default()
         };
-        let first = config.timing.calibration_hold_s;
+        config.timing.calibration_pose = self.calibration_pose;
+        let first = config.timing.first_sequence_s();
         config.facing = if self.facing_deg == 0.0 {
             crate::body::Facing::Constant(0.0)
         } else {
@@ -145,6 +306,9 @@ impl PaperConditions {
         };
         config.subject.distance_m = self.distance_m;
         config.imu.rate_hz = self.imu_rate_hz;
+        config.kinect.latency_s = self.kinect_latency_s;
+        config.placements = self.imus.placements();
+        config.trunk = self.trunk_motion.motion();
         config
     }
 }

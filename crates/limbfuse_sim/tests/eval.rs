@@ -3,7 +3,11 @@
 use limbfuse::fusion::{FusionMethod, LimbTracker};
 use limbfuse::{LimbFuseConfig, SensorEvent};
 use limbfuse_sim::body::Facing;
-use limbfuse_sim::eval::{MethodResult, PaperConditions, run_paper, run_sweep};
+use limbfuse_sim::eval::{
+    ArmResult, ArmsWithImus, MethodResult, PaperConditions, TrunkCondition, evaluate, run_paper,
+    run_sweep,
+};
+use limbfuse_sim::protocol::CalibrationPose;
 use limbfuse_sim::{SimConfig, simulate};
 
 fn get(results: &[MethodResult], method: FusionMethod) -> MethodResult {
@@ -72,18 +76,19 @@ fn each_method_improves_on_raw_kinect_where_it_should() {
     ] {
         let r = get(&results, method);
         assert!(
-            r.elbow.mean_m < raw.elbow.mean_m,
+            r.total.unwrap().elbow.mean_m < raw.total.unwrap().elbow.mean_m,
             "{method:?} elbow {r:?} vs {raw:?}"
         );
         assert!(
-            r.wrist.mean_m < raw.wrist.mean_m,
+            r.total.unwrap().wrist.mean_m < raw.total.unwrap().wrist.mean_m,
             "{method:?} wrist {r:?} vs {raw:?}"
         );
     }
     let paper = get(&results, FusionMethod::Compensated);
     let baseline = get(&results, FusionMethod::Kalkbrenner);
     assert!(
-        paper.elbow.mean_m < baseline.elbow.mean_m && paper.wrist.mean_m < baseline.wrist.mean_m
+        paper.total.unwrap().elbow.mean_m < baseline.total.unwrap().elbow.mean_m
+            && paper.total.unwrap().wrist.mean_m < baseline.total.unwrap().wrist.mean_m
     );
 
     // Kalkbrenner corrects no depth, so it improves on raw Kinect only where the depth error is
@@ -99,7 +104,10 @@ fn each_method_improves_on_raw_kinect_where_it_should() {
         get(&near, FusionMethod::KinectRaw),
         get(&near, FusionMethod::Kalkbrenner),
     );
-    assert!(baseline.elbow.mean_m < raw.elbow.mean_m && baseline.wrist.mean_m < raw.wrist.mean_m);
+    assert!(
+        baseline.total.unwrap().elbow.mean_m < raw.total.unwrap().elbow.mean_m
+            && baseline.total.unwrap().wrist.mean_m < raw.total.unwrap().wrist.mean_m
+    );
 }
 
 #[test]
@@ -115,17 +123,18 @@ fn limbfuse_beats_the_papers_methods_by_a_wide_margin() {
     for method in [FusionMethod::Kalkbrenner, FusionMethod::Compensated] {
         let theirs = get(&results, method);
         assert!(
-            ours.elbow.mean_m < 0.7 * theirs.elbow.mean_m,
+            ours.total.unwrap().elbow.mean_m < 0.7 * theirs.total.unwrap().elbow.mean_m,
             "{ours:?} vs {theirs:?}"
         );
         assert!(
-            ours.wrist.mean_m < 0.7 * theirs.wrist.mean_m,
+            ours.total.unwrap().wrist.mean_m < 0.7 * theirs.total.unwrap().wrist.mean_m,
             "{ours:?} vs {theirs:?}"
         );
     }
     // Every score is a finite, plausible distance.
     for r in &results {
-        for e in [r.elbow, r.wrist] {
+        let t = r.total.expect("every method has data with four IMUs");
+        for e in [t.elbow, t.wrist] {
             assert!(
                 e.mean_m.is_finite() && e.mean_m > 0.001 && e.mean_m < 0.5,
                 "{r:?}"
@@ -190,14 +199,22 @@ fn the_gate_turns_kinect_down_when_the_user_turns_past_50_degrees() {
         get(&results, FusionMethod::Kalkbrenner),
     );
     assert!(
-        paper.wrist.mean_m < baseline.wrist.mean_m,
+        paper.total.unwrap().wrist.mean_m < baseline.total.unwrap().wrist.mean_m,
         "{paper:?} vs {baseline:?}"
     );
     conditions.facing_deg = 0.0;
     let facing = run_paper(&conditions, &LimbFuseConfig::default());
     assert!(
-        get(&facing, FusionMethod::Limbfuse).wrist.mean_m
-            < get(&results, FusionMethod::Limbfuse).wrist.mean_m
+        get(&facing, FusionMethod::Limbfuse)
+            .total
+            .unwrap()
+            .wrist
+            .mean_m
+            < get(&results, FusionMethod::Limbfuse)
+                .total
+                .unwrap()
+                .wrist
+                .mean_m
     );
 }
 
@@ -231,4 +248,130 @@ fn an_arm_without_imus_is_tracked_by_kinect_and_the_other_is_fused() {
             assert_eq!(right.source, limbfuse::fusion::PoseSource::Kinect);
         }
     }
+}
+
+#[test]
+fn the_default_conditions_are_the_default_session() {
+    assert_eq!(
+        PaperConditions::default().sim_config(),
+        SimConfig::default(),
+        "new conditions must not change the paper's session"
+    );
+}
+
+#[test]
+fn conditions_reach_the_simulator() {
+    let ids = |imus: ArmsWithImus| -> Vec<u32> {
+        PaperConditions {
+            imus,
+            ..PaperConditions::default()
+        }
+        .sim_config()
+        .placements
+        .iter()
+        .map(|p| p.device_id)
+        .collect()
+    };
+    assert_eq!(ids(ArmsWithImus::Both), [0, 1, 2, 3]);
+    assert_eq!(ids(ArmsWithImus::Left), [0, 1]);
+    assert_eq!(ids(ArmsWithImus::Right), [2, 3]);
+    assert!(ids(ArmsWithImus::None).is_empty());
+
+    let config = PaperConditions {
+        kinect_latency_s: 0.12,
+        trunk_motion: TrunkCondition::Seated,
+        calibration_pose: CalibrationPose::Down,
+        facing_deg: 30.0,
+        ..PaperConditions::default()
+    }
+    .sim_config();
+    assert_eq!(config.kinect.latency_s, 0.12);
+    assert!(config.trunk.is_some_and(|t| t.seated));
+    assert_eq!(config.timing.calibration_pose, CalibrationPose::Down);
+    // The turn still comes in the half second before the first sequence, after the rise.
+    assert_eq!(
+        config.facing,
+        Facing::Keyframes(vec![(4.0, 0.0), (4.5, 30.0)])
+    );
+}
+
+#[test]
+fn per_arm_figures_add_up_to_the_totals() {
+    for imus in [ArmsWithImus::Both, ArmsWithImus::Left] {
+        let results = run_paper(
+            &PaperConditions {
+                seed: 9,
+                imus,
+                ..PaperConditions::default()
+            },
+            &LimbFuseConfig::default(),
+        );
+        for r in &results {
+            let (Some(total), Some(left), Some(right)) = (r.total, r.arms[0], r.arms[1]) else {
+                // Only a method that has nothing for an arm may leave it out.
+                assert!(r.method == FusionMethod::ImuOnly, "{r:?}");
+                continue;
+            };
+            assert_eq!(total.arm_frames, left.arm_frames + right.arm_frames);
+            for pick in [
+                |a: &ArmResult| a.elbow.mean_m,
+                |a: &ArmResult| a.wrist.mean_m,
+            ] {
+                let weighted = (pick(&left) * left.arm_frames as f64
+                    + pick(&right) * right.arm_frames as f64)
+                    / total.arm_frames as f64;
+                assert!((pick(&total) - weighted).abs() < 1e-12, "{r:?}");
+            }
+            // The arms differ (different noise), so they are not one figure copied twice.
+            assert_ne!(left.elbow, right.elbow);
+            assert!(r.frames >= left.arm_frames.max(right.arm_frames));
+        }
+    }
+}
+
+#[test]
+fn a_method_with_no_pose_on_any_frame_is_not_applicable() {
+    // Without skeleton frames no method has anything to score.
+    let mut session = simulate(&SimConfig::default());
+    session
+        .events
+        .retain(|e| !matches!(e, SensorEvent::Skeleton(_)));
+    for method in FusionMethod::ALL {
+        let r = evaluate(&session, method, &LimbFuseConfig::default());
+        assert!(!r.is_applicable(), "{r:?}");
+        assert_eq!(r.arms, [None, None]);
+        assert_eq!(r.frames, 0);
+    }
+    // And with them, every method is.
+    let full = simulate(&SimConfig::default());
+    let r = evaluate(&full, FusionMethod::KinectRaw, &LimbFuseConfig::default());
+    assert!(r.is_applicable() && r.arm(limbfuse::Side::Left).is_some());
+}
+
+#[test]
+fn trunk_motion_runs_are_deterministic_and_differ_from_the_still_ones() {
+    let config = LimbFuseConfig::default();
+    let moving = PaperConditions {
+        seed: 12,
+        trunk_motion: TrunkCondition::Standing,
+        ..PaperConditions::default()
+    };
+    let a = run_paper(&moving, &config);
+    assert_eq!(a, run_paper(&moving, &config));
+    let still = run_paper(
+        &PaperConditions {
+            trunk_motion: TrunkCondition::Off,
+            ..moving
+        },
+        &config,
+    );
+    assert_ne!(a, still);
+    // Kinect sees the moving trunk like any other pose: its raw error stays of the same order.
+    let raw = |r: &[MethodResult]| get(r, FusionMethod::KinectRaw).total.unwrap().wrist.mean_m;
+    assert!(
+        raw(&a) < 3.0 * raw(&still),
+        "{} vs {}",
+        raw(&a),
+        raw(&still)
+    );
 }
