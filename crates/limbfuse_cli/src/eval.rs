@@ -4,11 +4,14 @@
 use std::path::Path;
 
 use limbfuse::LimbFuseConfig;
+use limbfuse::Side;
 use limbfuse::fusion::FusionMethod;
 use limbfuse_io::plot::{Chart, Figure, Series};
 use limbfuse_sim::eval::{
-    JointError, MethodResult, PaperConditions, SweepPoint, run_paper, run_sweep,
+    ArmResult, ArmsWithImus, JointError, MethodResult, PaperConditions, SweepPoint, TrunkCondition,
+    run_paper, run_sweep,
 };
+use limbfuse_sim::protocol::CalibrationPose;
 use serde_json::json;
 
 /// The paper's Table 1, metres: (method, elbow mean, elbow std, wrist mean, wrist std).
@@ -19,7 +22,61 @@ const TABLE_1: [(&str, f64, f64, f64, f64); 2] = [
 
 const EXPLANATION: &str = "Errors in metres: the Euclidean distance from the true joint at each \
 Kinect frame, both arms; mean over all frames of the 20 sequences (4 moves x 5 repetitions); \
-std = standard deviation of the 20 per-sequence means. Change against kalkbrenner.";
+std = standard deviation of the 20 per-sequence means. Change against kalkbrenner. Per arm: the \
+same mean over one arm's frames. n/a: the method gave no pose for that arm (or for any arm) on \
+any scored frame.";
+
+/// The `eval paper` flags that name a choice, as typed on the command line.
+pub struct PaperFlags<'a> {
+    /// `--trunk-motion`: absent, or `standing` (also when given alone), `seated` or `off`.
+    pub trunk_motion: Option<&'a str>,
+    /// `--imus`.
+    pub imus: &'a str,
+    /// `--calibration-pose`.
+    pub calibration_pose: &'a str,
+}
+
+impl PaperFlags<'_> {
+    /// `base` with these choices, or an error naming the flag and the value it got.
+    pub fn conditions(&self, base: PaperConditions) -> Result<PaperConditions, String> {
+        let trunk_motion = match self.trunk_motion {
+            None | Some("off") => TrunkCondition::Off,
+            Some("standing") => TrunkCondition::Standing,
+            Some("seated") => TrunkCondition::Seated,
+            Some(other) => {
+                return Err(format!(
+                    "--trunk-motion must be standing or seated (alone it means standing), got {other:?}"
+                ));
+            }
+        };
+        let imus = match self.imus {
+            "both" => ArmsWithImus::Both,
+            "left" => ArmsWithImus::Left,
+            "right" => ArmsWithImus::Right,
+            "none" => ArmsWithImus::None,
+            other => {
+                return Err(format!(
+                    "--imus must be both, left, right or none, got {other:?}"
+                ));
+            }
+        };
+        let calibration_pose = match self.calibration_pose {
+            "tpose" => CalibrationPose::Tpose,
+            "down" => CalibrationPose::Down,
+            other => {
+                return Err(format!(
+                    "--calibration-pose must be tpose or down, got {other:?}"
+                ));
+            }
+        };
+        Ok(PaperConditions {
+            trunk_motion,
+            imus,
+            calibration_pose,
+            ..base
+        })
+    }
+}
 
 fn validate(conditions: &PaperConditions) -> Result<(), String> {
     if !(0.5..=6.0).contains(&conditions.distance_m) {
@@ -32,6 +89,12 @@ fn validate(conditions: &PaperConditions) -> Result<(), String> {
         return Err(format!(
             "--facing must be between -90 and 90 degrees, got {}",
             conditions.facing_deg
+        ));
+    }
+    if !(0.0..=0.3).contains(&conditions.kinect_latency_s) {
+        return Err(format!(
+            "--kinect-latency must be between 0 and 0.3 s, got {}",
+            conditions.kinect_latency_s
         ));
     }
     if !(10.0..=1000.0).contains(&conditions.imu_rate_hz) {
@@ -47,15 +110,82 @@ fn joint_json(e: &JointError) -> serde_json::Value {
     json!({"mean_m": e.mean_m, "std_m": e.std_m})
 }
 
+/// A joint's figures, `null` where there are none.
+fn joint_or_null(
+    arm: Option<&ArmResult>,
+    pick: fn(&ArmResult) -> &JointError,
+) -> serde_json::Value {
+    arm.map_or(serde_json::Value::Null, |a| joint_json(pick(a)))
+}
+
+fn arm_json(arm: Option<&ArmResult>) -> serde_json::Value {
+    match arm {
+        Some(_) => json!({
+            "elbow": joint_or_null(arm, |a| &a.elbow),
+            "wrist": joint_or_null(arm, |a| &a.wrist),
+        }),
+        None => serde_json::Value::Null,
+    }
+}
+
 fn methods_json(results: &[MethodResult]) -> serde_json::Value {
     results
         .iter()
-        .map(|r| json!({"name": r.method.name(), "elbow": joint_json(&r.elbow), "wrist": joint_json(&r.wrist)}))
+        .map(|r| {
+            json!({
+                "name": r.method.name(),
+                "applicable": r.is_applicable(),
+                "elbow": joint_or_null(r.total.as_ref(), |a| &a.elbow),
+                "wrist": joint_or_null(r.total.as_ref(), |a| &a.wrist),
+                "arms": {
+                    "left": arm_json(r.arm(Side::Left)),
+                    "right": arm_json(r.arm(Side::Right)),
+                },
+            })
+        })
         .collect()
 }
 
-fn change(value: f64, baseline: f64) -> String {
-    format!("{:+.1}%", 100.0 * (value - baseline) / baseline)
+fn change(value: Option<f64>, baseline: Option<f64>) -> String {
+    match (value, baseline) {
+        (Some(v), Some(b)) if b > 0.0 => format!("{:+.1}%", 100.0 * (v - b) / b),
+        _ => "n/a".into(),
+    }
+}
+
+/// A figure in a table cell of `width`, `n/a` where there is none.
+fn cell(value: Option<f64>, width: usize) -> String {
+    match value {
+        Some(v) => format!("{v:>width$.4}"),
+        None => format!("{:>width$}", "n/a"),
+    }
+}
+
+/// Mean elbow and wrist error of a result, if it has figures.
+fn means(arm: Option<&ArmResult>) -> (Option<f64>, Option<f64>) {
+    (arm.map(|a| a.elbow.mean_m), arm.map(|a| a.wrist.mean_m))
+}
+
+fn describe(conditions: &PaperConditions) -> String {
+    let trunk = match conditions.trunk_motion {
+        TrunkCondition::Off => "trunk still",
+        TrunkCondition::Standing => "trunk moving (standing)",
+        TrunkCondition::Seated => "trunk moving (seated)",
+    };
+    let imus = match conditions.imus {
+        ArmsWithImus::Both => "IMUs on both arms",
+        ArmsWithImus::Left => "IMUs on the left arm only",
+        ArmsWithImus::Right => "IMUs on the right arm only",
+        ArmsWithImus::None => "no IMUs",
+    };
+    let calibration = match conditions.calibration_pose {
+        CalibrationPose::Tpose => "calibrated in T-pose",
+        CalibrationPose::Down => "calibrated with the arms down",
+    };
+    format!(
+        "{trunk}, Kinect latency {:.0} ms, {imus}, {calibration}",
+        conditions.kinect_latency_s * 1000.0
+    )
 }
 
 /// `limbfuse eval paper`, with the default configuration or one read from a RON file.
@@ -77,6 +207,10 @@ pub fn paper(
             "distance_m": conditions.distance_m,
             "facing_deg": conditions.facing_deg,
             "imu_rate_hz": conditions.imu_rate_hz,
+            "trunk_motion": conditions.trunk_motion.name(),
+            "kinect_latency_s": conditions.kinect_latency_s,
+            "imus": conditions.imus.name(),
+            "calibration_pose": conditions.calibration_pose.name(),
             "methods": methods_json(&results),
         })
         .to_string());
@@ -86,24 +220,47 @@ pub fn paper(
         .find(|r| r.method == FusionMethod::Kalkbrenner)
         .copied()
         .ok_or("the kalkbrenner method is missing")?;
+    let (base_elbow, base_wrist) = means(baseline.total.as_ref());
     let mut out = format!(
-        "limbfuse eval paper: simulated protocol, seed {}, distance {:.2} m, facing {}°, IMUs at {} Hz\n\n",
-        conditions.seed, conditions.distance_m, conditions.facing_deg, conditions.imu_rate_hz
+        "limbfuse eval paper: simulated protocol, seed {}, distance {:.2} m, facing {}°, IMUs at {} Hz\n{}\n\n",
+        conditions.seed,
+        conditions.distance_m,
+        conditions.facing_deg,
+        conditions.imu_rate_hz,
+        describe(&conditions)
     );
     out += &format!(
         "{:<18} {:>10} {:>10} {:>10} {:>10} {:>9} {:>9}\n",
         "method", "elbow", "elbow std", "wrist", "wrist std", "elbow Δ", "wrist Δ"
     );
     for r in &results {
+        let total = r.total.as_ref();
+        let (elbow, wrist) = means(total);
         out += &format!(
-            "{:<18} {:>10.4} {:>10.4} {:>10.4} {:>10.4} {:>9} {:>9}\n",
+            "{:<18} {} {} {} {} {:>9} {:>9}\n",
             r.method.name(),
-            r.elbow.mean_m,
-            r.elbow.std_m,
-            r.wrist.mean_m,
-            r.wrist.std_m,
-            change(r.elbow.mean_m, baseline.elbow.mean_m),
-            change(r.wrist.mean_m, baseline.wrist.mean_m),
+            cell(elbow, 10),
+            cell(total.map(|t| t.elbow.std_m), 10),
+            cell(wrist, 10),
+            cell(total.map(|t| t.wrist.std_m), 10),
+            change(elbow, base_elbow),
+            change(wrist, base_wrist),
+        );
+    }
+    out += &format!(
+        "\nper arm, mean error:\n{:<18} {:>11} {:>11} {:>11} {:>11}\n",
+        "method", "left elbow", "left wrist", "right elbow", "right wrist"
+    );
+    for r in &results {
+        let (le, lw) = means(r.arm(Side::Left));
+        let (re, rw) = means(r.arm(Side::Right));
+        out += &format!(
+            "{:<18} {} {} {} {}\n",
+            r.method.name(),
+            cell(le, 11),
+            cell(lw, 11),
+            cell(re, 11),
+            cell(rw, 11)
         );
     }
     out += "\nthe paper's Table 1 (its own hardware and subjects):\n";
@@ -115,8 +272,8 @@ pub fn paper(
             es,
             wm,
             ws,
-            change(em, TABLE_1[0].1),
-            change(wm, TABLE_1[0].3)
+            change(Some(em), Some(TABLE_1[0].1)),
+            change(Some(wm), Some(TABLE_1[0].3))
         );
     }
     out += "\n";
@@ -181,7 +338,8 @@ pub fn sweep(base: PaperConditions, json: bool, plot: Option<&Path>) -> Result<S
             p.conditions.distance_m, p.conditions.facing_deg
         );
         for r in &p.results {
-            out += &format!(" {:>8.4}/{:<8.4}", r.elbow.mean_m, r.wrist.mean_m);
+            let (elbow, wrist) = means(r.total.as_ref());
+            out += &format!(" {}/{:<8}", cell(elbow, 8), cell(wrist, 0));
         }
         out += "\n";
     }
@@ -194,10 +352,13 @@ pub fn sweep(base: PaperConditions, json: bool, plot: Option<&Path>) -> Result<S
                 get(FusionMethod::Kalkbrenner),
                 get(FusionMethod::Compensated),
             ) {
-                (Some(l), Some(k), Some(c)) => {
-                    l.elbow.mean_m < k.elbow.mean_m.min(c.elbow.mean_m)
-                        && l.wrist.mean_m < k.wrist.mean_m.min(c.wrist.mean_m)
-                }
+                (Some(l), Some(k), Some(c)) => match (l.total, k.total, c.total) {
+                    (Some(l), Some(k), Some(c)) => {
+                        l.elbow.mean_m < k.elbow.mean_m.min(c.elbow.mean_m)
+                            && l.wrist.mean_m < k.wrist.mean_m.min(c.wrist.mean_m)
+                    }
+                    _ => false,
+                },
                 _ => false,
             }
         })
@@ -230,7 +391,7 @@ fn figure(points: &[SweepPoint]) -> Figure {
                         }
                     })
                     .filter_map(|p| {
-                        let r = p.results.iter().find(|r| r.method == m)?;
+                        let r = p.results.iter().find(|r| r.method == m)?.total?;
                         let x = if by_distance {
                             p.conditions.distance_m
                         } else {

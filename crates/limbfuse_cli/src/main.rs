@@ -3,7 +3,8 @@
 //! ```text
 //! limbfuse calibrate depth --input FILE.csv [--degree 3] [--json]
 //! limbfuse calibrate temperature --input FILE.csv [--t0 25] [--json]
-//! limbfuse eval paper [--seed N] [--distance M] [--facing DEG] [--imu-rate HZ] [--json]
+//! limbfuse eval paper [--seed N] [--distance M] [--facing DEG] [--imu-rate HZ] [--trunk-motion [standing|seated]]
+//!                     [--kinect-latency S] [--imus both|left|right|none] [--calibration-pose tpose|down] [--json]
 //! limbfuse eval sweep [--seed N] [--imu-rate HZ] [--json] [--plot FILE.png|.svg]
 //! limbfuse eval session FILE [--method NAME] [--json]
 //! limbfuse eval broad --data DIR [--filter NAME|all] [--json]
@@ -181,6 +182,27 @@ enum EvalCommand {
         /// IMU sample rate, Hz.
         #[arg(long = "imu-rate", default_value_t = 100.0)]
         imu_rate: f64,
+        /// Move the trunk during the sequences (lean, twist, sway, step): `standing` (the
+        /// default when the flag is given alone) or `seated`.
+        #[arg(long = "trunk-motion", value_name = "standing|seated", num_args = 0..=1, default_missing_value = "standing")]
+        trunk_motion: Option<String>,
+        /// The camera's latency, s, 0 to 0.3 (the methods are not told).
+        #[arg(
+            long = "kinect-latency",
+            default_value_t = 0.06,
+            allow_negative_numbers = true
+        )]
+        kinect_latency: f64,
+        /// Which arms wear IMUs: both, left, right or none.
+        #[arg(long, value_name = "both|left|right|none", default_value = "both")]
+        imus: String,
+        /// The arms' pose while the user calibrates: tpose, or down (then raised into T-pose).
+        #[arg(
+            long = "calibration-pose",
+            value_name = "tpose|down",
+            default_value = "tpose"
+        )]
+        calibration_pose: String,
         /// A configuration file (RON) to run instead of the defaults.
         #[arg(long)]
         config: Option<PathBuf>,
@@ -304,18 +326,26 @@ fn main() -> ExitCode {
             distance,
             facing,
             imu_rate,
+            trunk_motion,
+            kinect_latency,
+            imus,
+            calibration_pose,
             config,
             json,
-        }) => eval::paper(
-            limbfuse_sim::eval::PaperConditions {
-                seed,
-                distance_m: distance,
-                facing_deg: facing,
-                imu_rate_hz: imu_rate,
-            },
-            config.as_deref(),
-            json,
-        ),
+        }) => eval::PaperFlags {
+            trunk_motion: trunk_motion.as_deref(),
+            imus: &imus,
+            calibration_pose: &calibration_pose,
+        }
+        .conditions(limbfuse_sim::eval::PaperConditions {
+            seed,
+            distance_m: distance,
+            facing_deg: facing,
+            imu_rate_hz: imu_rate,
+            kinect_latency_s: kinect_latency,
+            ..Default::default()
+        })
+        .and_then(|conditions| eval::paper(conditions, config.as_deref(), json)),
         Command::Eval(EvalCommand::Sweep {
             seed,
             imu_rate,

@@ -92,3 +92,129 @@ fn bad_conditions_fail_clearly() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains(".svg or .png"));
 }
+
+fn json_of(args: &[&str]) -> serde_json::Value {
+    let out = limbfuse(args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn eval_paper_json_carries_the_new_conditions_and_per_arm_figures() {
+    let v = json_of(&[
+        "eval",
+        "paper",
+        "--trunk-motion",
+        "seated",
+        "--kinect-latency",
+        "0.1",
+        "--imus",
+        "left",
+        "--calibration-pose",
+        "down",
+        "--json",
+    ]);
+    assert_eq!(v["trunk_motion"], "seated");
+    assert_eq!(v["kinect_latency_s"], 0.1);
+    assert_eq!(v["imus"], "left");
+    assert_eq!(v["calibration_pose"], "down");
+    for m in v["methods"].as_array().unwrap() {
+        let arms = &m["arms"];
+        for side in ["left", "right"] {
+            let arm = &arms[side];
+            if arm.is_null() {
+                continue;
+            }
+            for joint in ["elbow", "wrist"] {
+                let mean = arm[joint]["mean_m"].as_f64().unwrap();
+                assert!(mean > 0.0 && mean < 2.0, "{m}");
+            }
+        }
+        // The totals lie between the arms' own figures.
+        if let (Some(l), Some(r), Some(t)) = (
+            arms["left"]["elbow"]["mean_m"].as_f64(),
+            arms["right"]["elbow"]["mean_m"].as_f64(),
+            m["elbow"]["mean_m"].as_f64(),
+        ) {
+            assert!(t >= l.min(r) - 1e-12 && t <= l.max(r) + 1e-12, "{m}");
+        }
+        assert_eq!(m["applicable"], !m["elbow"].is_null());
+    }
+    // Kinect sees both arms whatever the IMUs.
+    let raw = &v["methods"][0];
+    assert_eq!(raw["name"], "kinect_raw");
+    assert!(raw["arms"]["left"].is_object() && raw["arms"]["right"].is_object());
+
+    // The plain flag means standing; the defaults are the paper's conditions.
+    let v = json_of(&["eval", "paper", "--trunk-motion", "--json"]);
+    assert_eq!(v["trunk_motion"], "standing");
+    let v = json_of(&["eval", "paper", "--json"]);
+    assert_eq!(
+        (
+            &v["trunk_motion"],
+            &v["kinect_latency_s"],
+            &v["imus"],
+            &v["calibration_pose"]
+        ),
+        (
+            &serde_json::json!("off"),
+            &serde_json::json!(0.06),
+            &serde_json::json!("both"),
+            &serde_json::json!("tpose")
+        )
+    );
+}
+
+#[test]
+fn eval_paper_prints_per_arm_rows_and_the_conditions() {
+    let out = limbfuse(&["eval", "paper", "--imus", "right", "--trunk-motion"]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    for needle in [
+        "left elbow",
+        "right wrist",
+        "IMUs on the right arm only",
+        "trunk moving (standing)",
+    ] {
+        assert!(text.contains(needle), "missing {needle:?} in\n{text}");
+    }
+}
+
+#[test]
+fn bad_new_conditions_fail_clearly() {
+    for (args, message) in [
+        (
+            &["--kinect-latency", "0.5"][..],
+            "--kinect-latency must be between 0 and 0.3 s, got 0.5",
+        ),
+        (
+            &["--kinect-latency", "-0.01"][..],
+            "--kinect-latency must be between",
+        ),
+        (
+            &["--kinect-latency", "NaN"][..],
+            "--kinect-latency must be between",
+        ),
+        (
+            &["--imus", "three"][..],
+            "--imus must be both, left, right or none, got \"three\"",
+        ),
+        (
+            &["--calibration-pose", "a"][..],
+            "--calibration-pose must be tpose or down",
+        ),
+        (
+            &["--trunk-motion", "dancing"][..],
+            "--trunk-motion must be standing or seated",
+        ),
+    ] {
+        let out = limbfuse(&[&["eval", "paper"][..], args].concat());
+        assert!(!out.status.success(), "{args:?}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains(message), "{args:?}: {stderr}");
+    }
+}
