@@ -421,8 +421,63 @@ pub struct SessionFigures {
     frames: u64,
 }
 
-/// Runs `method` over `session` and measures it, on every skeleton frame after calibration.
-pub fn measure(session: &Session, method: FusionMethod) -> SessionFigures {
+/// Whether `method` needs IMU samples for a pose of its own (the Kinect-only methods do not).
+fn needs_imus(method: FusionMethod) -> bool {
+    matches!(
+        method,
+        FusionMethod::ImuOnly
+            | FusionMethod::Kalkbrenner
+            | FusionMethod::Compensated
+            | FusionMethod::Limbfuse
+    )
+}
+
+/// Which arms (left, right) have at least one sample from an IMU the header places on them.
+fn arms_with_imu_samples(session: &Session) -> [bool; 2] {
+    let mut arms = [false; 2];
+    for event in &session.events {
+        if let SensorEvent::Imu(sample) = event
+            && let Some(p) = session
+                .header
+                .devices
+                .iter()
+                .find(|p| p.device_id == sample.device_id)
+        {
+            arms[p.side as usize] = true;
+        }
+    }
+    arms
+}
+
+/// Why `method` has no figures on `session`, if it has none: a method that needs IMUs on a
+/// session without an IMU sample, or IMU only without a sample from an IMU on either arm, would
+/// otherwise be scored on what it made up (or on Kinect), and its figures would mislead.
+fn not_applicable(session: &Session, method: FusionMethod) -> Option<&'static str> {
+    let any_imu = session
+        .events
+        .iter()
+        .any(|e| matches!(e, SensorEvent::Imu(_)));
+    if needs_imus(method) && !any_imu {
+        return Some("needs IMU samples; the session has none");
+    }
+    if method == FusionMethod::ImuOnly && arms_with_imu_samples(session) == [false, false] {
+        return Some("needs IMU samples from an arm's IMUs; the session has none");
+    }
+    None
+}
+
+/// Runs `method` over `session` and measures it, on every skeleton frame after calibration;
+/// `Err` with the reason where the method is not applicable to the session. IMU only is measured
+/// only on the arms that have IMU samples.
+pub fn measure(session: &Session, method: FusionMethod) -> Result<SessionFigures, &'static str> {
+    if let Some(reason) = not_applicable(session, method) {
+        return Err(reason);
+    }
+    let scored = if method == FusionMethod::ImuOnly {
+        arms_with_imu_samples(session)
+    } else {
+        [true, true]
+    };
     let mut tracker = LimbTracker::new(method, &session.header.config, &session.header.devices);
     let mut f = SessionFigures {
         upper_arm: JointStats::default(),
@@ -460,6 +515,9 @@ pub fn measure(session: &Session, method: FusionMethod) -> SessionFigures {
         }
         f.frames += 1;
         for side in [Side::Left, Side::Right] {
+            if !scored[side as usize] {
+                continue;
+            }
             let Some(arm) = tracker.arm(side) else {
                 continue;
             };
@@ -480,7 +538,7 @@ pub fn measure(session: &Session, method: FusionMethod) -> SessionFigures {
             }
         }
     }
-    f
+    Ok(f)
 }
 
 /// `limbfuse eval session`.
@@ -493,8 +551,9 @@ pub fn eval_session(file: &Path, method: Option<&str>, json: bool) -> Result<Str
         Some(name) => vec![parse_method(name)?],
         None => FusionMethod::ALL.to_vec(),
     };
-    let results: Vec<(FusionMethod, SessionFigures)> =
+    let results: Vec<(FusionMethod, Result<SessionFigures, &str>)> =
         methods.iter().map(|&m| (m, measure(&session, m))).collect();
+    let imu_arms = arms_with_imu_samples(&session);
     let number = |v: f64| {
         if v.is_finite() {
             json!(v)
@@ -506,8 +565,32 @@ pub fn eval_session(file: &Path, method: Option<&str>, json: bool) -> Result<Str
         let methods: Vec<serde_json::Value> = results
             .iter()
             .map(|(m, f)| {
+                let f = match f {
+                    Ok(f) => f,
+                    Err(reason) => {
+                        return json!({
+                            "name": m.name(),
+                            "applicable": false,
+                            "reason": reason,
+                            "frames": null,
+                            "upper_arm_length": null,
+                            "forearm_length": null,
+                            "elbow_jitter_m": null,
+                            "wrist_jitter_m": null,
+                            "elbow_error_m": null,
+                            "wrist_error_m": null,
+                        });
+                    }
+                };
+                let arms: Vec<&str> = [(Side::Left, "left"), (Side::Right, "right")]
+                    .into_iter()
+                    .filter(|(side, _)| *m != FusionMethod::ImuOnly || imu_arms[*side as usize])
+                    .map(|(_, name)| name)
+                    .collect();
                 json!({
                     "name": m.name(),
+                    "applicable": true,
+                    "arms": arms,
                     "frames": f.frames,
                     "upper_arm_length": {"mean_m": number(f.upper_arm.mean()), "std_m": number(f.upper_arm.std())},
                     "forearm_length": {"mean_m": number(f.forearm.mean()), "std_m": number(f.forearm.std())},
@@ -540,7 +623,19 @@ pub fn eval_session(file: &Path, method: Option<&str>, json: bool) -> Result<Str
         out += &format!(" {:>12} {:>12}", "elbow error", "wrist error");
     }
     out += "\n";
+    let mut reasons = Vec::new();
     for (m, f) in &results {
+        let f = match f {
+            Ok(f) => f,
+            Err(reason) => {
+                let columns = if session.header.has_truth { 6 } else { 4 };
+                out += &format!("{:<18}", m.name());
+                out += &format!(" {:>12}", "n/a").repeat(columns);
+                out += "\n";
+                reasons.push(format!("{}: n/a, {reason}", m.name()));
+                continue;
+            }
+        };
         out += &format!(
             "{:<18} {:>12.4} {:>12.4} {:>12.4} {:>12.4}",
             m.name(),
@@ -562,6 +657,16 @@ pub fn eval_session(file: &Path, method: Option<&str>, json: bool) -> Result<Str
             frame-to-frame movement of elbow and wrist (jitter and motion together), and, where the file \
             carries truth, mean distance from the true joint in the protocol's sequences (the T-pose \
             calibration left out, as `eval paper` does).";
+    if imu_arms != [true, true]
+        && results
+            .iter()
+            .any(|(m, f)| *m == FusionMethod::ImuOnly && f.is_ok())
+    {
+        out += " imu_only is measured on the arm with IMU samples only.";
+    }
+    for reason in reasons {
+        out += &format!("\n{reason}");
+    }
     Ok(out)
 }
 

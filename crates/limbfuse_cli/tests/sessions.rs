@@ -221,3 +221,137 @@ fn send_streams_a_session_over_udp() {
     let datagram = limbfuse_io::udp::decode_skeleton(&buffer[..n]).unwrap();
     assert_eq!(datagram.frame.timestamp, 0.0);
 }
+
+/// A copy of the simulated session `from` keeping only the IMU samples `keep` accepts.
+fn filtered(from: &std::path::Path, to: &std::path::Path, keep: impl Fn(u32) -> bool) {
+    use limbfuse_io::session::{SessionRecord, SessionWriter, TruthRecord};
+    let session = limbfuse_io::session::read_session(from).unwrap();
+    let mut writer = SessionWriter::create(to, &session.header).unwrap();
+    let mut truth = session.truth.iter();
+    for event in &session.events {
+        if let limbfuse::SensorEvent::Imu(s) = event
+            && !keep(s.device_id)
+        {
+            continue;
+        }
+        writer.write(&SessionRecord::from_event(event)).unwrap();
+        if matches!(event, limbfuse::SensorEvent::Skeleton(_)) {
+            let t: &TruthRecord = truth.next().unwrap();
+            writer.write(&SessionRecord::Truth(t.clone())).unwrap();
+        }
+    }
+}
+
+#[test]
+fn eval_session_reports_methods_without_their_imus_as_not_applicable() {
+    let full = scratch("imus.session");
+    ok(&limbfuse(&[
+        "record",
+        "--simulate",
+        "--seconds",
+        "12",
+        "--out",
+        full.to_str().unwrap(),
+    ]));
+    let none = scratch("no-imu.session");
+    filtered(&full, &none, |_| false);
+    let left = scratch("left-imu.session");
+    filtered(&full, &left, |id| id < 2);
+
+    let v = json(&limbfuse(&[
+        "eval",
+        "session",
+        none.to_str().unwrap(),
+        "--json",
+    ]));
+    for m in v["methods"].as_array().unwrap() {
+        let name = m["name"].as_str().unwrap();
+        if name.starts_with("kinect") {
+            assert_eq!(m["applicable"], true, "{m}");
+            assert!(m["elbow_error_m"].as_f64().unwrap() > 0.0, "{m}");
+        } else {
+            assert_eq!(m["applicable"], false, "{m}");
+            for key in ["elbow_error_m", "wrist_error_m", "elbow_jitter_m", "frames"] {
+                assert!(m[key].is_null(), "{name} {key}: {m}");
+            }
+            assert!(m["reason"].as_str().unwrap().contains("IMU"), "{m}");
+        }
+    }
+    let text = ok(&limbfuse(&["eval", "session", none.to_str().unwrap()]));
+    let row = |name: &str| {
+        text.lines()
+            .find(|l| l.starts_with(&format!("{name} ")))
+            .unwrap_or_else(|| panic!("no {name} row in\n{text}"))
+            .to_string()
+    };
+    assert_eq!(row("limbfuse").matches("n/a").count(), 6, "{text}");
+    assert!(!row("kinect_raw").contains("n/a"), "{text}");
+
+    // IMUs on the left arm only: imu_only is measured on that arm alone, the others on both.
+    let v = json(&limbfuse(&[
+        "eval",
+        "session",
+        left.to_str().unwrap(),
+        "--json",
+    ]));
+    let method = |name: &str| {
+        v["methods"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|m| m["name"] == name)
+            .unwrap()
+            .clone()
+    };
+    assert_eq!(method("imu_only")["arms"], serde_json::json!(["left"]));
+    assert_eq!(method("imu_only")["applicable"], true);
+    assert_eq!(
+        method("limbfuse")["arms"],
+        serde_json::json!(["left", "right"])
+    );
+    // Its error is the left arm's alone: the mean over the scored frames (in a sequence, after
+    // the calibration) of the left elbow's distance from the truth.
+    let session = limbfuse_io::session::read_session(&left).unwrap();
+    let config = &session.header.config;
+    let mut tracker = limbfuse::fusion::LimbTracker::new(
+        limbfuse::fusion::FusionMethod::ImuOnly,
+        config,
+        &session.header.devices,
+    );
+    let (mut sum, mut n) = (0.0, 0);
+    for event in &session.events {
+        tracker.process(event);
+        let limbfuse::SensorEvent::Skeleton(frame) = event else {
+            continue;
+        };
+        let truth = session
+            .truth
+            .iter()
+            .find(|t| t.timestamp == frame.timestamp);
+        if frame.timestamp < config.fusion.calibration_s + 0.5 {
+            continue;
+        }
+        if let (Some(t), Some(arm)) = (
+            truth.filter(|t| t.sequence.is_some()),
+            tracker.arm(limbfuse::Side::Left),
+        ) {
+            sum += arm
+                .elbow
+                .as_dvec3()
+                .distance(limbfuse::glam::DVec3::from_array(t.arms[0].elbow));
+            n += 1;
+        }
+    }
+    assert!(n > 100);
+    let reported = method("imu_only")["elbow_error_m"].as_f64().unwrap();
+    assert!(
+        (reported - sum / n as f64).abs() < 1e-9,
+        "{reported} vs {}",
+        sum / n as f64
+    );
+    let text = ok(&limbfuse(&["eval", "session", left.to_str().unwrap()]));
+    assert!(
+        text.contains("imu_only is measured on the arm with IMU samples only"),
+        "{text}"
+    );
+}
