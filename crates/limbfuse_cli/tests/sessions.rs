@@ -237,7 +237,7 @@ fn filtered(from: &std::path::Path, to: &std::path::Path, keep: impl Fn(u32) -> 
         writer.write(&SessionRecord::from_event(event)).unwrap();
         if matches!(event, limbfuse::SensorEvent::Skeleton(_)) {
             let t: &TruthRecord = truth.next().unwrap();
-            writer.write(&SessionRecord::Truth(t.clone())).unwrap();
+            writer.write(&SessionRecord::Truth(*t)).unwrap();
         }
     }
 }
