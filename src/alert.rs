@@ -1,6 +1,8 @@
 //! [`TrackingAlert`]: what the app should tell the user, or react to.
 
 use bevy::prelude::Message;
+use limbfuse::Side;
+use limbfuse::fusion::CalibrationWait;
 
 /// A change in tracking the app may want to show (the paper asks for an alert to turn back to the
 /// camera, §4.1) or react to. Read with `MessageReader<TrackingAlert>`.
@@ -35,10 +37,20 @@ pub enum TrackingAlert {
         /// The IMU.
         device_id: u32,
     },
-    /// A body's T-pose calibration is done.
+    /// A body's calibration is done: at least one arm is calibrated and tracked.
     CalibrationDone {
         /// The body.
         body_id: u32,
+    },
+    /// An arm's calibration waits for something the user can do: to be seen by the camera, to
+    /// hold still, or for an IMU to send. Sent when the reason changes.
+    CalibrationWaiting {
+        /// The body.
+        body_id: u32,
+        /// The arm.
+        side: Side,
+        /// What for ([`CalibrationWait::describe`] says it in words).
+        reason: CalibrationWait,
     },
     /// A source failed (its reason is also in `TrackingStatus`).
     SourceFailed {

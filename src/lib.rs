@@ -100,7 +100,7 @@ pub use config_asset::{LimbFuseConfigAsset, LimbFuseConfigAssetPlugin};
 pub use pose::{BodyPose, FusedLimbPoses, JointPose, LegPose, LimbPose, Provenance};
 pub use schedule::{LimbFuseSchedulePlugin, LimbFuseSystems};
 pub use source::{SampleSource, ScriptedSource, SimulatorSource, SourceState, ThreadSource};
-pub use status::{SourceStatus, TrackingStatus};
+pub use status::{BodyStatus, SourceStatus, TrackingStatus};
 pub use tracking::{ActiveConfig, ImuPlacements, LimbFuseTrackingPlugin, SampleQueue, Sources};
 pub use world_space::SensorPose;
 

@@ -3,6 +3,7 @@
 use std::collections::BTreeMap;
 
 use bevy::prelude::Resource;
+use limbfuse::fusion::CalibrationWait;
 use limbfuse::input::RejectionCounts;
 
 use crate::source::SourceState;
@@ -37,6 +38,20 @@ pub struct TrackingStatus {
     pub config_error: Option<String>,
     /// Configs applied since start (the first is 1).
     pub configs_applied: u32,
+    /// Each tracked body's calibration and what the method estimated, in body id order.
+    pub bodies: Vec<BodyStatus>,
+}
+
+/// One body's tracking state in [`TrackingStatus`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyStatus {
+    /// The body.
+    pub body_id: u32,
+    /// What each arm's calibration waits for (left, right); `None` once the arm is calibrated.
+    pub calibration_wait: [Option<CalibrationWait>; 2],
+    /// Kinect's latency as the method estimated it from the data, s (`None` before the arms have
+    /// moved enough, and under methods that do not estimate it).
+    pub kinect_latency_s: Option<f64>,
 }
 
 impl TrackingStatus {

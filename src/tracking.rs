@@ -4,7 +4,7 @@ use std::collections::{BTreeMap, VecDeque};
 use std::sync::Mutex;
 
 use bevy::prelude::*;
-use limbfuse::fusion::{ArmPose, FusionMethod, LimbTracker, STALE_S};
+use limbfuse::fusion::{ArmPose, CalibrationWait, FusionMethod, LimbTracker, STALE_S};
 use limbfuse::input::InputGuard;
 use limbfuse::{
     ImuPlacement, JointId, LimbFuseConfig, SensorEvent, Side, SkeletonFrame, TrackingState,
@@ -14,7 +14,7 @@ use crate::alert::TrackingAlert;
 use crate::pose::{BodyPose, FusedLimbPoses, JointPose, LegPose, LimbPose, Provenance};
 use crate::schedule::LimbFuseSystems;
 use crate::source::{SampleSource, SimulatorSource, SourceState};
-use crate::status::{SourceStatus, TrackingStatus};
+use crate::status::{BodyStatus, SourceStatus, TrackingStatus};
 use crate::world_space::SensorPose;
 
 /// The config every tracker runs with. Change it (in code, or through the config file) and
@@ -45,6 +45,8 @@ struct BodyTracker {
     tracker: LimbTracker,
     turned_away: bool,
     calibrated: bool,
+    /// The calibration waits last reported, per arm.
+    waits: [Option<CalibrationWait>; 2],
     fresh: [bool; 2],
 }
 
@@ -215,6 +217,7 @@ fn fuse(
                         tracker: LimbTracker::new(method, &config.0, &placements.0),
                         turned_away: false,
                         calibrated: false,
+                        waits: [None; 2],
                         fresh: [false; 2],
                     }
                 });
@@ -279,6 +282,23 @@ fn publish(
         if !body.calibrated && body.tracker.is_calibrated() {
             body.calibrated = true;
             alerts.write(TrackingAlert::CalibrationDone { body_id });
+        }
+        for side in [Side::Left, Side::Right] {
+            let wait = body.tracker.calibration_wait(side);
+            let last = &mut body.waits[side as usize];
+            // "Collecting" needs nothing from the user: said in the status, not alerted.
+            if wait != *last && wait.is_some_and(|w| w != CalibrationWait::Collecting) {
+                if let Some(reason) = wait {
+                    alerts.write(TrackingAlert::CalibrationWaiting {
+                        body_id,
+                        side,
+                        reason,
+                    });
+                }
+            }
+            if wait != Some(CalibrationWait::Collecting) {
+                *last = wait;
+            }
         }
         let mut pose = BodyPose::new(body_id);
         pose.calibrated = body.tracker.is_calibrated();
@@ -358,6 +378,15 @@ fn publish(
         .values()
         .map(|b| b.tracker.unknown_device_samples())
         .sum();
+    status.bodies = state
+        .bodies
+        .iter()
+        .map(|(&body_id, body)| BodyStatus {
+            body_id,
+            calibration_wait: [Side::Left, Side::Right].map(|s| body.tracker.calibration_wait(s)),
+            kinect_latency_s: body.tracker.kinect_latency_estimate_s(),
+        })
+        .collect();
 
     state.failed_reported.resize(sources.0.len(), false);
     status.sources = sources

@@ -369,3 +369,54 @@ fn parts_of_the_group_can_be_disabled_or_replaced() {
     );
     assert!(app.world().resource::<TrackingStatus>().has_live_source());
 }
+
+#[test]
+fn a_calibration_that_waits_says_what_for_and_the_latency_is_estimated() {
+    // The right arm out of the camera's view for the first 20 s: the left arm calibrates alone.
+    let (mut events, placements) = sim_events(&SimConfig::default());
+    for event in events.iter_mut() {
+        if let SensorEvent::Skeleton(frame) = event
+            && frame.timestamp < 20.0
+        {
+            for joint in [
+                limbfuse::JointId::ElbowRight,
+                limbfuse::JointId::WristRight,
+                limbfuse::JointId::HandRight,
+            ] {
+                frame.joint_mut(joint).state = limbfuse::TrackingState::NotTracked;
+            }
+        }
+    }
+    let source = ScriptedSource::new("sim", events).with_placements(placements);
+    let mut app = app_with_alerts(LimbFusePlugin::default().with_source(source));
+    run_until(&mut app, 15.0);
+    let alerts = &app.world().resource::<Alerts>().0;
+    assert!(alerts.iter().any(|(_, a)| matches!(
+        a,
+        TrackingAlert::CalibrationWaiting {
+            side: limbfuse::Side::Right,
+            reason: limbfuse::fusion::CalibrationWait::ArmNotSeen,
+            ..
+        }
+    )));
+    assert!(
+        alerts
+            .iter()
+            .any(|(t, a)| matches!(a, TrackingAlert::CalibrationDone { .. }) && *t < 3.5),
+        "the left arm alone calibrates: {alerts:?}"
+    );
+    let status = app.world().resource::<TrackingStatus>();
+    let body = status.bodies.first().expect("one body in the status");
+    assert_eq!(body.calibration_wait[0], None, "left calibrated");
+    assert_eq!(
+        body.calibration_wait[1],
+        Some(limbfuse::fusion::CalibrationWait::ArmNotSeen)
+    );
+    let latency = body
+        .kinect_latency_s
+        .expect("estimated after 12 s of motion");
+    assert!(
+        (latency - 0.06).abs() < 0.02,
+        "the simulator's 60 ms: {latency}"
+    );
+}

@@ -202,8 +202,17 @@ pub struct FusionConfig {
     /// Read and ignored: session files and configs written before the shoulder track replaced
     /// the shoulder low-pass carry its cut-off, and stay readable.
     #[doc(hidden)]
-    #[serde(rename = "shoulder_cutoff_hz", skip_serializing)]
+    #[serde(
+        rename = "shoulder_cutoff_hz",
+        skip_serializing,
+        deserialize_with = "legacy_number"
+    )]
     pub legacy_shoulder_cutoff_hz: Option<f64>,
+}
+
+/// A plain number, as the old field was written.
+fn legacy_number<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+    f64::deserialize(d).map(Some)
 }
 
 impl Default for FusionConfig {
@@ -457,6 +466,9 @@ pub struct LimbTracker {
     body_id: Option<u32>,
     last_frame_t: Option<f64>,
     arms: [ArmState; 2],
+    /// The paper's Kinect corrections for arms without IMUs, where the method's own Kinect
+    /// path has none.
+    bare_arm_filter: Option<SkeletonFilter>,
     last_frame: Option<SkeletonFrame>,
     unknown_devices: u64,
 }
@@ -517,6 +529,10 @@ impl LimbTracker {
             }
         };
         let arms = [arm(Side::Left), arm(Side::Right)];
+        let bare_arm = arms.iter().any(|a| !a.has_both_imus());
+        let bare_arm_filter =
+            (stages.back_end == BackEnd::PositionKalman && !stages.joint_filter && bare_arm)
+                .then(|| SkeletonFilter::new(&config.joint_filter));
         LimbTracker {
             method,
             stages,
@@ -532,6 +548,7 @@ impl LimbTracker {
             body_id: None,
             last_frame_t: None,
             arms,
+            bare_arm_filter,
             last_frame: None,
             unknown_devices: 0,
         }
@@ -650,6 +667,12 @@ impl LimbTracker {
         if *self.body_id.get_or_insert(frame.body_id) != frame.body_id {
             return;
         }
+        // An arm without IMUs under a method whose own Kinect path is raw (Kalkbrenner) follows
+        // the camera corrected, as it would with no fusion at all.
+        let bare_arm_frame = self
+            .bare_arm_filter
+            .as_mut()
+            .map(|filter| filter.update(&self.depth.update(&frame)));
         let mut frame = match self.stages.depth {
             DepthStage::Off => frame,
             DepthStage::Paper => self.depth.update(&frame),
@@ -688,7 +711,11 @@ impl LimbTracker {
                 let sigma = shoulder_sigma_m(position.z, state);
                 arm.shoulder.update(seen_at, position, sigma);
             }
-            let Some(k) = kinect_arm(&frame, arm.side) else {
+            let source = match &bare_arm_frame {
+                Some(corrected) if !arm.has_both_imus() => corrected,
+                _ => &frame,
+            };
+            let Some(k) = kinect_arm(source, arm.side) else {
                 continue;
             };
             arm.kinect = Some(k);
@@ -781,7 +808,8 @@ impl LimbTracker {
                     outward: cal.outward,
                     sensor_to_earth,
                 });
-                channel.resumed = !aligned.heading_known;
+                // The IMU-only method has no camera to find it with: it keeps the provisional one.
+                channel.resumed = !aligned.heading_known && self.stages.back_end != BackEnd::Imu;
             }
         }
         arm.calibration = Some(cal);
