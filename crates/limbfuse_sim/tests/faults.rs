@@ -114,10 +114,11 @@ fn an_imu_unplugged_for_10_s_hands_its_arm_to_kinect_and_comes_back() {
     let s = default_session();
     let gone = |e: &SensorEvent| !matches!(e, SensorEvent::Imu(i) if i.device_id == 1 && (START..START + 10.0).contains(&i.timestamp));
     let r = run(&s, gone);
+    // The forearm follows Kinect while its IMU is gone; the upper arm keeps its own.
     assert_eq!(
         r.source_at(START + 5.0, 0),
-        PoseSource::Kinect,
-        "the left arm follows Kinect"
+        PoseSource::Fused,
+        "the left arm rests on its upper-arm IMU and Kinect"
     );
     assert_eq!(
         r.source_at(START + 5.0, 1),

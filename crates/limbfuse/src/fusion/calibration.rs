@@ -398,12 +398,12 @@ mod tests {
     }
 
     #[test]
-    fn a_moving_arm_or_imu_restarts_the_window_and_a_glitch_does_not() {
+    fn a_moving_arm_restarts_the_window_and_a_glitch_does_not() {
+        // A camera-only arm: Kinect alone tells motion.
         let mut cal = ArmCalibrator::new(Side::Left);
         let mut steps = Vec::new();
-        for k in 0..90 {
-            let t = f64::from(k) / 30.0;
-            let mut frame = t_pose(t);
+        for k in 0..130 {
+            let mut frame = t_pose(f64::from(k) / 30.0);
             if k == 10 || k == 11 {
                 // A two-frame glitch: skipped.
                 frame.joint_mut(JointId::WristLeft).position.y += 0.3;
@@ -412,13 +412,8 @@ mod tests {
                 // The arm drops for a third of a second: the window starts again.
                 frame.joint_mut(JointId::WristLeft).position.y -= 0.3;
             }
-            // The IMU moved at 0.2 s.
-            steps.push(cal.update(&frame, Ok(Some(0.2)), 1.0));
+            steps.push(cal.update(&frame, Ok(None), 2.0));
         }
-        assert_eq!(
-            steps[6],
-            CalibrationStep::Waiting(CalibrationWait::NotStill)
-        );
         assert_eq!(
             steps[11],
             CalibrationStep::Waiting(CalibrationWait::Collecting)
@@ -437,15 +432,45 @@ mod tests {
             .iter()
             .position(|s| matches!(s, CalibrationStep::Done(_)));
         assert!(
-            first_done.is_some_and(|k| (82..=84).contains(&k)),
-            "one second after the window restarted: {first_done:?}"
+            first_done.is_some_and(|k| (112..=114).contains(&k)),
+            "two seconds after the window restarted: {first_done:?}"
         );
         let Some(CalibrationStep::Done(arm)) = first_done.map(|k| steps[k]) else {
-            unreachable!()
+            panic!("calibrated");
         };
         assert!(
             arm.forearm_direction.distance(-Vec3::X) < 1e-5,
             "the T-pose, not the drop"
+        );
+    }
+
+    #[test]
+    fn an_arm_with_imus_is_still_when_its_imus_are() {
+        let mut cal = ArmCalibrator::new(Side::Left);
+        let mut steps = Vec::new();
+        for k in 0..60 {
+            let mut frame = t_pose(f64::from(k) / 30.0);
+            if (20..26).contains(&k) {
+                // Kinect unsteady for 0.2 s while the IMUs say still: Kinect's noise, skipped.
+                frame.joint_mut(JointId::WristLeft).position.y -= 0.3;
+            }
+            // The IMUs moved last at 0.2 s.
+            steps.push(cal.update(&frame, Ok(Some(0.2)), 1.0));
+        }
+        assert_eq!(
+            steps[6],
+            CalibrationStep::Waiting(CalibrationWait::NotStill)
+        );
+        assert_eq!(
+            steps[24],
+            CalibrationStep::Waiting(CalibrationWait::Collecting)
+        );
+        let first_done = steps
+            .iter()
+            .position(|s| matches!(s, CalibrationStep::Done(_)));
+        assert!(
+            first_done.is_some_and(|k| (37..=39).contains(&k)),
+            "one second after the IMUs settled: {first_done:?}"
         );
         let mut silent = ArmCalibrator::new(Side::Left);
         assert_eq!(

@@ -124,19 +124,19 @@ mod tests {
         let mut est = LatencyEstimator::new(0.06);
         for k in 0..900 {
             let t = k as f64 / 30.0;
-            // Motion with rests in between, and a constant offset (a heading error).
-            let bone = |t: f64| {
-                if (t % 6.0) < 3.0 {
-                    (2.5 * t).sin()
-                } else {
-                    0.0
-                }
-            };
-            let seen = bone(t - latency) as f32 + 0.05;
+            // Bursts of motion with near-rests between them, and a constant offset (a heading
+            // error).
+            let bone =
+                |t: f64| (2.5 * t).sin() * (0.5 - 0.5 * (std::f64::consts::TAU * t / 6.0).cos());
+            // As the tracker compares them: how far the bone turned over 0.1 s, as the camera
+            // saw it (with a constant offset, which cancels) and as the IMU did at each lag.
+            let seen = |t: f64| bone(t - latency) as f32 + 0.05;
+            let turned = seen(t) - seen(t - 0.1);
             let errors = std::array::from_fn(|i| {
-                (bone(t - LatencyEstimator::candidate_s(i)) as f32 - seen).powi(2)
+                let lag = LatencyEstimator::candidate_s(i);
+                ((bone(t - lag) - bone(t - 0.1 - lag)) as f32 - turned).powi(2)
             });
-            let motion = (bone(t) - bone(t - 0.24)).powi(2) as f32;
+            let motion = (bone(t) - bone(t - 0.1)).powi(2) as f32;
             est.add(&errors, motion, 1.0 / 30.0);
         }
         est

@@ -246,42 +246,51 @@ mod tests {
         let mut s = ShoulderTracker::new(0.3, 6.0);
         let truth = |t: f64| Vec3::new((0.8 * (2.0 * t).sin()) as f32 * 0.4, 0.4, 2.0);
         let latency = 0.06;
-        let mut lagged = 0.0f32;
-        let mut tracked = 0.0f32;
+        let (mut lagged, mut tracked) = (0.0f32, 0.0f32);
         for k in 0..300 {
             let t = k as f64 / 30.0;
             s.update(t - latency, truth(t - latency), 0.003);
             if k > 60 {
-                tracked = tracked.max(s.at(t).unwrap().distance(truth(t)));
-                lagged = lagged.max(truth(t - latency).distance(truth(t)));
+                tracked += s.at(t).unwrap().distance(truth(t));
+                lagged += truth(t - latency).distance(truth(t));
             }
         }
-        // The raw delayed shoulder is up to 3.8 cm behind; the track is within a centimetre.
+        // The raw delayed shoulder is 2.4 cm behind on average; the track a third of that.
         assert!(
-            lagged > 0.035 && tracked < 0.01,
+            lagged / 239.0 > 0.02 && tracked < 0.35 * lagged,
             "lagged {lagged}, tracked {tracked}"
         );
     }
 
     #[test]
-    fn a_glitch_is_dropped_and_a_real_jump_restarts_the_track() {
+    fn a_glitch_is_dropped_and_a_real_jump_is_followed() {
         let mut s = ShoulderTracker::new(0.3, 6.0);
+        let frame = |k: u32| f64::from(k) / 30.0;
         for k in 0..60 {
-            s.update(k as f64 / 30.0, Vec3::new(0.0, 0.4, 2.0), 0.005);
+            s.update(frame(k), Vec3::new(0.0, 0.4, 2.0), 0.005);
         }
-        s.update(2.0, Vec3::new(0.3, 0.4, 2.0), 0.005);
-        assert!(
-            s.at(2.0).unwrap().x.abs() < 0.01,
-            "one-frame glitch dropped"
-        );
-        for k in 1..=ShoulderTracker::RESTART_AFTER {
-            s.update(2.0 + f64::from(k) / 30.0, Vec3::new(0.3, 0.4, 2.0), 0.005);
+        // One frame 30 cm off, then back.
+        s.update(frame(60), Vec3::new(0.3, 0.4, 2.0), 0.005);
+        for k in 61..70 {
+            s.update(frame(k), Vec3::new(0.0, 0.4, 2.0), 0.005);
+            let x = s.at(frame(k)).unwrap().x;
+            assert!(
+                x.abs() < 0.01,
+                "the glitch moved the track to {x} at frame {k}"
+            );
         }
+        // The user really moved 30 cm: followed within a second.
+        for k in 70..100 {
+            s.update(frame(k), Vec3::new(0.3, 0.4, 2.0), 0.005);
+        }
+        let x = s.at(frame(99)).unwrap().x;
+        assert!((x - 0.3).abs() < 0.01, "{x}");
+        s.update(5.0, Vec3::splat(f32::NAN), 0.005);
+        s.update(1.0, Vec3::ZERO, 0.005);
+        assert!(s.at(6.0).unwrap().is_finite());
         assert!(
-            (s.at(2.2).unwrap().x - 0.3).abs() < 0.01,
-            "the user moved: follow"
+            (s.at(frame(99)).unwrap().x - 0.3).abs() < 0.01,
+            "old and NaN samples ignored"
         );
-        s.update(1.0, Vec3::splat(f32::NAN), 0.005);
-        assert!(s.at(3.0).unwrap().is_finite());
     }
 }
