@@ -367,6 +367,8 @@ struct ArmState {
     wrist_kf: Option<JointKalman>,
     last_directions: Option<(Vec3, Vec3, f64)>,
     shoulder: ShoulderTracker,
+    /// The shoulder after the joint filter, tracked lightly: what a still trunk is best seen by.
+    settled_shoulder: ShoulderTracker,
     /// Kinect's recent directions of the upper arm and the forearm (unfiltered), for the
     /// latency estimate.
     trails: [BoneTrail; 2],
@@ -473,6 +475,10 @@ pub struct LimbTracker {
     unknown_devices: u64,
 }
 
+/// Acceleration noise of the settled shoulder's track, m/s²: light, since the joint filter has
+/// smoothed it already.
+const SETTLED_SHOULDER_ACCEL_M_S2: f32 = 10.0;
+
 /// The position noise of a Kinect shoulder at depth `z`, m per axis (jitter and wander of a
 /// Kinect v1 shoulder, growing with distance); an inferred shoulder counts three times that.
 fn shoulder_sigma_m(z: f32, state: TrackingState) -> f32 {
@@ -521,6 +527,10 @@ impl LimbTracker {
                 shoulder: ShoulderTracker::new(
                     config.fusion.shoulder_still_accel_m_s2,
                     config.fusion.shoulder_moving_accel_m_s2,
+                ),
+                settled_shoulder: ShoulderTracker::new(
+                    SETTLED_SHOULDER_ACCEL_M_S2,
+                    SETTLED_SHOULDER_ACCEL_M_S2,
                 ),
                 trails: [BoneTrail::default(); 2],
                 lengths: BoneLengths::default(),
@@ -725,6 +735,10 @@ impl LimbTracker {
             if orientation && reliable && all_tracked {
                 arm.lengths.add(&k);
             }
+            if orientation {
+                let sigma = shoulder_sigma_m(k.shoulder.z, k.shoulder_state);
+                arm.settled_shoulder.update(seen_at, k.shoulder, sigma);
+            }
         }
 
         for side in [Side::Left, Side::Right] {
@@ -899,7 +913,15 @@ impl LimbTracker {
         let shoulder = if imu_only {
             cal.shoulder
         } else {
-            arm.shoulder.at(timestamp).unwrap_or(cal.shoulder)
+            // A still trunk is best seen through the joint filter; a moving one by the track.
+            let moving = arm.shoulder.moving_probability();
+            match (
+                arm.settled_shoulder.at(timestamp),
+                arm.shoulder.at(timestamp),
+            ) {
+                (Some(settled), Some(tracked)) => settled.lerp(tracked, moving),
+                (settled, tracked) => tracked.or(settled).unwrap_or(cal.shoulder),
+            }
         };
         let (upper_m, fore_m) = if imu_only {
             (cal.upper_arm_m, cal.forearm_m)
@@ -1028,6 +1050,8 @@ impl LimbTracker {
         }
         let mut errors = [0.0f32; CANDIDATES];
         let mut motion = 0.0f32;
+        let believed =
+            ((self.latency.estimate_s() / latency::STEP_S).round() as usize).min(CANDIDATES - 1);
         for side in [Side::Left, Side::Right] {
             for segment in [Segment::UpperArm, Segment::Forearm] {
                 let trail = &mut self.arms[side as usize].trails[segment_index(segment)];
@@ -1057,7 +1081,9 @@ impl LimbTracker {
                             - channel.bone_direction_at(then - lag)?,
                     )
                 };
-                let Some(moved) = imu_turned(0).map(Vec3::length_squared) else {
+                // Weighted by how far the bone turned (a still bone says nothing), as the IMU saw
+                // it at the latency believed now: the same instant Kinect shows.
+                let Some(moved) = imu_turned(believed).map(Vec3::length_squared) else {
                     continue;
                 };
                 for (i, error) in errors.iter_mut().enumerate() {
