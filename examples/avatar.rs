@@ -151,8 +151,24 @@ fn update_hud(
                 ),
                 None => "facing alpha unknown".into(),
             });
-            if !body.calibrated {
-                lines.push("calibrating: hold a T-pose (arms out) for 3 s".into());
+            // Each arm calibrates on its own; say what each one still waits for.
+            let waits = status.bodies.iter().find(|b| b.body_id == body.body_id);
+            for (side, wait) in ["left", "right"]
+                .into_iter()
+                .zip(waits.map_or([None; 2], |b| b.calibration_wait))
+            {
+                if let Some(wait) = wait {
+                    lines.push(format!(
+                        "{side} arm calibrating: {} (stand still 3 s, arms out is best)",
+                        wait.describe()
+                    ));
+                }
+            }
+            if let Some(latency) = waits.and_then(|b| b.kinect_latency_s) {
+                lines.push(format!(
+                    "camera latency {:.0} ms (estimated)",
+                    latency * 1000.0
+                ));
             }
         }
     }

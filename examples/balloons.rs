@@ -267,7 +267,9 @@ fn update_hud(
     hud.0 = match poses.first() {
         Some(_) if turn_back.0 => "Turn back toward the camera".to_string(),
         None => "Step in front of the camera".to_string(),
-        Some(body) if !body.calibrated => "Arms out to the sides (T-pose) to start".to_string(),
+        Some(body) if !body.calibrated => {
+            "Stand still to start (arms out to the sides is best)".to_string()
+        }
         Some(_) if round.left_s <= 0.0 => {
             format!("Time! Score {}   (R: play again)", round.score)
         }

@@ -168,7 +168,7 @@ fn update_panel(
     match (progress.state, poses.first()) {
         (_, None) => lines.push("step in front of the camera".into()),
         (_, Some(body)) if !body.calibrated => {
-            lines.push("hold a T-pose (arms out) for 3 s to start".into());
+            lines.push("stand still for 3 s to start (arms out to the sides is best)".into());
         }
         (None, Some(_)) => lines.push("waiting for the arm and the trunk".into()),
         (Some(state), Some(_)) => {

@@ -465,6 +465,9 @@ pub struct LimbTracker {
     imus: Vec<ImuChannel>,
     calibrated: bool,
     latency: LatencyEstimator,
+    /// Which frame of three the latency estimate is next evaluated on, and the time since.
+    latency_phase: u8,
+    latency_dt: f64,
     body_id: Option<u32>,
     last_frame_t: Option<f64>,
     arms: [ArmState; 2],
@@ -555,6 +558,8 @@ impl LimbTracker {
             imus,
             calibrated: false,
             latency: LatencyEstimator::new(config.fusion.kinect_latency_s),
+            latency_phase: 0,
+            latency_dt: 0.0,
             body_id: None,
             last_frame_t: None,
             arms,
@@ -1048,6 +1053,11 @@ impl LimbTracker {
         if frame_dt <= 0.0 {
             return;
         }
+        // The latency changes slowly and its evidence piles up over tens of seconds: every third
+        // frame is enough, at a third of the cost.
+        self.latency_dt += frame_dt;
+        self.latency_phase = (self.latency_phase + 1) % 3;
+        let evaluate = self.latency_phase == 0;
         let mut errors = [0.0f32; CANDIDATES];
         let mut motion = 0.0f32;
         let believed =
@@ -1064,7 +1074,7 @@ impl LimbTracker {
                     continue;
                 };
                 let before = trail.push(timestamp, bone);
-                let Some((then, bone_then)) = before else {
+                let Some((then, bone_then)) = before.filter(|_| evaluate) else {
                     continue;
                 };
                 let channel = self.channel(side, segment);
@@ -1094,12 +1104,16 @@ impl LimbTracker {
                 motion += moved;
             }
         }
+        if !evaluate {
+            return;
+        }
         if motion > 0.0 {
             for error in errors.iter_mut() {
                 *error /= motion;
             }
-            self.latency.add(&errors, motion, frame_dt);
+            self.latency.add(&errors, motion, self.latency_dt);
         }
+        self.latency_dt = 0.0;
     }
 
     /// limbfuse's heading correction: where Kinect is reliable, turn each IMU's heading toward
