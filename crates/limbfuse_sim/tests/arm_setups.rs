@@ -135,3 +135,28 @@ fn a_user_moving_from_the_start_is_told_to_hold_still() {
     // 0.8 s of frames at 30 Hz, all of them in motion.
     assert!(not_still_frames >= 20, "{not_still_frames}");
 }
+
+/// A user who turns away just before the calibration window is full still calibrates from what
+/// was still: with `--facing 60` the subject turns 0.5 s before the first sequence, 2.5 s into a
+/// window that needs 2.5 s (and the IMUs' first samples come a frame late).
+#[test]
+fn a_window_cut_short_at_its_very_end_still_calibrates() {
+    let conditions = PaperConditions {
+        facing_deg: 60.0,
+        ..PaperConditions::default()
+    };
+    let session = simulate(&conditions.sim_config());
+    let mut tracker = LimbTracker::new(
+        FusionMethod::Limbfuse,
+        &LimbFuseConfig::default(),
+        &session.placements,
+    );
+    for event in session.events.iter().filter(|e| e.timestamp() < 3.5) {
+        tracker.process(event);
+    }
+    assert!(
+        tracker.is_calibrated(),
+        "{:?}",
+        tracker.calibration_wait(Side::Left)
+    );
+}

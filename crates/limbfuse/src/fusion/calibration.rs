@@ -46,6 +46,9 @@ pub struct ArmCalibration {
     /// The arm's outward direction (unit, horizontal, camera space): from the other shoulder
     /// through this one, where the T-pose's bones point.
     pub outward: Vec3,
+    /// Time of the last still frame of the window, s: the IMUs are aligned with their
+    /// orientation then.
+    pub still_until_s: f64,
 }
 
 /// Why an arm's calibration has not finished yet.
@@ -97,6 +100,7 @@ struct ArmSums {
     upper_dir: Vec3,
     fore_dir: Vec3,
     outward: Vec3,
+    last_t: f64,
 }
 
 /// What a frame told an [`ArmCalibrator`].
@@ -116,6 +120,8 @@ impl ArmCalibrator {
     pub const MIN_FRAMES: u32 = 10;
     /// This many unsteady frames in a row (longer than a Kinect glitch) mean the arm moved.
     const OUTLIERS_IN_ROW: u32 = 4;
+    /// A window interrupted after this fraction of its duration still calibrates.
+    const NEARLY: f64 = 0.8;
 
     /// A calibrator for the arm `side`.
     pub fn new(side: Side) -> ArmCalibrator {
@@ -173,7 +179,7 @@ impl ArmCalibrator {
         };
         let start = *self.window_start.get_or_insert(t);
         if moving_at.is_some_and(|m| m >= start) {
-            return self.restart(Some(t), CalibrationWait::NotStill);
+            return self.moved(t, duration_s);
         }
         if self.sums.frames > 0 {
             // Kinect's direction noise grows with distance.
@@ -192,7 +198,7 @@ impl ArmCalibrator {
                         || self.outliers > 3 + self.sums.frames / 5
                 };
                 if moved {
-                    return self.restart(Some(t), CalibrationWait::NotStill);
+                    return self.moved(t, duration_s);
                 }
                 self.wait = CalibrationWait::Collecting;
                 return CalibrationStep::Waiting(self.wait);
@@ -208,10 +214,30 @@ impl ArmCalibrator {
         sums.upper_dir += upper;
         sums.fore_dir += fore;
         sums.outward += outward_direction(frame, side);
+        sums.last_t = t;
         if t - start < duration_s || sums.frames < Self::MIN_FRAMES {
             self.wait = CalibrationWait::Collecting;
             return CalibrationStep::Waiting(self.wait);
         }
+        self.finish()
+    }
+
+    /// The arm moved at `t`. A window that was still for nearly the whole duration is good
+    /// enough (a user who held still 2.4 s of 2.5 need not start over); otherwise start again.
+    fn moved(&mut self, t: f64, duration_s: f64) -> CalibrationStep {
+        let still_s = self
+            .window_start
+            .map_or(0.0, |start| self.sums.last_t - start);
+        if self.sums.frames >= Self::MIN_FRAMES && still_s >= Self::NEARLY * duration_s {
+            return self.finish();
+        }
+        self.restart(Some(t), CalibrationWait::NotStill)
+    }
+
+    /// The calibration from the window's frames.
+    fn finish(&mut self) -> CalibrationStep {
+        let side = self.side;
+        let sums = &self.sums;
         let n = sums.frames as f32;
         let (Some(upper_arm_direction), Some(forearm_direction)) = (
             sums.upper_dir.try_normalize(),
@@ -231,6 +257,7 @@ impl ArmCalibrator {
             upper_arm_direction,
             forearm_direction,
             outward: horizontal(sums.outward).unwrap_or(fallback),
+            still_until_s: sums.last_t,
         })
     }
 }
@@ -477,6 +504,39 @@ mod tests {
             silent.update(&t_pose(0.0), Err(7), 1.0),
             CalibrationStep::Waiting(CalibrationWait::ImuSilent { device_id: 7 })
         );
+    }
+
+    #[test]
+    fn a_window_still_for_nearly_its_duration_calibrates_when_the_arm_moves() {
+        let mut cal = ArmCalibrator::new(Side::Left);
+        let mut done = None;
+        for k in 0..40 {
+            let t = f64::from(k) / 30.0;
+            // Still until 0.9 s, then the IMUs move.
+            let moving = if t > 0.9 { Some(t) } else { None };
+            if let CalibrationStep::Done(arm) =
+                cal.update(&t_pose(t), Ok(moving.or(Some(-1.0))), 1.0)
+            {
+                done.get_or_insert((k, arm));
+            }
+        }
+        let (k, arm) = done.expect("0.9 s of 1.0 is enough");
+        assert_eq!(k, 28, "the first moving frame");
+        assert!(
+            (arm.still_until_s - 0.9).abs() < 1e-9,
+            "{}",
+            arm.still_until_s
+        );
+        // Half the duration is not.
+        let mut short = ArmCalibrator::new(Side::Left);
+        for k in 0..40 {
+            let t = f64::from(k) / 30.0;
+            let moving = if t > 0.5 { Some(t) } else { Some(-1.0) };
+            assert!(!matches!(
+                short.update(&t_pose(t), Ok(moving), 1.0),
+                CalibrationStep::Done(_)
+            ));
+        }
     }
 
     #[test]

@@ -818,7 +818,8 @@ impl LimbTracker {
                 .filter_map(|(index, bone)| index.as_ref().map(|i| (i, bone)))
             {
                 let channel = &mut self.imus[index];
-                let sensor_to_earth = channel.sensor_to_earth();
+                // As the sensor was at the end of the still window (the arm may be moving off now).
+                let sensor_to_earth = channel.sensor_to_earth_at(cal.still_until_s);
                 let aligned = align_imu(bone, cal.outward, sensor_to_earth);
                 channel.set_alignment(Some(aligned.alignment));
                 // A bone near vertical shows no heading: the segment follows Kinect until the
