@@ -287,14 +287,14 @@ fn publish(
             let wait = body.tracker.calibration_wait(side);
             let last = &mut body.waits[side as usize];
             // "Collecting" needs nothing from the user: said in the status, not alerted.
-            if wait != *last && wait.is_some_and(|w| w != CalibrationWait::Collecting) {
-                if let Some(reason) = wait {
-                    alerts.write(TrackingAlert::CalibrationWaiting {
-                        body_id,
-                        side,
-                        reason,
-                    });
-                }
+            if wait != *last
+                && let Some(reason) = wait.filter(|w| *w != CalibrationWait::Collecting)
+            {
+                alerts.write(TrackingAlert::CalibrationWaiting {
+                    body_id,
+                    side,
+                    reason,
+                });
             }
             if wait != Some(CalibrationWait::Collecting) {
                 *last = wait;

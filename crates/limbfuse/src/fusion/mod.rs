@@ -13,10 +13,11 @@
 //! | [`FusionMethod::ImuOnly`] | calibration only | eq. 4, gyro bias, Madgwick | IMU chain from the calibrated shoulders |
 //! | [`FusionMethod::Kalkbrenner`] | as reported | Madgwick | Kalman filter on joint positions, Kinect as the measurement |
 //! | [`FusionMethod::Compensated`] | depth (eq. 3), joint filter, facing gate | eq. 4, Madgwick | as Kalkbrenner, with Kinect's weight lowered while the gate says unreliable |
-//! | [`FusionMethod::Limbfuse`] | depth (eq. 2 inverted), joint filter, facing gate, hidden shoulder mirrored | eq. 4, gyro bias, Madgwick | orientation-based: IMU segment directions on the Kinect shoulder; each IMU's heading and strap axis refined by Kinect while reliable, compared at Kinect's latency; bone lengths averaged over the session |
+//! | [`FusionMethod::Limbfuse`] | depth (eq. 2 inverted), joint filter, facing gate, hidden shoulder mirrored | eq. 4, VQF (its own gyro bias) | orientation-based: IMU segment directions on the shoulder, which is tracked and brought to the present ([`shoulder`]); each IMU's heading and strap axis refined by Kinect while reliable, compared at Kinect's latency, which is estimated from the data ([`latency`]); bone lengths averaged over the session |
 //!
-//! Every method calibrates from the session's first T-pose ([`calibration`]): bone lengths,
-//! shoulder positions, and each IMU's heading and strap roll. None reads a simulator's truth.
+//! Every method calibrates each arm from its first still pose ([`calibration`]): bone lengths,
+//! shoulder positions, and each IMU's heading and strap roll. None reads a simulator's truth. An
+//! arm without IMUs follows the camera under every method that uses it.
 
 pub mod calibration;
 pub mod imu_channel;
@@ -177,7 +178,8 @@ enum BackEnd {
 pub struct FusionConfig {
     /// The method.
     pub method: FusionMethod,
-    /// Length of the T-pose calibration at the start of tracking, s.
+    /// How long an arm must be still for its calibration, s (a T-pose is best; any still pose
+    /// works).
     pub calibration_s: f64,
     /// Standard deviation of a tracked Kinect joint for the Kalman filters, m (Kinect v1: 1–3 cm).
     pub kinect_sigma_m: f32,
