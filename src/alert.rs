@@ -43,7 +43,8 @@ pub enum TrackingAlert {
         body_id: u32,
     },
     /// An arm's calibration waits for something the user can do: to be seen by the camera, to
-    /// hold still, or for an IMU to send. Sent when the reason changes.
+    /// hold still, or for an IMU to send. Sent for the body that wears the IMUs, once a new reason
+    /// has lasted half a second; `TrackingStatus::bodies` has the reason at every frame.
     CalibrationWaiting {
         /// The body.
         body_id: u32,

@@ -39,14 +39,18 @@ pub struct SampleQueue(pub Vec<SensorEvent>);
 /// How long without a sample before an alert says a device is lost, s.
 const KINECT_LOST_S: f64 = 0.5;
 const IMU_LOST_S: f64 = 0.25;
+/// How long a calibration wait must last before it is alerted, s.
+const CALIBRATION_WAIT_ALERT_S: f64 = 0.5;
 
 #[derive(Debug)]
 struct BodyTracker {
     tracker: LimbTracker,
     turned_away: bool,
     calibrated: bool,
-    /// The calibration waits last reported, per arm.
+    /// The calibration wait last alerted, per arm.
     waits: [Option<CalibrationWait>; 2],
+    /// The calibration wait seen now, per arm, and since when (session time, s).
+    wait_seen: [(Option<CalibrationWait>, f64); 2],
     fresh: [bool; 2],
 }
 
@@ -218,6 +222,7 @@ fn fuse(
                         turned_away: false,
                         calibrated: false,
                         waits: [None; 2],
+                        wait_seen: [(None, 0.0); 2],
                         fresh: [false; 2],
                     }
                 });
@@ -263,6 +268,7 @@ fn publish(
     let state = &mut *state;
     let now = state.session_time;
 
+    let primary = state.primary;
     let mut bodies = Vec::with_capacity(state.bodies.len());
     for (&body_id, body) in state.bodies.iter_mut() {
         let decision = body.tracker.facing();
@@ -283,21 +289,32 @@ fn publish(
             body.calibrated = true;
             alerts.write(TrackingAlert::CalibrationDone { body_id });
         }
-        for side in [Side::Left, Side::Right] {
-            let wait = body.tracker.calibration_wait(side);
+        // What an arm's calibration waits for, alerted for the body that wears the IMUs once it
+        // has lasted half a second (a flickering joint would otherwise alert every frame).
+        // "Collecting" needs nothing from the user: it is in the status, not alerted.
+        for side in [Side::Left, Side::Right]
+            .into_iter()
+            .filter(|_| primary == Some(body_id))
+        {
+            let wait = body
+                .tracker
+                .calibration_wait(side)
+                .filter(|w| *w != CalibrationWait::Collecting);
+            let seen = &mut body.wait_seen[side as usize];
+            if wait != seen.0 {
+                *seen = (wait, now);
+            }
             let last = &mut body.waits[side as usize];
-            // "Collecting" needs nothing from the user: said in the status, not alerted.
-            if wait != *last
-                && let Some(reason) = wait.filter(|w| *w != CalibrationWait::Collecting)
+            if let Some(reason) = wait
+                && wait != *last
+                && now - seen.1 >= CALIBRATION_WAIT_ALERT_S
             {
+                *last = wait;
                 alerts.write(TrackingAlert::CalibrationWaiting {
                     body_id,
                     side,
                     reason,
                 });
-            }
-            if wait != Some(CalibrationWait::Collecting) {
-                *last = wait;
             }
         }
         let mut pose = BodyPose::new(body_id);

@@ -372,11 +372,14 @@ fn parts_of_the_group_can_be_disabled_or_replaced() {
 
 #[test]
 fn a_calibration_that_waits_says_what_for_and_the_latency_is_estimated() {
-    // The right arm out of the camera's view for the first 20 s: the left arm calibrates alone.
-    let (mut events, placements) = sim_events(&SimConfig::default());
+    // The right arm out of the camera's view for the first 40 s: the left arm calibrates alone.
+    // The camera is 120 ms late; the method starts from its configured 60 ms.
+    let mut config = SimConfig::default();
+    config.kinect.latency_s = 0.12;
+    let (mut events, placements) = sim_events(&config);
     for event in events.iter_mut() {
         if let SensorEvent::Skeleton(frame) = event
-            && frame.timestamp < 20.0
+            && frame.timestamp < 40.0
         {
             for joint in [
                 limbfuse::JointId::ElbowRight,
@@ -389,7 +392,7 @@ fn a_calibration_that_waits_says_what_for_and_the_latency_is_estimated() {
     }
     let source = ScriptedSource::new("sim", events).with_placements(placements);
     let mut app = app_with_alerts(LimbFusePlugin::default().with_source(source));
-    run_until(&mut app, 15.0);
+    run_until(&mut app, 35.0);
     let alerts = &app.world().resource::<Alerts>().0;
     assert!(alerts.iter().any(|(_, a)| matches!(
         a,
@@ -414,9 +417,9 @@ fn a_calibration_that_waits_says_what_for_and_the_latency_is_estimated() {
     );
     let latency = body
         .kinect_latency_s
-        .expect("estimated after 12 s of motion");
+        .expect("estimated after half a minute with one arm moving");
     assert!(
-        (latency - 0.06).abs() < 0.02,
-        "the simulator's 60 ms: {latency}"
+        (latency - 0.12).abs() < 0.03,
+        "the camera's 120 ms: {latency}"
     );
 }

@@ -38,7 +38,7 @@ fn an_arm_without_imus_follows_the_camera_under_every_method_that_uses_it() {
             ("wrist", arm.wrist.mean_m, camera.wrist.mean_m),
         ] {
             assert!(
-                got < 1.1 * reference,
+                got < 1.02 * reference,
                 "{} right {joint}: {got:.4} m against kinect_corrected's {reference:.4} m",
                 method.name()
             );
@@ -87,6 +87,7 @@ fn one_arm_calibrates_while_the_other_is_out_of_view_and_the_wait_is_said() {
                 tracker.is_calibrated(),
                 "the left arm's calibration is enough"
             );
+            assert_eq!(tracker.calibration_wait(Side::Left), None, "at {t:.2} s");
             if left_fused_at.is_none()
                 && tracker
                     .arm(Side::Left)
@@ -154,9 +155,7 @@ fn a_window_cut_short_at_its_very_end_still_calibrates() {
     for event in session.events.iter().filter(|e| e.timestamp() < 3.5) {
         tracker.process(event);
     }
-    assert!(
-        tracker.is_calibrated(),
-        "{:?}",
-        tracker.calibration_wait(Side::Left)
-    );
+    for side in [Side::Left, Side::Right] {
+        assert_eq!(tracker.calibration_wait(side), None, "{side:?}");
+    }
 }

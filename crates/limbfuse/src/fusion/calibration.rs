@@ -97,6 +97,7 @@ struct ArmSums {
     upper_arm: f32,
     forearm: f32,
     hand: f32,
+    hand_frames: u32,
     upper_dir: Vec3,
     fore_dir: Vec3,
     outward: Vec3,
@@ -122,6 +123,8 @@ impl ArmCalibrator {
     const OUTLIERS_IN_ROW: u32 = 4;
     /// A window interrupted after this fraction of its duration still calibrates.
     const NEARLY: f64 = 0.8;
+    /// Wrist to Kinect's hand joint where the hand was never seen, m (an adult's).
+    const DEFAULT_HAND_M: f32 = 0.08;
 
     /// A calibrator for the arm `side`.
     pub fn new(side: Side) -> ArmCalibrator {
@@ -163,17 +166,19 @@ impl ArmCalibrator {
             frame.joint(JointId::shoulder(side)),
             frame.joint(JointId::elbow(side)),
             frame.joint(JointId::wrist(side)),
-            frame.joint(JointId::hand(side)),
         ];
         if joints.iter().any(|j| !j.has_position()) {
             return self.restart(None, CalibrationWait::ArmNotSeen);
         }
+        // The hand is the least reliable joint: a frame without it still counts.
+        let hand = frame.joint(JointId::hand(side));
+        let hand = hand.has_position().then_some(hand.position);
         let moving_at = match imus_moving_at {
             Ok(at) => at,
             Err(device_id) => return self.restart(None, CalibrationWait::ImuSilent { device_id }),
         };
         let t = frame.timestamp;
-        let [s, e, w, h] = joints.map(|j| j.position);
+        let [s, e, w] = joints.map(|j| j.position);
         let (Some(upper), Some(fore)) = ((e - s).try_normalize(), (w - e).try_normalize()) else {
             return self.restart(None, CalibrationWait::NotStill);
         };
@@ -210,7 +215,10 @@ impl ArmCalibrator {
         sums.shoulder += s;
         sums.upper_arm += s.distance(e);
         sums.forearm += e.distance(w);
-        sums.hand += w.distance(h);
+        if let Some(h) = hand {
+            sums.hand += w.distance(h);
+            sums.hand_frames += 1;
+        }
         sums.upper_dir += upper;
         sums.fore_dir += fore;
         sums.outward += outward_direction(frame, side);
@@ -253,7 +261,11 @@ impl ArmCalibrator {
             shoulder: sums.shoulder / n,
             upper_arm_m: sums.upper_arm / n,
             forearm_m: sums.forearm / n,
-            hand_m: sums.hand / n,
+            hand_m: if sums.hand_frames > 0 {
+                sums.hand / sums.hand_frames as f32
+            } else {
+                Self::DEFAULT_HAND_M
+            },
             upper_arm_direction,
             forearm_direction,
             outward: horizontal(sums.outward).unwrap_or(fallback),

@@ -300,15 +300,13 @@ impl ImuChannel {
             None => self.filter.restart(accel),
             Some(_) if saturation_ended => {
                 self.saturations += 1;
-                self.history.clear();
-                self.resumed = true;
+                self.start_over(sample.timestamp);
                 self.filter.restart(accel)
             }
             // Back after a gap (unplugged, out of range): what the filter knew is stale. Level it
             // from gravity again; the heading is found anew from Kinect (see `resumed`).
             Some(last) if sample.timestamp - last > Self::GAP_S => {
-                self.history.clear();
-                self.resumed = true;
+                self.start_over(sample.timestamp);
                 self.filter.restart(accel)
             }
             Some(last) => self
@@ -325,6 +323,18 @@ impl ImuChannel {
         {
             self.history.pop_front();
         }
+    }
+
+    /// Forgets what the restarted filter's earth frame makes stale: the orientation history, a
+    /// calibration orientation awaiting its heading, and whether the sensor was at rest.
+    fn start_over(&mut self, t: f64) {
+        self.history.clear();
+        self.resumed = true;
+        self.pending_heading = None;
+        self.stillness = Stillness {
+            mean_accel: None,
+            moving_at: t,
+        };
     }
 
     /// The filter's current orientation, sensor to earth.

@@ -3,14 +3,14 @@
 //! A skeleton frame shows the body as it was some tens of milliseconds before the frame's
 //! timestamp; how long depends on the camera, its driver and the bridge that forwards it, so the
 //! method is not told: it finds out. The IMUs see every bone's direction with no delay worth
-//! speaking of, and Kinect sees the same bones late. For each candidate latency `L` on a grid, the
-//! estimator keeps a running cost: the squared distance between the bone direction Kinect reports
-//! and the direction the IMU had `L` earlier, weighted by how much the bone was moving (a still
-//! bone says nothing about delay) and forgotten with a time constant. The estimate is the
-//! minimum, refined between grid points by a parabola through its neighbours.
-//!
-//! The constant parts of the difference (a heading or strap error, Kinect's slow wander) add the
-//! same to every candidate and do not move the minimum.
+//! speaking of, and Kinect sees the same bones late. The tracker compares how far each bone
+//! turned over the last 0.1 s as Kinect saw it (unfiltered) with how far it turned in the IMU's
+//! history `L` earlier, for each candidate latency `L` on a grid; comparing turns rather than
+//! directions cancels what is constant (a heading or strap error, Kinect's slow wander). For each
+//! candidate the estimator keeps a running cost: those squared differences, weighted by how much
+//! the bone was moving (a still bone says nothing about delay) and forgotten with a time constant.
+//! The estimate follows the cost's minimum, refined between grid points by a parabola through its
+//! neighbours, so it lies between 0 and 240 ms.
 
 /// Spacing of the candidate latencies, s.
 pub const STEP_S: f64 = 0.02;
@@ -49,7 +49,9 @@ impl LatencyEstimator {
     /// Time constant of the forgetting, s.
     pub const FORGET_TAU_S: f64 = 30.0;
     /// Motion-weighted evidence needed before the estimate replaces the prior.
-    pub const MIN_EVIDENCE: f32 = 0.5;
+    pub const MIN_EVIDENCE: f32 = 2.0;
+    /// Time constant with which the estimate follows the cost's minimum, s.
+    pub const SMOOTHING_TAU_S: f64 = 3.0;
 
     /// An estimator that reports `prior_s` until the data has spoken.
     pub fn new(prior_s: f64) -> LatencyEstimator {
@@ -66,9 +68,9 @@ impl LatencyEstimator {
         i as f64 * STEP_S
     }
 
-    /// Takes one comparison: `errors[i]` is the squared direction difference between Kinect's
-    /// bone and the IMU's at candidate latency `i`; `motion` how far the bone moved over the
-    /// candidates' span (its weight); `dt` the time since the last frame, s.
+    /// Takes one comparison: `errors[i]` is the squared difference between what Kinect saw and
+    /// what the IMU saw at candidate latency `i`; `motion` how far the bone moved (its weight);
+    /// `dt` the time since the last comparison, s.
     pub fn add(&mut self, errors: &[f32; CANDIDATES], motion: f32, dt: f64) {
         if !(motion.is_finite() && motion > 0.0) || errors.iter().any(|e| !e.is_finite()) {
             return;
@@ -79,7 +81,11 @@ impl LatencyEstimator {
         }
         self.evidence = self.evidence * keep + motion;
         if self.evidence >= Self::MIN_EVIDENCE {
-            self.estimate_s = Some(self.minimum());
+            // The cost's minimum, followed smoothly: one unlucky stretch of motion does not move
+            // the latency every other stage leans on.
+            let minimum = self.minimum();
+            let k = (dt.max(0.0) / Self::SMOOTHING_TAU_S).min(1.0);
+            self.estimate_s = Some(self.estimate_s.map_or(minimum, |e| e + (minimum - e) * k));
         }
     }
 

@@ -179,7 +179,7 @@ pub struct FusionConfig {
     /// The method.
     pub method: FusionMethod,
     /// How long an arm must be still for its calibration, s (a T-pose is best; any still pose
-    /// works).
+    /// works). A window still for 80 % of this when the arm moves off calibrates too.
     pub calibration_s: f64,
     /// Standard deviation of a tracked Kinect joint for the Kalman filters, m (Kinect v1: 1–3 cm).
     pub kinect_sigma_m: f32,
@@ -347,6 +347,8 @@ pub struct ArmPose {
 
 #[derive(Debug, Clone, Copy)]
 struct KinectArm {
+    /// The frame that saw it, s.
+    timestamp: f64,
     shoulder: Vec3,
     shoulder_state: TrackingState,
     elbow: Vec3,
@@ -398,6 +400,8 @@ struct BoneTrail {
 impl BoneTrail {
     /// Frames kept: the span compared is `LEN − 1` frames (0.1 s at 30 Hz).
     const LEN: usize = 4;
+    /// A span longer than this, s, has missing frames in it and is not compared.
+    const MAX_SPAN_S: f64 = 0.15;
 
     /// Adds a direction; returns the one `LEN − 1` frames before it, once there is one.
     fn push(&mut self, t: f64, direction: Vec3) -> Option<(f64, Vec3)> {
@@ -480,8 +484,8 @@ pub struct LimbTracker {
     unknown_devices: u64,
 }
 
-/// Acceleration noise of the settled shoulder's track, m/s²: light, since the joint filter has
-/// smoothed it already.
+/// Acceleration noise of the settled shoulder's track, m/s²: large, so that it smooths little
+/// more (the joint filter has smoothed it already) and only carries it over the latency.
 const SETTLED_SHOULDER_ACCEL_M_S2: f32 = 10.0;
 
 /// The position noise of a Kinect shoulder at depth `z`, m per axis (jitter and wander of a
@@ -656,6 +660,11 @@ impl LimbTracker {
             return;
         };
         self.imus[index].update(&sample);
+        if self.stages.back_end == BackEnd::Imu {
+            // Back after a gap, the IMU-only method has no camera to find the heading again
+            // with: it goes on with the restarted filter's.
+            self.imus[index].resumed = false;
+        }
         let side = self.imus[index].placement.side;
         let arm = &self.arms[side as usize];
         if arm.calibration.is_none() {
@@ -754,18 +763,19 @@ impl LimbTracker {
             }
             let arm = &self.arms[side as usize];
             if arm.calibration.is_none() {
-                // Kinect alone until calibrated; nothing for an arm the IMU chain cannot build.
-                let pose = if self.stages.back_end == BackEnd::Imu && !arm.has_both_imus() {
+                // Kinect alone until calibrated; never under the IMU-only method, which has
+                // nothing of its own to show yet.
+                let pose = if self.stages.back_end == BackEnd::Imu {
                     None
                 } else {
-                    self.kinect_pose_at(side, frame.timestamp).or(arm.pose)
+                    self.kinect_pose_at(side).or(arm.pose)
                 };
                 self.arms[side as usize].pose = pose;
                 continue;
             }
             let arm = &mut self.arms[side as usize];
             match self.stages.back_end {
-                BackEnd::Kinect => self.kinect_pose(side, frame.timestamp),
+                BackEnd::Kinect => self.kinect_pose(side),
                 BackEnd::Imu if arm.has_both_imus() => self.chain_pose(side, frame.timestamp),
                 BackEnd::Imu => {
                     arm.pose = None;
@@ -774,7 +784,7 @@ impl LimbTracker {
                 BackEnd::PositionKalman if arm.has_both_imus() => {
                     self.correct_joints(side, frame.timestamp)
                 }
-                BackEnd::PositionKalman => self.kinect_pose(side, frame.timestamp),
+                BackEnd::PositionKalman => self.kinect_pose(side),
                 BackEnd::Orientation => {
                     self.correct_heading(side, frame.timestamp, frame_dt);
                     self.chain_pose(side, frame.timestamp);
@@ -783,6 +793,11 @@ impl LimbTracker {
         }
         if orientation && reliable {
             self.estimate_latency(&unfiltered_arms, frame.timestamp, frame_dt);
+        } else {
+            // A trail must span consecutive reliable frames.
+            for arm in self.arms.iter_mut() {
+                arm.trails = [BoneTrail::default(); 2];
+            }
         }
         self.last_frame = Some(frame);
     }
@@ -790,7 +805,7 @@ impl LimbTracker {
     /// The latest time an IMU on the arm moved, `Err` with an IMU that has sent nothing;
     /// `Ok(None)` for an arm without IMUs, or a method that does not use them.
     fn imus_moving_at(&self, side: Side) -> Result<Option<f64>, u32> {
-        if self.stages.back_end == BackEnd::Kinect {
+        if !self.uses_imus(side) {
             return Ok(None);
         }
         let mut latest = None;
@@ -800,6 +815,17 @@ impl LimbTracker {
             latest = Some(latest.map_or(moved, |l: f64| l.max(moved)));
         }
         Ok(latest)
+    }
+
+    /// Whether this method tracks the arm `side` with its IMUs: the camera-only methods never;
+    /// the position Kalman and the IMU chain with both segments' IMUs; ours with any.
+    fn uses_imus(&self, side: Side) -> bool {
+        let arm = &self.arms[side as usize];
+        match self.stages.back_end {
+            BackEnd::Kinect => false,
+            BackEnd::PositionKalman | BackEnd::Imu => arm.has_both_imus(),
+            BackEnd::Orientation => arm.channels.iter().any(Option::is_some),
+        }
     }
 
     /// Feeds the arm's calibrator; once it is done, aligns the arm's IMUs.
@@ -812,7 +838,10 @@ impl LimbTracker {
         else {
             return;
         };
-        if self.stages.back_end != BackEnd::Kinect {
+        let orientation = self.stages.back_end == BackEnd::Orientation;
+        let uses_imus = self.uses_imus(side);
+        let arm = &mut self.arms[side as usize];
+        if uses_imus {
             for (&index, bone) in arm
                 .channels
                 .iter()
@@ -824,18 +853,20 @@ impl LimbTracker {
                 let sensor_to_earth = channel.sensor_to_earth_at(cal.still_until_s);
                 let aligned = align_imu(bone, cal.outward, sensor_to_earth);
                 channel.set_alignment(Some(aligned.alignment));
-                // A bone near vertical shows no heading: the segment follows Kinect until the
-                // arm is lifted (see `correct_heading`).
-                channel.pending_heading = (!aligned.heading_known).then_some(PendingHeading {
+                // A bone near vertical shows no heading: under ours the segment follows Kinect
+                // until the arm is lifted (see `correct_heading`). The other methods have no
+                // heading correction: they keep the guess.
+                let pending = orientation && !aligned.heading_known;
+                channel.pending_heading = pending.then_some(PendingHeading {
                     outward: cal.outward,
                     sensor_to_earth,
                 });
-                // The IMU-only method has no camera to find it with: it keeps the provisional one.
-                channel.resumed = !aligned.heading_known && self.stages.back_end != BackEnd::Imu;
+                channel.resumed = pending;
             }
         }
         arm.calibration = Some(cal);
-        self.calibrated = true;
+        // Tracking has begun once an arm is tracked: under the IMU-only method, one with IMUs.
+        self.calibrated |= self.stages.back_end != BackEnd::Imu || uses_imus;
         if let Some(k) = arm.kinect {
             let variance = self.fusion.kinect_sigma_m.powi(2);
             arm.elbow_kf = Some(JointKalman::new(k.elbow, variance));
@@ -855,16 +886,18 @@ impl LimbTracker {
         Some((get(Segment::UpperArm)?, get(Segment::Forearm)?))
     }
 
-    fn kinect_pose(&mut self, side: Side, timestamp: f64) {
-        if let Some(pose) = self.kinect_pose_at(side, timestamp) {
+    fn kinect_pose(&mut self, side: Side) {
+        if let Some(pose) = self.kinect_pose_at(side) {
             self.arms[side as usize].pose = Some(pose);
         }
     }
 
-    fn kinect_pose_at(&self, side: Side, timestamp: f64) -> Option<ArmPose> {
+    /// The arm as Kinect last saw it, stamped with that frame's time (so an arm gone from view
+    /// ages into `Predicted`).
+    fn kinect_pose_at(&self, side: Side) -> Option<ArmPose> {
         let k = self.arms[side as usize].kinect?;
         Some(ArmPose {
-            timestamp,
+            timestamp: k.timestamp,
             shoulder: k.shoulder,
             elbow: k.elbow,
             wrist: k.wrist,
@@ -909,10 +942,13 @@ impl LimbTracker {
             (None, None, _) | (_, _, None) => {
                 // No IMU to go on: Kinect, while it is there (never for the IMU-only method).
                 return (!imu_only && kinect_fresh)
-                    .then(|| self.kinect_pose_at(side, timestamp))
+                    .then(|| self.kinect_pose_at(side))
                     .flatten();
             }
             _ if imu_only => return None,
+            // One segment from Kinect: only while Kinect is there; otherwise the last pose is
+            // held (and ages into `Predicted`).
+            _ if !kinect_fresh => return None,
             (u, f, Some(k)) => (
                 u.unwrap_or_else(|| bone_rotation(k.elbow - k.shoulder)),
                 f.unwrap_or_else(|| bone_rotation(k.wrist - k.elbow)),
@@ -1077,7 +1113,10 @@ impl LimbTracker {
                     continue;
                 };
                 let before = trail.push(timestamp, bone);
-                let Some((then, bone_then)) = before.filter(|_| evaluate) else {
+                // A gap in the frames would compare a long turn with the IMU's short history.
+                let Some((then, bone_then)) =
+                    before.filter(|(then, _)| evaluate && timestamp - then < BoneTrail::MAX_SPAN_S)
+                else {
                     continue;
                 };
                 let channel = self.channel(side, segment);
@@ -1240,6 +1279,7 @@ fn kinect_arm(frame: &SkeletonFrame, side: Side) -> Option<KinectArm> {
         return None;
     }
     Some(KinectArm {
+        timestamp: frame.timestamp,
         shoulder: shoulder.position,
         shoulder_state: shoulder.state,
         elbow: elbow.position,
