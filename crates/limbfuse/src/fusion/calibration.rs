@@ -253,10 +253,6 @@ impl ArmCalibrator {
         ) else {
             return self.restart(None, CalibrationWait::NotStill);
         };
-        let fallback = match side {
-            Side::Left => Vec3::NEG_X,
-            Side::Right => Vec3::X,
-        };
         CalibrationStep::Done(ArmCalibration {
             shoulder: sums.shoulder / n,
             upper_arm_m: sums.upper_arm / n,
@@ -268,7 +264,7 @@ impl ArmCalibrator {
             },
             upper_arm_direction,
             forearm_direction,
-            outward: horizontal(sums.outward).unwrap_or(fallback),
+            outward: horizontal(sums.outward).unwrap_or_else(|| outward_facing_the_camera(side)),
             still_until_s: sums.last_t,
         })
     }
@@ -291,12 +287,16 @@ fn outward_direction(frame: &SkeletonFrame, side: Side) -> Vec3 {
     } else {
         None
     };
-    let fallback = match side {
+    from.and_then(|from| horizontal(this.position - from))
+        .unwrap_or_else(|| outward_facing_the_camera(side))
+}
+
+/// The arm's outward direction of a user facing the camera: the user's left is the camera's −x.
+fn outward_facing_the_camera(side: Side) -> Vec3 {
+    match side {
         Side::Left => Vec3::NEG_X,
         Side::Right => Vec3::X,
-    };
-    from.and_then(|from| horizontal(this.position - from))
-        .unwrap_or(fallback)
+    }
 }
 
 /// An IMU's alignment to its segment: see the module docs.

@@ -158,6 +158,14 @@ struct Stillness {
 }
 
 impl Stillness {
+    /// Nothing known of rest before `t`.
+    fn moving_at(t: f64) -> Stillness {
+        Stillness {
+            mean_accel: None,
+            moving_at: t,
+        }
+    }
+
     /// Time constant of the accelerometer's running mean, s.
     const TAU_S: f64 = 0.5;
     /// A deviation from that mean beyond this, m/s², is motion (about 3° of tilt).
@@ -268,10 +276,7 @@ impl ImuChannel {
             pending_heading: None,
             saturation: Saturation::default(),
             saturations: 0,
-            stillness: Stillness {
-                mean_accel: None,
-                moving_at: f64::NEG_INFINITY,
-            },
+            stillness: Stillness::moving_at(f64::NEG_INFINITY),
         }
     }
 
@@ -331,10 +336,7 @@ impl ImuChannel {
         self.history.clear();
         self.resumed = true;
         self.pending_heading = None;
-        self.stillness = Stillness {
-            mean_accel: None,
-            moving_at: t,
-        };
+        self.stillness = Stillness::moving_at(t);
     }
 
     /// The filter's current orientation, sensor to earth.

@@ -1120,7 +1120,7 @@ impl LimbTracker {
                     continue;
                 };
                 let channel = self.channel(side, segment);
-                let Some(channel) = channel.filter(|c| !c.resumed && c.is_fresh(timestamp)) else {
+                let Some(channel) = channel.filter(|c| c.is_fresh(timestamp)) else {
                     continue;
                 };
                 // How the bone turned over the trail's span, as Kinect saw it and as the IMU
@@ -1179,8 +1179,7 @@ impl LimbTracker {
                 continue;
             };
             let channel = &mut self.imus[index];
-            let Some(imu_bone) = channel.segment_orientation_at(seen_at).map(|q| q * Vec3::X)
-            else {
+            let Some(imu_bone) = channel.bone_direction_at(seen_at) else {
                 continue;
             };
             let Some(seen) = bone.try_normalize() else {
