@@ -443,6 +443,11 @@ impl BoneLengths {
 
 /// Tracks both arms of one body from a time-ordered stream of skeleton frames and IMU samples.
 ///
+/// It takes every frame it is given as this person's, whatever its body id: a camera that
+/// re-identifies the person gives them a new id, and the tracker (and its calibration) carries
+/// on. With more than one person in view, route each body's frames to its own tracker
+/// ([`crate::people::People`] does, and decides who wears the IMUs).
+///
 /// Each arm calibrates on its own from its first still pose ([`calibration`]), and is tracked
 /// with whatever it wears: an arm without IMUs follows the camera under every method that uses
 /// it (and has no pose under [`FusionMethod::ImuOnly`]).
@@ -474,7 +479,6 @@ pub struct LimbTracker {
     /// Which frame of three the latency estimate is next evaluated on, and the time since.
     latency_phase: u8,
     latency_dt: f64,
-    body_id: Option<u32>,
     last_frame_t: Option<f64>,
     arms: [ArmState; 2],
     /// The paper's Kinect corrections for arms without IMUs, where the method's own Kinect
@@ -566,7 +570,6 @@ impl LimbTracker {
             latency: LatencyEstimator::new(config.fusion.kinect_latency_s),
             latency_phase: 0,
             latency_dt: 0.0,
-            body_id: None,
             last_frame_t: None,
             arms,
             bare_arm_filter,
@@ -689,10 +692,6 @@ impl LimbTracker {
         let Ok(frame) = self.guard.check_skeleton(frame.clone()) else {
             return;
         };
-        // One body: the first one seen.
-        if *self.body_id.get_or_insert(frame.body_id) != frame.body_id {
-            return;
-        }
         // An arm without IMUs under a method whose own Kinect path is raw (Kalkbrenner) follows
         // the camera corrected, as it would with no fusion at all.
         let bare_arm_frame = self
