@@ -22,6 +22,7 @@
 //! | Madgwick orientation filter | [`madgwick`] | §4.2 |
 //! | VQF orientation filter (Laidig & Seel 2023), the limbfuse method's | [`vqf`] | ours, beside §4.2 |
 //! | limb fusion: the paper's methods and ours | [`fusion`] | §4.3 |
+//! | people in view: a tracker per body, who wears which IMUs | [`people`] | – |
 //! | every parameter above, with the paper's defaults | [`config`] | – |
 //! | rehab exercises: joint angles, repetitions, trunk-lean compensation | [`exercise`] | – |
 //!
@@ -62,6 +63,7 @@ pub mod imu;
 pub mod input;
 pub mod joint_filter;
 pub mod madgwick;
+pub mod people;
 pub mod polynomial;
 pub mod skeleton;
 pub mod temperature;

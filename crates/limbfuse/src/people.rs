@@ -1,0 +1,771 @@
+//! People in view: one tracker per body the camera reports, and who wears which IMUs.
+//!
+//! A skeleton camera labels each person it sees with a body id, and gives them a new one
+//! whenever it loses and re-finds them (they step out of view, somebody walks in front). IMUs
+//! are worn by a person, not by an id. [`People`] routes a stream with any number of bodies:
+//!
+//! - every body the camera reports gets a tracker of its own, by the camera alone, from its
+//!   first frame ([`PeopleChange::Appeared`]) until it has not been seen for [`BODY_LOST_S`]
+//!   ([`PeopleChange::Lost`]);
+//! - each [`ImuSet`] is bound to the body that wears it ([`PeopleChange::Bound`]): first by its
+//!   [`WearerRule`] (by default the nearest body nobody else wears), then, under
+//!   [`WearerRule::Auto`], by motion: the body whose bones turn when the set's IMUs turn
+//!   ([`motion_match`]) takes the set over from a body whose bones do not;
+//! - when the wearer's id vanishes and a new id appears where it was, that is the camera
+//!   re-identifying the wearer: the set moves to the new id at once with its tracker, so the
+//!   calibration carries over;
+//! - a set whose wearer is lost keeps its tracker (and keeps taking its IMUs' samples), and is
+//!   bound again by its rule when somebody comes into view.
+//!
+//! A second person in view without IMUs is tracked by the camera alone, and takes a set over
+//! only on the motion evidence, never by walking past.
+//!
+//! ```
+//! use limbfuse::fusion::FusionMethod;
+//! use limbfuse::people::{People, PeopleChange};
+//! use limbfuse::{ImuPlacement, LimbFuseConfig, SensorEvent, SkeletonFrame};
+//!
+//! let mut people = People::single(FusionMethod::Limbfuse, &LimbFuseConfig::default(), &ImuPlacement::both_arms());
+//! for i in 0..3 {
+//!     people.process(&SensorEvent::Skeleton(Box::new(SkeletonFrame::empty(i as f64 / 30.0, 7))));
+//! }
+//! assert_eq!(people.wearer(0), Some(7));
+//! assert_eq!(people.player(), Some(7));
+//! assert_eq!(
+//!     people.take_changes(),
+//!     vec![PeopleChange::Appeared { body_id: 7 }, PeopleChange::Bound { set: 0, body_id: 7, from: None }]
+//! );
+//! ```
+
+pub mod motion_match;
+
+use std::collections::{BTreeMap, HashMap};
+
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+use crate::config::LimbFuseConfig;
+use crate::event::{ImuPlacement, SensorEvent};
+use crate::fusion::{FusionMethod, LimbTracker};
+use crate::imu::ImuSample;
+use crate::skeleton::{JointId, SkeletonFrame};
+use motion_match::{BoneTurn, ImuSwing};
+
+/// A body not seen for this long has left, s.
+pub const BODY_LOST_S: f64 = 0.5;
+/// A wearer not seen for this long, while a new id has appeared where it was, has been
+/// re-identified, s (four or five camera frames: a frame or two may simply be dropped).
+pub const REIDENTIFIED_AFTER_S: f64 = 0.15;
+/// How near the wearer's last place a new id must appear to be taken for them, m.
+pub const REIDENTIFY_RADIUS_M: f32 = 0.7;
+/// Under [`WearerRule::Auto`], another body takes a set over when its motion correlation with
+/// the set is at least this …
+pub const TAKE_OVER_CORRELATION: f32 = 0.6;
+/// … and at least this much above the wearer's …
+pub const TAKE_OVER_MARGIN: f32 = 0.4;
+/// … for this long, s.
+pub const TAKE_OVER_HOLD_S: f64 = 2.0;
+
+/// Who wears an IMU set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum WearerRule {
+    /// The nearest body to the camera that wears no other set, until the motion says otherwise:
+    /// a body whose bones turn with the IMUs takes them over from one whose bones do not.
+    #[default]
+    Auto,
+    /// The body with this camera id (then whoever the camera re-identifies it as).
+    Body(u32),
+    /// The person standing furthest left, as people facing the camera see it (the smallest
+    /// camera-space x), among those wearing no other set.
+    Leftmost,
+    /// The person standing furthest right, as people facing the camera see it.
+    Rightmost,
+}
+
+/// The IMUs one person wears, and how to find that person.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ImuSet {
+    /// Which IMU sits on which segment. Device ids are unique across sets.
+    pub placements: Vec<ImuPlacement>,
+    /// Who wears them.
+    #[serde(default)]
+    pub wearer: WearerRule,
+}
+
+impl ImuSet {
+    /// A set worn by rule [`WearerRule::Auto`].
+    pub fn new(placements: Vec<ImuPlacement>) -> ImuSet {
+        ImuSet {
+            placements,
+            wearer: WearerRule::Auto,
+        }
+    }
+
+    /// The same set, worn by `rule`.
+    pub fn worn_by(mut self, rule: WearerRule) -> ImuSet {
+        self.wearer = rule;
+        self
+    }
+}
+
+/// What changed among the people in view, in the order it happened.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PeopleChange {
+    /// The camera reported a body id for the first time.
+    Appeared {
+        /// The camera's id.
+        body_id: u32,
+    },
+    /// A body left: not seen for [`BODY_LOST_S`], or re-identified under a new id.
+    Lost {
+        /// The camera's id.
+        body_id: u32,
+    },
+    /// An IMU set is now worn by `body_id`.
+    Bound {
+        /// The set's index.
+        set: usize,
+        /// Who wears it now.
+        body_id: u32,
+        /// Who wore it before: on a re-identification, the old id (the tracker moved with it).
+        from: Option<u32>,
+    },
+}
+
+#[derive(Debug)]
+struct Body {
+    first_seen: f64,
+    last_seen: f64,
+    /// Where the body is: its shoulder centre, or the mean of its joints, camera space.
+    place: Vec3,
+    /// Its camera-only tracker, while it wears no set.
+    tracker: Option<LimbTracker>,
+    bones: BoneTurn,
+}
+
+#[derive(Debug)]
+struct Wearing {
+    set: ImuSet,
+    body: Option<u32>,
+    tracker: LimbTracker,
+    swing: ImuSwing,
+    /// Who has been showing better motion evidence than the wearer, since when.
+    challenger: Option<(u32, f64)>,
+    /// The bin the take-over was last considered in.
+    considered_bin: i64,
+}
+
+/// Every body in view, each with its tracker, and the IMU sets bound to their wearers.
+#[derive(Debug)]
+pub struct People {
+    method: FusionMethod,
+    config: LimbFuseConfig,
+    sets: Vec<Wearing>,
+    device_set: HashMap<u32, usize>,
+    bodies: BTreeMap<u32, Body>,
+    /// The timestamp of the instant whose frames are coming in.
+    instant: Option<f64>,
+    now: f64,
+    changes: Vec<PeopleChange>,
+    unknown_devices: u64,
+}
+
+/// The method for bodies that wear no IMUs: the camera, corrected unless the method is the raw
+/// camera itself.
+fn camera_method(method: FusionMethod) -> FusionMethod {
+    if method == FusionMethod::KinectRaw {
+        FusionMethod::KinectRaw
+    } else {
+        FusionMethod::KinectCorrected
+    }
+}
+
+/// Where a body stands: the shoulder centre, else the mean of what has a position.
+fn place_of(frame: &SkeletonFrame) -> Option<Vec3> {
+    let centre = frame.joint(JointId::ShoulderCenter);
+    if centre.has_position() {
+        return Some(centre.position);
+    }
+    let known: Vec<Vec3> = frame
+        .joints
+        .iter()
+        .filter(|j| j.has_position())
+        .map(|j| j.position)
+        .collect();
+    (!known.is_empty()).then(|| known.iter().sum::<Vec3>() / known.len() as f32)
+}
+
+impl People {
+    /// Tracks the wearers of `sets` with `method`, everybody else by the camera alone.
+    pub fn new(method: FusionMethod, config: &LimbFuseConfig, sets: Vec<ImuSet>) -> People {
+        let mut device_set = HashMap::new();
+        for (i, set) in sets.iter().enumerate() {
+            for p in &set.placements {
+                device_set.entry(p.device_id).or_insert(i);
+            }
+        }
+        People {
+            method,
+            config: config.clone(),
+            sets: sets
+                .into_iter()
+                .map(|set| Wearing {
+                    tracker: LimbTracker::new(method, config, &set.placements),
+                    swing: ImuSwing::new(&set.placements),
+                    set,
+                    body: None,
+                    challenger: None,
+                    considered_bin: i64::MIN,
+                })
+                .collect(),
+            device_set,
+            bodies: BTreeMap::new(),
+            instant: None,
+            now: f64::NEG_INFINITY,
+            changes: Vec::new(),
+            unknown_devices: 0,
+        }
+    }
+
+    /// One IMU set with these placements, worn by rule [`WearerRule::Auto`]: one player.
+    pub fn single(
+        method: FusionMethod,
+        config: &LimbFuseConfig,
+        placements: &[ImuPlacement],
+    ) -> People {
+        People::new(method, config, vec![ImuSet::new(placements.to_vec())])
+    }
+
+    /// The method the wearers are tracked with.
+    pub fn method(&self) -> FusionMethod {
+        self.method
+    }
+
+    /// The IMU sets.
+    pub fn sets(&self) -> impl Iterator<Item = &ImuSet> {
+        self.sets.iter().map(|w| &w.set)
+    }
+
+    /// Takes one event; events come in timestamp order.
+    pub fn process(&mut self, event: &SensorEvent) {
+        match event {
+            SensorEvent::Skeleton(frame) => self.on_skeleton(frame),
+            SensorEvent::Imu(sample) => self.on_imu(sample),
+        }
+    }
+
+    /// Takes one IMU sample.
+    pub fn on_imu(&mut self, sample: &ImuSample) {
+        if !sample.timestamp.is_finite() {
+            return;
+        }
+        self.now = self.now.max(sample.timestamp);
+        let Some(&set) = self.device_set.get(&sample.device_id) else {
+            self.unknown_devices += 1;
+            return;
+        };
+        let wearing = &mut self.sets[set];
+        wearing.swing.update(sample);
+        wearing.tracker.on_imu(sample);
+    }
+
+    /// Takes one skeleton frame.
+    pub fn on_skeleton(&mut self, frame: &SkeletonFrame) {
+        let t = frame.timestamp;
+        if !t.is_finite() {
+            return;
+        }
+        // Who wears what is decided between instants, once every body of the last one is in.
+        if self.instant.is_some_and(|i| t > i) {
+            self.settle(t);
+        }
+        self.instant = Some(self.instant.map_or(t, |i| i.max(t)));
+        self.now = self.now.max(t);
+
+        let body_id = frame.body_id;
+        let body = self.bodies.entry(body_id).or_insert_with(|| {
+            self.changes.push(PeopleChange::Appeared { body_id });
+            Body {
+                first_seen: t,
+                last_seen: t,
+                place: Vec3::ZERO,
+                tracker: None,
+                bones: BoneTurn::default(),
+            }
+        });
+        body.last_seen = body.last_seen.max(t);
+        if let Some(place) = place_of(frame) {
+            body.place = place;
+        }
+        body.bones.update(frame);
+        match self.sets.iter_mut().find(|w| w.body == Some(body_id)) {
+            Some(wearing) => wearing.tracker.on_skeleton(frame),
+            None => body
+                .tracker
+                .get_or_insert_with(|| {
+                    LimbTracker::new(camera_method(self.method), &self.config, &[])
+                })
+                .on_skeleton(frame),
+        }
+    }
+
+    /// Lets session time pass without events: bodies not seen for [`BODY_LOST_S`] by `now` are
+    /// lost. Call it every frame of an app whose camera may go quiet.
+    pub fn advance_to(&mut self, now: f64) {
+        if now.is_finite() && now > self.now {
+            self.now = now;
+            self.drop_lost(now);
+        }
+    }
+
+    /// The body that wears set `set`, if anybody does.
+    pub fn wearer(&self, set: usize) -> Option<u32> {
+        self.sets.get(set).and_then(|w| w.body)
+    }
+
+    /// Which set `body_id` wears, if any.
+    pub fn set_worn_by(&self, body_id: u32) -> Option<usize> {
+        self.sets.iter().position(|w| w.body == Some(body_id))
+    }
+
+    /// "The player": the wearer of the first set, else the body nearest the camera.
+    pub fn player(&self) -> Option<u32> {
+        self.wearer(0).or_else(|| {
+            self.bodies
+                .iter()
+                .min_by(|a, b| a.1.place.length().total_cmp(&b.1.place.length()))
+                .map(|(&id, _)| id)
+        })
+    }
+
+    /// The tracker of `body_id`: its set's, if it wears one.
+    pub fn tracker(&self, body_id: u32) -> Option<&LimbTracker> {
+        match self.sets.iter().find(|w| w.body == Some(body_id)) {
+            Some(wearing) => Some(&wearing.tracker),
+            None => self.bodies.get(&body_id)?.tracker.as_ref(),
+        }
+    }
+
+    /// The tracker of set `set`, worn or not (it keeps its calibration while its wearer is out
+    /// of view).
+    pub fn set_tracker(&self, set: usize) -> Option<&LimbTracker> {
+        self.sets.get(set).map(|w| &w.tracker)
+    }
+
+    /// Every body in view with its tracker, by id.
+    pub fn bodies(&self) -> impl Iterator<Item = (u32, &LimbTracker)> {
+        self.bodies
+            .keys()
+            .filter_map(|&id| Some((id, self.tracker(id)?)))
+    }
+
+    /// When `body_id` was last seen, s.
+    pub fn last_seen(&self, body_id: u32) -> Option<f64> {
+        self.bodies.get(&body_id).map(|b| b.last_seen)
+    }
+
+    /// The changes since the last call, in the order they happened.
+    pub fn take_changes(&mut self) -> Vec<PeopleChange> {
+        std::mem::take(&mut self.changes)
+    }
+
+    /// IMU samples from devices in no set.
+    pub fn unknown_device_samples(&self) -> u64 {
+        self.unknown_devices
+    }
+
+    /// How well `body_id`'s bones follow set `set`'s IMUs (a correlation, −1 to 1), or `None`
+    /// while the IMUs have not moved enough to tell.
+    pub fn motion_match(&self, set: usize, body_id: u32) -> Option<f32> {
+        let wearing = self.sets.get(set)?;
+        let body = self.bodies.get(&body_id)?;
+        motion_match::score(&wearing.swing, &body.bones)
+    }
+
+    /// Between instants, at `t` (the next instant's time): who left, who was re-identified, who
+    /// wears the free sets, whose motion takes a set over.
+    fn settle(&mut self, t: f64) {
+        self.drop_lost(t);
+        self.follow_reidentified(t);
+        self.bind_free_sets();
+        self.take_over_by_motion(t);
+    }
+
+    fn drop_lost(&mut self, now: f64) {
+        let lost: Vec<u32> = self
+            .bodies
+            .iter()
+            .filter(|(_, b)| now - b.last_seen > BODY_LOST_S)
+            .map(|(&id, _)| id)
+            .collect();
+        for body_id in lost {
+            self.remove_body(body_id);
+        }
+    }
+
+    fn remove_body(&mut self, body_id: u32) {
+        self.bodies.remove(&body_id);
+        for wearing in self.sets.iter_mut().filter(|w| w.body == Some(body_id)) {
+            wearing.body = None;
+            wearing.challenger = None;
+        }
+        self.changes.push(PeopleChange::Lost { body_id });
+    }
+
+    fn is_worn(&self, body_id: u32) -> bool {
+        self.sets.iter().any(|w| w.body == Some(body_id))
+    }
+
+    /// A wearer gone quiet while a new id appeared where they were: the same person, re-found.
+    fn follow_reidentified(&mut self, t: f64) {
+        for set in 0..self.sets.len() {
+            let Some(old) = self.sets[set].body else {
+                continue;
+            };
+            let Some(gone) = self.bodies.get(&old) else {
+                continue;
+            };
+            if t - gone.last_seen <= REIDENTIFIED_AFTER_S {
+                continue;
+            }
+            let (last_seen, place) = (gone.last_seen, gone.place);
+            let new = self
+                .bodies
+                .iter()
+                .filter(|&(&id, b)| {
+                    id != old
+                        && !self.is_worn(id)
+                        && b.first_seen >= last_seen - motion_match::BIN_S
+                        && b.place.distance(place) <= REIDENTIFY_RADIUS_M
+                })
+                .min_by(|a, b| {
+                    a.1.place
+                        .distance(place)
+                        .total_cmp(&b.1.place.distance(place))
+                })
+                .map(|(&id, _)| id);
+            if let Some(new) = new {
+                self.remove_body(old);
+                self.wear(set, new, Some(old));
+            }
+        }
+    }
+
+    /// Binds every set nobody wears to a body in view by its rule.
+    fn bind_free_sets(&mut self) {
+        for set in 0..self.sets.len() {
+            if self.sets[set].body.is_some() {
+                continue;
+            }
+            let latest = self.instant.unwrap_or(self.now);
+            let free = self.bodies.iter().filter(|&(&id, b)| {
+                !self.is_worn(id) && latest - b.last_seen <= REIDENTIFIED_AFTER_S
+            });
+            let chosen = match self.sets[set].set.wearer {
+                WearerRule::Auto => free
+                    .min_by(|a, b| a.1.place.length().total_cmp(&b.1.place.length()))
+                    .map(|(&id, _)| id),
+                WearerRule::Body(wanted) => free.map(|(&id, _)| id).find(|&id| id == wanted),
+                WearerRule::Leftmost => free
+                    .min_by(|a, b| a.1.place.x.total_cmp(&b.1.place.x))
+                    .map(|(&id, _)| id),
+                WearerRule::Rightmost => free
+                    .max_by(|a, b| a.1.place.x.total_cmp(&b.1.place.x))
+                    .map(|(&id, _)| id),
+            };
+            if let Some(body_id) = chosen {
+                self.wear(set, body_id, None);
+            }
+        }
+    }
+
+    /// Under [`WearerRule::Auto`], a body whose bones follow the IMUs clearly better than the
+    /// wearer's, for [`TAKE_OVER_HOLD_S`], takes the set over. Its tracker starts afresh: what
+    /// was calibrated was calibrated on the wrong person.
+    fn take_over_by_motion(&mut self, t: f64) {
+        let bin = (t / motion_match::BIN_S).floor() as i64;
+        for set in 0..self.sets.len() {
+            let wearing = &self.sets[set];
+            if wearing.set.wearer != WearerRule::Auto || wearing.considered_bin == bin {
+                continue;
+            }
+            let Some(wearer) = wearing.body else {
+                continue;
+            };
+            let own = self.motion_match(set, wearer).unwrap_or(0.0);
+            let best = self
+                .bodies
+                .keys()
+                .filter(|&&id| id != wearer && !self.is_worn(id))
+                .filter_map(|&id| Some((id, self.motion_match(set, id)?)))
+                .max_by(|a, b| a.1.total_cmp(&b.1));
+            let wearing = &mut self.sets[set];
+            wearing.considered_bin = bin;
+            match best {
+                Some((id, r)) if r >= TAKE_OVER_CORRELATION && r - own >= TAKE_OVER_MARGIN => {
+                    let since = match wearing.challenger {
+                        Some((c, since)) if c == id => since,
+                        _ => t,
+                    };
+                    wearing.challenger = Some((id, since));
+                    if t - since >= TAKE_OVER_HOLD_S {
+                        wearing.tracker =
+                            LimbTracker::new(self.method, &self.config, &wearing.set.placements);
+                        if let Some(body) = self.bodies.get_mut(&wearer) {
+                            body.tracker = None; // made afresh, camera-only, at its next frame
+                        }
+                        self.wear(set, id, Some(wearer));
+                    }
+                }
+                _ => wearing.challenger = None,
+            }
+        }
+    }
+
+    fn wear(&mut self, set: usize, body_id: u32, from: Option<u32>) {
+        if let Some(body) = self.bodies.get_mut(&body_id) {
+            body.tracker = None;
+        }
+        let wearing = &mut self.sets[set];
+        wearing.body = Some(body_id);
+        wearing.challenger = None;
+        self.changes
+            .push(PeopleChange::Bound { set, body_id, from });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::event::Segment;
+    use crate::skeleton::{Joint, Side};
+
+    /// A standing body at `x` (camera space), its left forearm at `angle` from hanging.
+    fn body(t: f64, body_id: u32, x: f32, z: f32, angle: f32) -> SensorEvent {
+        let mut f = SkeletonFrame::empty(t, body_id);
+        let at = |dx: f32, y: f32| Joint::tracked(Vec3::new(x + dx, y, z));
+        *f.joint_mut(JointId::ShoulderCenter) = at(0.0, 1.45);
+        *f.joint_mut(JointId::ShoulderLeft) = at(-0.2, 1.4);
+        *f.joint_mut(JointId::ElbowLeft) = at(-0.2, 1.1);
+        *f.joint_mut(JointId::WristLeft) = Joint::tracked(
+            Vec3::new(x - 0.2, 1.1, z) + 0.25 * Vec3::new(0.0, -angle.cos(), -angle.sin()),
+        );
+        *f.joint_mut(JointId::ShoulderRight) = at(0.2, 1.4);
+        *f.joint_mut(JointId::ElbowRight) = at(0.2, 1.1);
+        *f.joint_mut(JointId::WristRight) = at(0.2, 0.85);
+        SensorEvent::Skeleton(Box::new(f))
+    }
+
+    fn forearm_imu() -> Vec<ImuPlacement> {
+        vec![ImuPlacement {
+            device_id: 1,
+            side: Side::Left,
+            segment: Segment::Forearm,
+        }]
+    }
+
+    fn swing(t: f64) -> f32 {
+        (1.2 * (t * 1.3).sin() * (t * 0.37).sin().max(0.0)) as f32
+    }
+
+    fn imu(t: f64, device_id: u32, angle: impl Fn(f64) -> f32) -> SensorEvent {
+        let rate = (angle(t + 0.005) - angle(t - 0.005)) / 0.01;
+        SensorEvent::Imu(ImuSample {
+            timestamp: t,
+            device_id,
+            accel: Vec3::new(0.0, 0.0, 9.81),
+            gyro: Vec3::new(rate, 0.0, 0.0),
+            temperature_c: None,
+        })
+    }
+
+    /// Plays `seconds` of a scene: IMU samples at 100 Hz, and at 30 Hz the frames `frames(t)`
+    /// gives.
+    fn play(
+        people: &mut People,
+        from: f64,
+        seconds: f64,
+        frames: impl Fn(f64) -> Vec<SensorEvent>,
+    ) {
+        let start = (from * 300.0).round() as i64;
+        for tick in start..start + (seconds * 300.0) as i64 {
+            let t = tick as f64 / 300.0;
+            if tick % 3 == 0 {
+                people.process(&imu(t, 1, swing));
+            }
+            if tick % 10 == 0 {
+                for event in frames(t) {
+                    people.process(&event);
+                }
+            }
+        }
+    }
+
+    fn people() -> People {
+        People::single(
+            FusionMethod::Limbfuse,
+            &LimbFuseConfig::default(),
+            &forearm_imu(),
+        )
+    }
+
+    #[test]
+    fn a_reidentified_wearer_keeps_the_imus_and_their_tracker() {
+        let mut p = people();
+        play(&mut p, 0.0, 5.0, |t| vec![body(t, 1, 0.0, 2.0, swing(t))]);
+        assert_eq!(p.wearer(0), Some(1));
+        p.take_changes();
+        play(&mut p, 5.0, 1.0, |t| vec![body(t, 2, 0.01, 2.0, swing(t))]);
+        assert_eq!(p.wearer(0), Some(2));
+        let changes = p.take_changes();
+        assert_eq!(
+            changes,
+            vec![
+                PeopleChange::Appeared { body_id: 2 },
+                PeopleChange::Lost { body_id: 1 },
+                PeopleChange::Bound {
+                    set: 0,
+                    body_id: 2,
+                    from: Some(1)
+                },
+            ]
+        );
+        assert!(p.tracker(1).is_none());
+        assert_eq!(p.bodies().count(), 1);
+        assert_eq!(
+            p.tracker(2).map(|t| t.method()),
+            Some(FusionMethod::Limbfuse)
+        );
+    }
+
+    #[test]
+    fn a_new_id_far_from_the_wearer_is_somebody_else() {
+        let mut p = people();
+        play(&mut p, 0.0, 2.0, |t| vec![body(t, 1, 0.0, 2.0, 0.0)]);
+        play(&mut p, 2.0, 0.3, |t| vec![body(t, 2, 1.5, 3.0, 0.0)]);
+        // Not where the wearer was: the wearer is merely out of sight, not re-identified.
+        assert_eq!(p.wearer(0), Some(1));
+        p.take_changes();
+        // Once the wearer is lost, the set is free, and its rule binds it to whoever is in view.
+        play(&mut p, 2.3, 0.5, |t| vec![body(t, 2, 1.5, 3.0, 0.0)]);
+        assert_eq!(
+            p.take_changes(),
+            vec![
+                PeopleChange::Lost { body_id: 1 },
+                PeopleChange::Bound {
+                    set: 0,
+                    body_id: 2,
+                    from: None
+                }
+            ]
+        );
+    }
+
+    #[test]
+    fn a_passer_by_never_takes_the_imus() {
+        let mut p = people();
+        let passer = |t: f64| (0.8 * (t * 3.1).sin()) as f32;
+        play(&mut p, 0.0, 3.0, |t| vec![body(t, 1, 0.0, 2.0, swing(t))]);
+        play(&mut p, 3.0, 10.0, |t| {
+            vec![
+                body(t, 1, 0.0, 2.0, swing(t)),
+                body(t, 5, -1.5 + 0.3 * (t - 3.0) as f32, 1.6, passer(t)),
+            ]
+        });
+        assert_eq!(p.wearer(0), Some(1));
+        assert!(p.motion_match(0, 1).is_some_and(|r| r > 0.8));
+        assert!(p.motion_match(0, 5).is_some_and(|r| r < 0.4));
+        assert_eq!(
+            p.tracker(5).map(|t| t.method()),
+            Some(FusionMethod::KinectCorrected)
+        );
+        play(&mut p, 13.0, 1.0, |t| vec![body(t, 1, 0.0, 2.0, swing(t))]);
+        assert!(
+            p.take_changes()
+                .contains(&PeopleChange::Lost { body_id: 5 })
+        );
+        assert_eq!(p.wearer(0), Some(1));
+    }
+
+    #[test]
+    fn the_body_that_moves_with_the_imus_takes_them_from_a_wrong_first_guess() {
+        let mut p = people();
+        // Body 3 is nearer, so the rule picks it first; body 4 wears the IMUs.
+        play(&mut p, 0.0, 12.0, |t| {
+            vec![
+                body(t, 3, 0.8, 1.5, 0.3),
+                body(t, 4, -0.5, 2.5, swing(t - 0.1)),
+            ]
+        });
+        assert_eq!(p.wearer(0), Some(4));
+        let changes = p.take_changes();
+        assert!(changes.contains(&PeopleChange::Bound {
+            set: 0,
+            body_id: 3,
+            from: None
+        }));
+        assert!(changes.contains(&PeopleChange::Bound {
+            set: 0,
+            body_id: 4,
+            from: Some(3)
+        }));
+        assert_eq!(
+            p.tracker(3).map(|t| t.method()),
+            Some(FusionMethod::KinectCorrected)
+        );
+    }
+
+    #[test]
+    fn two_sets_go_to_the_people_their_rules_name() {
+        let mut sets = vec![
+            ImuSet::new(forearm_imu()).worn_by(WearerRule::Rightmost),
+            ImuSet::new(vec![ImuPlacement {
+                device_id: 9,
+                side: Side::Left,
+                segment: Segment::Forearm,
+            }])
+            .worn_by(WearerRule::Leftmost),
+        ];
+        let mut p = People::new(
+            FusionMethod::Limbfuse,
+            &LimbFuseConfig::default(),
+            sets.clone(),
+        );
+        play(&mut p, 0.0, 1.0, |t| {
+            vec![body(t, 1, -0.4, 2.0, 0.0), body(t, 2, 0.4, 2.0, 0.0)]
+        });
+        assert_eq!((p.wearer(0), p.wearer(1)), (Some(2), Some(1)));
+        assert_eq!(p.player(), Some(2));
+
+        sets[0].wearer = WearerRule::Body(1);
+        sets[1].wearer = WearerRule::Auto;
+        let mut p = People::new(FusionMethod::Limbfuse, &LimbFuseConfig::default(), sets);
+        play(&mut p, 0.0, 1.0, |t| {
+            vec![body(t, 1, -0.4, 2.0, 0.0), body(t, 2, 0.4, 2.0, 0.0)]
+        });
+        assert_eq!((p.wearer(0), p.wearer(1)), (Some(1), Some(2)));
+    }
+
+    #[test]
+    fn a_lost_wearer_keeps_the_calibration_for_whoever_comes_back() {
+        let mut p = people();
+        play(&mut p, 0.0, 2.0, |t| vec![body(t, 1, 0.0, 2.0, 0.0)]);
+        play(&mut p, 2.0, 2.0, |_| Vec::new());
+        // The camera is quiet; time passes on the IMUs, and the app says so.
+        p.advance_to(4.0);
+        assert_eq!(p.wearer(0), None);
+        assert_eq!(p.bodies().count(), 0);
+        assert!(p.set_tracker(0).is_some());
+        play(&mut p, 4.0, 0.5, |t| vec![body(t, 8, 1.0, 2.5, 0.0)]);
+        assert_eq!(p.wearer(0), Some(8));
+        assert_eq!(p.player(), Some(8));
+    }
+
+    #[test]
+    fn samples_of_devices_in_no_set_are_counted() {
+        let mut p = people();
+        p.process(&imu(0.0, 42, swing));
+        p.process(&imu(0.01, 1, swing));
+        assert_eq!(p.unknown_device_samples(), 1);
+    }
+}
