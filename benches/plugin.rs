@@ -35,7 +35,7 @@ fn app(events: &[SensorEvent], placements: &[ImuPlacement]) -> App {
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins,
-        LimbFusePlugin::default().with_source(source),
+        LimbFusePlugins::default().with_source(source),
     ))
     .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f64(
         1.0 / 60.0,

@@ -83,7 +83,7 @@ fn spawn_hud(mut commands: Commands) {
 
 fn switch_method(
     keys: Res<ButtonInput<KeyCode>>,
-    mut config: ResMut<ActiveConfig>,
+    mut config: ResMut<LimbFuseActiveConfig>,
     simulator: Res<SimulatorChosen>,
     poses: Res<FusedLimbPoses>,
     mut sources: ResMut<Sources>,
@@ -108,7 +108,7 @@ fn switch_method(
 fn update_hud(
     poses: Res<FusedLimbPoses>,
     status: Res<TrackingStatus>,
-    config: Res<ActiveConfig>,
+    config: Res<LimbFuseActiveConfig>,
     turn_back: Res<TurnBack>,
     mut hud: Single<&mut Text, With<HudText>>,
     mut alert: Single<&mut Visibility, With<AlertText>>,
@@ -137,7 +137,7 @@ fn update_hud(
             format!("{} Hz", imu.join(", "))
         }
     ));
-    match poses.first() {
+    match poses.player() {
         None => lines.push("no body in view".into()),
         Some(body) => {
             lines.push(match body.facing_deg {

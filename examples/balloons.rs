@@ -160,7 +160,7 @@ fn spawn_balloons(
     mut round: ResMut<Round>,
 ) {
     // The round starts once the player is calibrated.
-    if round.left_s <= 0.0 || !poses.first().is_some_and(|b| b.calibrated) {
+    if round.left_s <= 0.0 || !poses.player().is_some_and(|b| b.calibrated) {
         return;
     }
     let dt = time.delta_secs();
@@ -212,8 +212,8 @@ fn pop_balloons(
     if round.left_s <= 0.0 {
         return;
     }
-    let Some(body) = poses.first() else { return };
-    let hands: Vec<Vec2> = [Side::Left, Side::Right]
+    let Some(body) = poses.player() else { return };
+    let hands: Vec<Vec2> = [LimbSide::Left, LimbSide::Right]
         .iter()
         .filter_map(|side| body.arm(*side))
         .filter(|arm| arm.hand.confidence > 0.2)
@@ -264,7 +264,7 @@ fn update_hud(
     turn_back: Res<TurnBack>,
     mut hud: Single<&mut Text, With<HudText>>,
 ) {
-    hud.0 = match poses.first() {
+    hud.0 = match poses.player() {
         Some(_) if turn_back.0 => "Turn back toward the camera".to_string(),
         None => "Step in front of the camera".to_string(),
         Some(body) if !body.calibrated => {

@@ -72,7 +72,7 @@ fn main() -> std::process::ExitCode {
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins,
-        LimbFusePlugin::default().with_source(source),
+        LimbFusePlugins::default().with_source(source),
     ))
     .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f64(
         1.0 / fps,
@@ -114,10 +114,10 @@ fn measure(
 ) {
     summary.frames += 1;
     summary.bodies = summary.bodies.max(poses.bodies.len());
-    let Some(body) = poses.first().filter(|b| b.calibrated) else {
+    let Some(body) = poses.player().filter(|b| b.calibrated) else {
         return;
     };
-    for side in [Side::Left, Side::Right] {
+    for side in [LimbSide::Left, LimbSide::Right] {
         let Some(arm) = body.arm(sensor.arm_of(side)) else {
             continue;
         };

@@ -165,7 +165,7 @@ fn update_panel(
     };
     let mut lines = vec![exercise.name.clone()];
     let counted = progress.state.map_or(0, |s| s.counted);
-    match (progress.state, poses.first()) {
+    match (progress.state, poses.player()) {
         (_, None) => lines.push("step in front of the camera".into()),
         (_, Some(body)) if !body.calibrated => {
             lines.push("stand still for 3 s to start (arms out to the sides is best)".into());

@@ -53,6 +53,16 @@ pub enum TrackingAlert {
         /// What for ([`CalibrationWait::describe`] says it in words).
         reason: CalibrationWait,
     },
+    /// An IMU set is now worn by `body_id`: bound by its rule, taken over on the motion
+    /// evidence, or followed through a camera re-identification (`from` the old id).
+    ImusWorn {
+        /// The set's index in [`ImuSets`](crate::ImuSets).
+        set: usize,
+        /// Who wears it now.
+        body_id: u32,
+        /// Who wore it before, if anybody.
+        from: Option<u32>,
+    },
     /// A source failed (its reason is also in `TrackingStatus`).
     SourceFailed {
         /// The source's name.

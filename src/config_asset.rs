@@ -3,7 +3,7 @@
 //!
 //! A file that fails to parse or validate is logged as an error and recorded in
 //! [`TrackingStatus::config_error`](crate::status::TrackingStatus::config_error); the last good
-//! config stays in force. A good one replaces [`ActiveConfig`],
+//! config stays in force. A good one replaces [`LimbFuseActiveConfig`],
 //! which restarts tracking (and its T-pose calibration) with the new parameters.
 
 use bevy::asset::io::Reader;
@@ -13,7 +13,7 @@ use limbfuse::LimbFuseConfig;
 use limbfuse_io::config::{ConfigFileError, parse_config};
 
 use crate::status::TrackingStatus;
-use crate::tracking::ActiveConfig;
+use crate::tracking::LimbFuseActiveConfig;
 
 /// A [`LimbFuseConfig`] loaded from a RON file.
 #[derive(Asset, TypePath, Debug, Clone, PartialEq)]
@@ -97,7 +97,7 @@ impl Plugin for LimbFuseConfigAssetPlugin {
         if !app.world().contains_resource::<AssetServer>() {
             if self.path.is_some() {
                 warn!(
-                    "limbfuse: no AssetPlugin before LimbFusePlugin, so the config file {:?} is not \
+                    "limbfuse: no AssetPlugin before LimbFusePlugins, so the config file {:?} is not \
                      followed; add DefaultPlugins (or AssetPlugin) first",
                     self.path
                 );
@@ -120,7 +120,7 @@ fn follow_config_file(
     assets: Res<Assets<LimbFuseConfigAsset>>,
     mut events: MessageReader<AssetEvent<LimbFuseConfigAsset>>,
     mut failures: MessageReader<AssetLoadFailedEvent<LimbFuseConfigAsset>>,
-    mut active: ResMut<ActiveConfig>,
+    mut active: ResMut<LimbFuseActiveConfig>,
     mut status: ResMut<TrackingStatus>,
 ) {
     for failure in failures.read() {

@@ -12,16 +12,15 @@
 //! fn main() {
 //!     App::new()
 //!         // With no source configured, the built-in simulator plays a moving user.
-//!         .add_plugins((DefaultPlugins, LimbFusePlugin::default()))
-//!         .add_systems(Update, follow_hands)
+//!         .add_plugins((DefaultPlugins, LimbFusePlugins::default()))
+//!         .add_systems(Update, follow_hand)
 //!         .run();
 //! }
 //!
-//! fn follow_hands(poses: Res<FusedLimbPoses>) {
-//!     for body in &poses.bodies {
-//!         if let Some(arm) = body.arm(Side::Right) {
-//!             info!("right hand at {}", arm.hand.position);
-//!         }
+//! // The player: the body wearing the IMUs (or, without IMUs, the nearest one).
+//! fn follow_hand(player: Single<&BodyPose, With<Player>>) {
+//!     if let Some(arm) = player.arm(LimbSide::Right) {
+//!         info!("right hand at {}", arm.hand.position);
 //!     }
 //! }
 //! ```
@@ -36,33 +35,38 @@
 //! | [`LimbFuseSystems::Ingest`] | every source drained up to this frame's session time, in timestamp order |
 //! | [`LimbFuseSystems::Correct`] | non-finite and out-of-order samples dropped and counted; your sample corrections |
 //! | [`LimbFuseSystems::Fuse`] | each body's tracker: the paper's corrections and the fusion, sample by sample |
-//! | [`LimbFuseSystems::Publish`] | [`FusedLimbPoses`], [`TrackingAlert`]s, [`TrackingStatus`] written |
+//! | [`LimbFuseSystems::Publish`] | body entities spawned and despawned, each body's [`BodyPose`], [`FusedLimbPoses`], [`TrackingAlert`]s, [`TrackingStatus`] written |
 //!
 //! Game code in `Update` therefore reads this frame's pose. Samples are processed in timestamp
 //! order whatever the frame rate, so 30 and 144 frames per second give the same pose for the same
 //! samples.
 //!
-//! # Resources and messages
+//! # Bodies, resources and messages
 //!
-//! - [`FusedLimbPoses`]: per body, per arm, shoulder/elbow/wrist/hand in world space with a
+//! - Each person in view is an entity ([`bodies`]): [`TrackedBody`] with its [`BodyPose`],
+//!   spawned with a [`BodyAppeared`] message and despawned with a [`BodyLost`]; the wearer of
+//!   an IMU set has [`ImuWearer`], the player [`Player`]. IMUs are bound to their wearer, not to
+//!   a body id: a camera re-identification moves them, with their calibration, to the new id
+//!   (see [`limbfuse::people`]). Two players: two [`ImuSets`].
+//! - [`FusedLimbPoses`]: every body's pose in one resource, per body, per arm, shoulder/elbow/wrist/hand in world space with a
 //!   confidence and a provenance each, segment rotations with the IMU's roll, the sample time;
 //!   per leg, hip/knee/ankle/foot from the camera alone.
 //! - [`TrackingStatus`]: per source its state and counters, sample rates, rejected samples by
 //!   reason, the last config error.
 //! - [`TrackingAlert`] messages: turned away / back in range (the paper's §4.1 alert), Kinect or an
 //!   IMU lost and back, calibration done, a source failed.
-//! - [`ActiveConfig`]: the method's parameters (settable in code, or from a RON file with hot
+//! - [`LimbFuseActiveConfig`]: the method's parameters (settable in code, or from a RON file with hot
 //!   reload, [`LimbFuseConfigAssetPlugin`]); [`SensorPose`]: the camera's place in the world and the
 //!   mirror option.
 //!
 //! # The parts
 //!
-//! [`LimbFusePlugin`] is a plugin group (as avian's is): [`LimbFuseSchedulePlugin`] (the sets),
+//! [`LimbFusePlugins`] is a plugin group (as avian's is): [`LimbFuseSchedulePlugin`] (the sets),
 //! [`LimbFuseTrackingPlugin`] (sources, trackers, publication) and [`LimbFuseConfigAssetPlugin`]
 //! (the RON config file). Optional parts: [`record::LimbFuseCsvRecorderPlugin`] writes the pose as
 //! CSV while the app runs; `vmc::LimbFuseVmcPlugin` (feature `vmc`) sends it to VMC receivers.
 //! Disable or replace any with
-//! `LimbFusePlugin::default().build().disable::<…>()`.
+//! `LimbFusePlugins::default().build().disable::<…>()`.
 //!
 //! # Using it
 //!
@@ -72,6 +76,7 @@
 #![warn(missing_docs)]
 
 pub mod alert;
+pub mod bodies;
 pub mod config_asset;
 pub mod pose;
 pub mod record;
@@ -90,28 +95,34 @@ use bevy::app::{PluginGroup, PluginGroupBuilder, PreUpdate};
 use bevy::ecs::intern::Interned;
 use bevy::ecs::schedule::ScheduleLabel;
 use limbfuse::LimbFuseConfig;
+use limbfuse::people::ImuSet;
 
 pub use limbfuse as core;
 /// Devices, session files and config files (`limbfuse_io`), for configuring sources.
 pub use limbfuse_io as io;
 
 pub use alert::TrackingAlert;
+pub use bodies::{BodyAppeared, BodyLost, ImuWearer, Player, TrackedBody};
 pub use config_asset::{LimbFuseConfigAsset, LimbFuseConfigAssetPlugin};
 pub use pose::{BodyPose, FusedLimbPoses, JointPose, LegPose, LimbPose, Provenance};
-pub use schedule::{LimbFuseSchedulePlugin, LimbFuseSystems};
+pub use schedule::{LimbFuseSchedule, LimbFuseSchedulePlugin, LimbFuseSystems};
 pub use source::{SampleSource, ScriptedSource, SimulatorSource, SourceState, ThreadSource};
 pub use status::{BodyStatus, SourceStatus, TrackingStatus};
-pub use tracking::{ActiveConfig, ImuPlacements, LimbFuseTrackingPlugin, SampleQueue, Sources};
+pub use tracking::{ImuSets, LimbFuseActiveConfig, LimbFuseTrackingPlugin, SampleQueue, Sources};
 pub use world_space::SensorPose;
 
-/// The usual imports.
+/// The usual imports. Names that could clash with a game's own carry the crate's name
+/// ([`LimbSide`](prelude::LimbSide) is [`limbfuse::Side`]).
 pub mod prelude {
     pub use crate::{
-        ActiveConfig, BodyPose, FusedLimbPoses, JointPose, LimbFusePlugin, LimbFuseSystems,
-        LimbPose, Provenance, SensorPose, SimulatorSource, TrackingAlert, TrackingStatus,
+        BodyAppeared, BodyLost, BodyPose, FusedLimbPoses, ImuSets, ImuWearer, JointPose,
+        LimbFuseActiveConfig, LimbFusePlugins, LimbFuseSystems, LimbPose, Player, Provenance,
+        SensorPose, SimulatorSource, TrackedBody, TrackingAlert, TrackingStatus,
     };
+    pub use limbfuse::LimbFuseConfig;
+    pub use limbfuse::Side as LimbSide;
     pub use limbfuse::fusion::FusionMethod;
-    pub use limbfuse::{LimbFuseConfig, Side};
+    pub use limbfuse::people::{ImuSet, WearerRule};
 }
 
 /// limbfuse in one line: the stages, the tracking, the config file.
@@ -121,36 +132,38 @@ pub mod prelude {
 /// use bevy_limbfuse::prelude::*;
 /// use bevy_limbfuse::ScriptedSource;
 ///
-/// let plugin = LimbFusePlugin::default()
+/// let plugin = LimbFusePlugins::default()
 ///     .with_source(ScriptedSource::new("my test", Vec::new()))
 ///     .with_sensor(SensorPose { mirror: false, ..SensorPose::default() });
 /// let mut app = App::new();
 /// app.add_plugins((MinimalPlugins, plugin));
 /// app.update();
 /// ```
-pub struct LimbFusePlugin {
+pub struct LimbFusePlugins {
     schedule: Interned<dyn ScheduleLabel>,
     config: LimbFuseConfig,
     sensor: SensorPose,
     config_file: Option<String>,
     simulator_by_default: bool,
     sources: Vec<Box<dyn SampleSource>>,
+    imu_sets: Option<Vec<ImuSet>>,
 }
 
-impl Default for LimbFusePlugin {
+impl Default for LimbFusePlugins {
     fn default() -> Self {
-        LimbFusePlugin {
+        LimbFusePlugins {
             schedule: PreUpdate.intern(),
             config: LimbFuseConfig::default(),
             sensor: SensorPose::default(),
             config_file: None,
             simulator_by_default: true,
             sources: Vec::new(),
+            imu_sets: None,
         }
     }
 }
 
-impl LimbFusePlugin {
+impl LimbFusePlugins {
     /// Runs the stages in `schedule` instead of [`PreUpdate`].
     pub fn in_schedule(mut self, schedule: impl ScheduleLabel) -> Self {
         self.schedule = schedule.intern();
@@ -182,6 +195,16 @@ impl LimbFusePlugin {
         self
     }
 
+    /// The IMU sets and who wears each (two players: two sets, e.g. one
+    /// [`WearerRule::Leftmost`](limbfuse::people::WearerRule::Leftmost) and one
+    /// [`WearerRule::Rightmost`](limbfuse::people::WearerRule::Rightmost)). Without it: one set,
+    /// of what the first source declares or [`ImuPlacement::both_arms`](limbfuse::ImuPlacement::both_arms),
+    /// worn by the nearest body until the motion says otherwise.
+    pub fn with_imu_sets(mut self, sets: Vec<ImuSet>) -> Self {
+        self.imu_sets = Some(sets);
+        self
+    }
+
     /// Starts no simulator when no source is given: the poses stay empty and the status says so.
     pub fn without_default_simulator(mut self) -> Self {
         self.simulator_by_default = false;
@@ -189,7 +212,7 @@ impl LimbFusePlugin {
     }
 }
 
-impl PluginGroup for LimbFusePlugin {
+impl PluginGroup for LimbFusePlugins {
     fn build(self) -> PluginGroupBuilder {
         PluginGroupBuilder::start::<Self>()
             .add(LimbFuseSchedulePlugin::new(self.schedule))
@@ -198,6 +221,7 @@ impl PluginGroup for LimbFusePlugin {
                 sensor: self.sensor,
                 simulator_by_default: self.simulator_by_default,
                 sources: Mutex::new(self.sources),
+                imu_sets: self.imu_sets,
                 schedule: self.schedule,
             })
             .add(LimbFuseConfigAssetPlugin {

@@ -1,9 +1,10 @@
 //! What game code reads: [`FusedLimbPoses`], this frame's pose of every tracked body.
 
 use bevy::math::{Quat, Vec3};
-use bevy::prelude::Resource;
+use bevy::prelude::{Component, Resource};
 use limbfuse::Side;
 
+use limbfuse::fusion::ArmPose;
 pub use limbfuse::fusion::Provenance;
 
 /// One joint in the world.
@@ -42,6 +43,9 @@ pub struct LimbPose {
     pub sample_time: f64,
     /// Whether a sample for this arm arrived this frame.
     pub fresh: bool,
+    /// The same arm as the method gave it: camera space, the user's side, never mirrored (for
+    /// recorders and exporters that keep the camera's frame).
+    pub camera: ArmPose,
 }
 
 /// One leg of one body, from the camera alone (no IMU sits on the legs).
@@ -62,7 +66,7 @@ pub struct LegPose {
 }
 
 /// One tracked body.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Component, Debug, Clone, PartialEq)]
 pub struct BodyPose {
     /// The camera's identifier for the body.
     pub body_id: u32,
@@ -111,14 +115,16 @@ impl BodyPose {
     }
 }
 
-/// This frame's fused pose of every tracked body, written in `LimbFuseSystems::Publish`.
+/// This frame's fused pose of every body in view, in one resource, written in
+/// `LimbFuseSystems::Publish`: the same poses as the bodies' [`BodyPose`] components (see
+/// [`crate::bodies`]), for code that wants them all at once (a recorder, a network sender).
 ///
 /// ```
 /// use bevy::prelude::*;
 /// use bevy_limbfuse::prelude::*;
 ///
 /// fn follow_the_right_hand(poses: Res<FusedLimbPoses>) {
-///     if let Some(hand) = poses.first().and_then(|b| b.arm(Side::Right)).map(|a| a.hand) {
+///     if let Some(hand) = poses.player().and_then(|b| b.arm(LimbSide::Right)).map(|a| a.hand) {
 ///         if hand.confidence > 0.5 {
 ///             println!("right hand at {}", hand.position);
 ///         }
@@ -128,8 +134,10 @@ impl BodyPose {
 /// ```
 #[derive(Resource, Debug, Clone, Default, PartialEq)]
 pub struct FusedLimbPoses {
-    /// Every tracked body, by ascending body id.
+    /// Every body in view, by ascending body id.
     pub bodies: Vec<BodyPose>,
+    /// The player's body id: the wearer of the first IMU set, else the body nearest the camera.
+    pub player: Option<u32>,
     /// The session time this frame processed samples up to, seconds.
     pub session_time: f64,
 }
@@ -140,8 +148,8 @@ impl FusedLimbPoses {
         self.bodies.iter().find(|b| b.body_id == body_id)
     }
 
-    /// The first tracked body, for single-player games.
-    pub fn first(&self) -> Option<&BodyPose> {
-        self.bodies.first()
+    /// The player's body (see [`FusedLimbPoses::player`]), for single-player games.
+    pub fn player(&self) -> Option<&BodyPose> {
+        self.player.and_then(|id| self.body(id))
     }
 }

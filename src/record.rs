@@ -6,9 +6,10 @@ use bevy::prelude::*;
 use limbfuse::Side;
 use limbfuse_io::export::{CsvExporter, PoseRow};
 
-use crate::schedule::LimbFuseSystems;
+use crate::pose::FusedLimbPoses;
+use crate::schedule::{LimbFuseSchedule, LimbFuseSystems};
 use crate::status::TrackingStatus;
-use crate::tracking::Trackers;
+use crate::world_space::SensorPose;
 
 /// Adds the CSV recorder. A file that cannot be created or written is logged and kept in
 /// [`CsvRecorder::error`]; tracking goes on.
@@ -19,7 +20,7 @@ use crate::tracking::Trackers;
 /// use bevy_limbfuse::record::LimbFuseCsvRecorderPlugin;
 ///
 /// App::new()
-///     .add_plugins((DefaultPlugins, LimbFusePlugin::default()))
+///     .add_plugins((DefaultPlugins, LimbFusePlugins::default()))
 ///     .add_plugins(LimbFuseCsvRecorderPlugin::new("session.csv"))
 ///     .run();
 /// ```
@@ -68,23 +69,33 @@ impl Plugin for LimbFuseCsvRecorderPlugin {
                 }
             }
         };
-        // Each schedule the stages run in would do; the sets are configured there.
+        // In the stages' own schedule, after they publish: this frame's pose whatever the
+        // schedule is.
+        let schedule = LimbFuseSchedule::of(app);
         app.insert_resource(recorder)
-            .add_systems(PreUpdate, write_rows.after(LimbFuseSystems::Publish));
+            .add_systems(schedule, write_rows.after(LimbFuseSystems::Publish));
         if !app.world().contains_resource::<TrackingStatus>() {
-            warn!("limbfuse: add LimbFusePlugin before LimbFuseCsvRecorderPlugin");
+            warn!("limbfuse: add LimbFusePlugins before LimbFuseCsvRecorderPlugin");
         }
     }
 }
 
-fn write_rows(trackers: Option<Res<Trackers>>, mut recorder: ResMut<CsvRecorder>) {
-    let Some(trackers) = trackers else { return };
+/// Reads only what any plugin could: the published poses and the sensor's pose.
+fn write_rows(
+    poses: Option<Res<FusedLimbPoses>>,
+    sensor: Option<Res<SensorPose>>,
+    mut recorder: ResMut<CsvRecorder>,
+) {
+    let Some(poses) = poses else { return };
+    let sensor = sensor.map(|s| *s).unwrap_or_default();
     let recorder = &mut *recorder;
     let Some(exporter) = recorder.exporter.as_mut() else {
         return;
     };
-    for (body_id, tracker) in trackers.bodies() {
-        let arms = [tracker.arm(Side::Left), tracker.arm(Side::Right)];
+    for body in &poses.bodies {
+        // The user's arms, in the camera's frame, as the method gave them.
+        let arms =
+            [Side::Left, Side::Right].map(|side| body.arm(sensor.arm_of(side)).map(|a| a.camera));
         let t = arms
             .iter()
             .flatten()
@@ -96,9 +107,9 @@ fn write_rows(trackers: Option<Res<Trackers>>, mut recorder: ResMut<CsvRecorder>
         recorder.last_t = t;
         let row = PoseRow {
             t,
-            body: body_id,
+            body: body.body_id,
             arms: [arms[0].as_ref(), arms[1].as_ref()],
-            kinect_reliable: tracker.facing().is_reliable(),
+            kinect_reliable: body.kinect_reliable,
         };
         if let Err(e) = exporter.write(&row).and_then(|()| exporter.flush()) {
             error!("limbfuse: recording stopped: {e}");

@@ -21,7 +21,7 @@
 //! }
 //!
 //! App::new()
-//!     .add_plugins((DefaultPlugins, LimbFusePlugin::default()))
+//!     .add_plugins((DefaultPlugins, LimbFusePlugins::default()))
 //!     .add_plugins(LimbFuseExercisePlugin::from_file("assets/exercises/shoulder_abduction.ron"))
 //!     .add_systems(Update, cheer)
 //!     .run();
@@ -34,10 +34,10 @@ use limbfuse::Side;
 use limbfuse::exercise::{ExerciseConfig, ExerciseState, Posture, Repetition, RepetitionCounter};
 
 use crate::pose::{BodyPose, FusedLimbPoses};
-use crate::schedule::LimbFuseSystems;
+use crate::schedule::{LimbFuseSchedule, LimbFuseSystems};
 use crate::world_space::SensorPose;
 
-/// Counts one exercise on the fused pose. Runs in `PreUpdate` after
+/// Counts one exercise on the player's fused pose. Runs in the stages' schedule after
 /// [`LimbFuseSystems::Publish`], so `Update` systems see this frame's count.
 #[derive(Debug, Clone)]
 pub struct LimbFuseExercisePlugin {
@@ -144,9 +144,10 @@ impl Plugin for LimbFuseExercisePlugin {
                 }
             }
         };
+        let schedule = LimbFuseSchedule::of(app);
         app.insert_resource(progress)
             .add_message::<ExerciseEvent>()
-            .add_systems(PreUpdate, count.after(LimbFuseSystems::Publish));
+            .add_systems(schedule, count.after(LimbFuseSystems::Publish));
     }
 }
 
@@ -175,7 +176,7 @@ fn count(
     mut events: MessageWriter<ExerciseEvent>,
 ) {
     let Some(poses) = poses else { return };
-    let Some(body) = poses.first() else { return };
+    let Some(body) = poses.player() else { return };
     let sensor = sensor.map(|s| *s).unwrap_or_default();
     let Some(posture) = posture(body, &sensor) else {
         return;

@@ -2,6 +2,7 @@
 
 use bevy::app::{App, Plugin, PreUpdate};
 use bevy::ecs::intern::Interned;
+use bevy::ecs::resource::Resource;
 use bevy::ecs::schedule::{IntoScheduleConfigs, ScheduleLabel, SystemSet};
 use bevy::input::InputSystems;
 
@@ -20,6 +21,22 @@ pub enum LimbFuseSystems {
     Fuse,
     /// The fused pose, alerts and status are written for game code.
     Publish,
+}
+
+/// The schedule the [`LimbFuseSystems`] run in, for plugins that must run beside them (the
+/// recorder, the exercise counter, the VMC sender run there, after
+/// [`LimbFuseSystems::Publish`]): inserted by [`LimbFuseSchedulePlugin`].
+#[derive(Resource, Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LimbFuseSchedule(pub Interned<dyn ScheduleLabel>);
+
+impl LimbFuseSchedule {
+    /// The schedule of the app's limbfuse stages, or [`PreUpdate`] (the default) where
+    /// [`LimbFuseSchedulePlugin`] has not been added yet.
+    pub fn of(app: &App) -> Interned<dyn ScheduleLabel> {
+        app.world()
+            .get_resource::<LimbFuseSchedule>()
+            .map_or(PreUpdate.intern(), |s| s.0)
+    }
 }
 
 /// Configures the [`LimbFuseSystems`] sets, chained, in a schedule the user may choose.
@@ -58,6 +75,7 @@ impl Default for LimbFuseSchedulePlugin {
 
 impl Plugin for LimbFuseSchedulePlugin {
     fn build(&self, app: &mut App) {
+        app.insert_resource(LimbFuseSchedule(self.schedule));
         app.configure_sets(
             self.schedule,
             (

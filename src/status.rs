@@ -47,6 +47,8 @@ pub struct TrackingStatus {
 pub struct BodyStatus {
     /// The body.
     pub body_id: u32,
+    /// The IMU set it wears, if any.
+    pub imu_set: Option<usize>,
     /// What each arm's calibration waits for (left, right); `None` once the arm is calibrated.
     pub calibration_wait: [Option<CalibrationWait>; 2],
     /// Kinect's latency as the method estimated it from the data, s (`None` before the arms have

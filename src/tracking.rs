@@ -1,16 +1,18 @@
 //! The systems of the four stages, and the resources they share.
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::{BTreeMap, HashMap, HashSet, VecDeque};
 use std::sync::Mutex;
 
 use bevy::prelude::*;
-use limbfuse::fusion::{ArmPose, CalibrationWait, FusionMethod, LimbTracker, STALE_S};
+use limbfuse::fusion::{ArmPose, CalibrationWait, LimbTracker, STALE_S};
 use limbfuse::input::InputGuard;
+use limbfuse::people::{ImuSet, People, PeopleChange};
 use limbfuse::{
     ImuPlacement, JointId, LimbFuseConfig, SensorEvent, Side, SkeletonFrame, TrackingState,
 };
 
 use crate::alert::TrackingAlert;
+use crate::bodies::{BodyAppeared, BodyLost, ImuWearer, Player, TrackedBody};
 use crate::pose::{BodyPose, FusedLimbPoses, JointPose, LegPose, LimbPose, Provenance};
 use crate::schedule::LimbFuseSystems;
 use crate::source::{SampleSource, SimulatorSource, SourceState};
@@ -20,12 +22,14 @@ use crate::world_space::SensorPose;
 /// The config every tracker runs with. Change it (in code, or through the config file) and
 /// tracking restarts with it, including the T-pose calibration.
 #[derive(Resource, Debug, Clone, Default, PartialEq)]
-pub struct ActiveConfig(pub LimbFuseConfig);
+pub struct LimbFuseActiveConfig(pub LimbFuseConfig);
 
-/// Which IMU sits on which segment. Defaults to the four-IMU layout
-/// ([`ImuPlacement::both_arms`]) or what the first source declares.
+/// The IMU sets, each with the segments its IMUs sit on and who wears it. Defaults to one set
+/// of what the first source declares, or the four-IMU layout ([`ImuPlacement::both_arms`]),
+/// worn by [`WearerRule::Auto`](limbfuse::people::WearerRule::Auto). Change it and tracking
+/// restarts with it.
 #[derive(Resource, Debug, Clone, PartialEq)]
-pub struct ImuPlacements(pub Vec<ImuPlacement>);
+pub struct ImuSets(pub Vec<ImuSet>);
 
 /// The sources the plugin drains every frame.
 #[derive(Resource, Default)]
@@ -42,25 +46,26 @@ const IMU_LOST_S: f64 = 0.25;
 /// How long a calibration wait must last before it is alerted, s.
 const CALIBRATION_WAIT_ALERT_S: f64 = 0.5;
 
-#[derive(Debug)]
-struct BodyTracker {
-    tracker: LimbTracker,
+/// What the alerts remember of one body.
+#[derive(Debug, Default)]
+struct BodyAlerts {
     turned_away: bool,
     calibrated: bool,
     /// The calibration wait last alerted, per arm.
     waits: [Option<CalibrationWait>; 2],
     /// The calibration wait seen now, per arm, and since when (session time, s).
     wait_seen: [(Option<CalibrationWait>, f64); 2],
-    fresh: [bool; 2],
 }
 
-/// The trackers and the bookkeeping behind alerts and rates.
-#[derive(Resource, Debug, Default)]
+/// The people in view and the bookkeeping behind alerts and rates.
+#[derive(Resource, Debug)]
 pub(crate) struct Trackers {
     guard: InputGuard,
-    /// The body the IMUs belong to (the first one seen), and any others, tracked by Kinect alone.
-    bodies: BTreeMap<u32, BodyTracker>,
-    primary: Option<u32>,
+    /// Every body in view, and who wears which IMU set.
+    people: People,
+    /// Which arms of which body took a sample this frame.
+    fresh: HashMap<u32, [bool; 2]>,
+    alerts: BTreeMap<u32, BodyAlerts>,
     last_kinect: Option<f64>,
     kinect_lost: bool,
     imu_last: BTreeMap<u32, f64>,
@@ -73,7 +78,28 @@ pub(crate) struct Trackers {
     session_time: f64,
 }
 
-/// Adds the tracking resources and systems; part of [`crate::LimbFusePlugin`].
+impl Trackers {
+    fn new(config: &LimbFuseConfig, sets: &[ImuSet]) -> Trackers {
+        Trackers {
+            guard: InputGuard::default(),
+            people: People::new(config.fusion.method, config, sets.to_vec()),
+            fresh: HashMap::new(),
+            alerts: BTreeMap::new(),
+            last_kinect: None,
+            kinect_lost: false,
+            imu_last: BTreeMap::new(),
+            imu_lost: BTreeMap::new(),
+            kinect_times: VecDeque::new(),
+            imu_times: BTreeMap::new(),
+            failed_reported: Vec::new(),
+            source_events: Vec::new(),
+            started: 0,
+            session_time: 0.0,
+        }
+    }
+}
+
+/// Adds the tracking resources and systems; part of [`crate::LimbFusePlugins`].
 pub struct LimbFuseTrackingPlugin {
     /// The config to start with.
     pub config: LimbFuseConfig,
@@ -83,6 +109,9 @@ pub struct LimbFuseTrackingPlugin {
     pub simulator_by_default: bool,
     /// Sources to add at build.
     pub sources: Mutex<Vec<Box<dyn SampleSource>>>,
+    /// The IMU sets and their wearers; `None`: one set, of what the first source declares (or
+    /// [`ImuPlacement::both_arms`]), worn by [`WearerRule::Auto`](limbfuse::people::WearerRule).
+    pub imu_sets: Option<Vec<ImuSet>>,
     /// The schedule the stages run in.
     pub schedule: bevy::ecs::intern::Interned<dyn bevy::ecs::schedule::ScheduleLabel>,
 }
@@ -100,20 +129,32 @@ impl Plugin for LimbFuseTrackingPlugin {
         {
             added.push(Box::new(SimulatorSource::seeded(1).looping()));
         }
-        let placements = added
-            .iter()
-            .find_map(|s| s.placements())
-            .unwrap_or_else(ImuPlacement::both_arms);
+        let sets = self.imu_sets.clone().unwrap_or_else(|| {
+            vec![ImuSet::new(
+                added
+                    .iter()
+                    .find_map(|s| s.placements())
+                    .unwrap_or_else(ImuPlacement::both_arms),
+            )]
+        });
         app.init_resource::<Sources>();
         app.world_mut().resource_mut::<Sources>().0.extend(added);
-        app.insert_resource(ActiveConfig(self.config.clone()))
+        app.insert_resource(Trackers::new(&self.config, &sets))
+            .insert_resource(LimbFuseActiveConfig(self.config.clone()))
             .insert_resource(self.sensor)
-            .insert_resource(ImuPlacements(placements))
+            .insert_resource(ImuSets(sets))
             .init_resource::<SampleQueue>()
             .init_resource::<FusedLimbPoses>()
             .init_resource::<TrackingStatus>()
-            .init_resource::<Trackers>()
+            .init_resource::<BodyEntities>()
             .add_message::<TrackingAlert>()
+            .add_message::<BodyAppeared>()
+            .add_message::<BodyLost>()
+            .register_type::<TrackedBody>()
+            .register_type::<Player>()
+            .register_type::<ImuWearer>()
+            .register_type::<BodyAppeared>()
+            .register_type::<BodyLost>()
             .add_systems(
                 self.schedule,
                 (
@@ -122,35 +163,56 @@ impl Plugin for LimbFuseTrackingPlugin {
                         .in_set(LimbFuseSystems::Ingest),
                     guard_samples.in_set(LimbFuseSystems::Correct),
                     fuse.in_set(LimbFuseSystems::Fuse),
-                    publish.in_set(LimbFuseSystems::Publish),
+                    (
+                        spawn_and_despawn_bodies,
+                        mark_wearers,
+                        write_poses,
+                        (
+                            alert_facing_and_calibration,
+                            alert_devices_lost,
+                            write_status,
+                            report_failed_sources,
+                        ),
+                    )
+                        .chain()
+                        .in_set(LimbFuseSystems::Publish),
                 ),
             );
     }
 }
 
-impl Trackers {
-    /// Every body's tracker, by body id.
-    pub(crate) fn bodies(&self) -> impl Iterator<Item = (u32, &LimbTracker)> {
-        self.bodies.iter().map(|(&id, b)| (id, &b.tracker))
+/// The entity of each body id in view.
+#[derive(Resource, Debug, Default)]
+pub(crate) struct BodyEntities(HashMap<u32, Entity>);
+
+fn restart_on_config_change(
+    config: Res<LimbFuseActiveConfig>,
+    sets: Res<ImuSets>,
+    mut state: ResMut<Trackers>,
+) {
+    if (config.is_changed() && !config.is_added()) || (sets.is_changed() && !sets.is_added()) {
+        // Every body is re-found under the new config: the entities go and come back.
+        let previous = std::mem::replace(
+            &mut state.people,
+            People::new(config.0.fusion.method, &config.0, sets.0.clone()),
+        );
+        drop(previous);
+        state.alerts.clear();
     }
 }
-
-fn restart_on_config_change(config: Res<ActiveConfig>, mut state: ResMut<Trackers>) {
-    if config.is_changed() && !config.is_added() {
-        state.bodies.clear();
-        state.primary = None;
-    }
-}
-
 /// `Ingest`: drain every source up to this frame's session time, in timestamp order.
+///
+/// One session clock: the app's real time since startup, the clock device threads stamp their
+/// samples on. (The virtual clock would do for the simulator, but it clamps a long frame to a
+/// quarter of a second, and a stall would leave it behind the devices for good: late "lost"
+/// alerts, wrong staleness.)
 fn ingest(
-    time: Res<Time>,
     real: Res<Time<Real>>,
     mut sources: ResMut<Sources>,
     mut queue: ResMut<SampleQueue>,
     mut state: ResMut<Trackers>,
 ) {
-    let until = time.elapsed_secs_f64();
+    let until = real.elapsed_secs_f64();
     // Sources added since the last frame start now, on the app's clock.
     if state.started < sources.0.len() {
         for source in sources.0.iter_mut().skip(state.started) {
@@ -193,41 +255,21 @@ fn guard_samples(mut queue: ResMut<SampleQueue>, mut state: ResMut<Trackers>) {
     });
 }
 
-/// `Fuse`: every body's tracker takes this frame's events in timestamp order.
+/// `Fuse`: the people in view take this frame's events in timestamp order.
 fn fuse(
     queue: Res<SampleQueue>,
-    config: Res<ActiveConfig>,
-    placements: Res<ImuPlacements>,
     mut state: ResMut<Trackers>,
+    mut alerts: MessageWriter<TrackingAlert>,
 ) {
     let state = &mut *state;
-    for body in state.bodies.values_mut() {
-        body.fresh = [false; 2];
-    }
+    state.fresh.clear();
     for event in &queue.0 {
+        state.people.process(event);
         match event {
             SensorEvent::Skeleton(frame) => {
                 state.last_kinect = Some(frame.timestamp);
                 state.kinect_times.push_back(frame.timestamp);
-                let primary = *state.primary.get_or_insert(frame.body_id);
-                let body = state.bodies.entry(frame.body_id).or_insert_with(|| {
-                    // Only the first body wears the IMUs; others are tracked by Kinect alone.
-                    let method = if frame.body_id == primary {
-                        config.0.fusion.method
-                    } else {
-                        FusionMethod::KinectCorrected
-                    };
-                    BodyTracker {
-                        tracker: LimbTracker::new(method, &config.0, &placements.0),
-                        turned_away: false,
-                        calibrated: false,
-                        waits: [None; 2],
-                        wait_seen: [(None, 0.0); 2],
-                        fresh: [false; 2],
-                    }
-                });
-                body.tracker.on_skeleton(frame);
-                body.fresh = [true; 2];
+                state.fresh.insert(frame.body_id, [true; 2]);
             }
             SensorEvent::Imu(sample) => {
                 state.imu_last.insert(sample.device_id, sample.timestamp);
@@ -236,42 +278,174 @@ fn fuse(
                     .entry(sample.device_id)
                     .or_default()
                     .push_back(sample.timestamp);
-                let Some(primary) = state.primary else {
-                    continue;
-                };
-                if let Some(body) = state.bodies.get_mut(&primary) {
-                    body.tracker.on_imu(sample);
-                    if let Some(p) = placements
-                        .0
+                let worn = state.people.sets().enumerate().find_map(|(set, s)| {
+                    let p = s
+                        .placements
                         .iter()
-                        .find(|p| p.device_id == sample.device_id)
-                    {
-                        body.fresh[p.side as usize] = true;
-                    }
+                        .find(|p| p.device_id == sample.device_id)?;
+                    Some((set, p.side))
+                });
+                if let Some((set, side)) = worn
+                    && let Some(body_id) = state.people.wearer(set)
+                {
+                    state.fresh.entry(body_id).or_default()[side as usize] = true;
                 }
             }
         }
     }
+    // Bodies the camera stopped reporting are lost on the session clock, events or not.
+    state.people.advance_to(state.session_time);
+    for change in state.people.take_changes() {
+        if let PeopleChange::Bound { set, body_id, from } = change {
+            alerts.write(TrackingAlert::ImusWorn { set, body_id, from });
+        }
+    }
 }
 
-/// `Publish`: the poses in world space, the alerts, the status.
-#[allow(clippy::too_many_arguments)]
-fn publish(
-    mut state: ResMut<Trackers>,
+/// `Publish`: an entity for each body in view, spawned and despawned with a message each.
+fn spawn_and_despawn_bodies(
+    mut commands: Commands,
+    state: Res<Trackers>,
+    mut entities: ResMut<BodyEntities>,
+    mut appeared: MessageWriter<BodyAppeared>,
+    mut lost: MessageWriter<BodyLost>,
+) {
+    let in_view: HashSet<u32> = state.people.bodies().map(|(id, _)| id).collect();
+    let mut gone: Vec<(u32, Entity)> = entities
+        .0
+        .iter()
+        .filter(|(id, _)| !in_view.contains(id))
+        .map(|(&id, &e)| (id, e))
+        .collect();
+    gone.sort_unstable_by_key(|&(id, _)| id);
+    for (body_id, entity) in gone {
+        entities.0.remove(&body_id);
+        commands.entity(entity).try_despawn();
+        lost.write(BodyLost { entity, body_id });
+    }
+    for (body_id, _) in state.people.bodies() {
+        if entities.0.contains_key(&body_id) {
+            continue;
+        }
+        let entity = commands
+            .spawn((
+                Name::new(format!("limbfuse body {body_id}")),
+                TrackedBody { body_id },
+                BodyPose::new(body_id),
+            ))
+            .id();
+        entities.0.insert(body_id, entity);
+        appeared.write(BodyAppeared { entity, body_id });
+    }
+}
+
+/// `Publish`: the [`Player`] marker and each wearer's [`ImuWearer`], where they are now.
+fn mark_wearers(
+    mut commands: Commands,
+    state: Res<Trackers>,
+    entities: Res<BodyEntities>,
+    players: Query<(Entity, &TrackedBody), With<Player>>,
+    wearers: Query<(Entity, &TrackedBody, &ImuWearer)>,
+) {
+    let player = state.people.player();
+    for (entity, body) in &players {
+        if Some(body.body_id) != player {
+            commands.entity(entity).remove::<Player>();
+        }
+    }
+    if let Some(entity) = player.and_then(|id| entities.0.get(&id))
+        && !players.iter().any(|(_, b)| Some(b.body_id) == player)
+    {
+        commands.entity(*entity).insert(Player);
+    }
+    for (entity, body, wearer) in &wearers {
+        if state.people.set_worn_by(body.body_id) != Some(wearer.set) {
+            commands.entity(entity).remove::<ImuWearer>();
+        }
+    }
+    for set in 0..state.people.sets().count() {
+        let Some(body_id) = state.people.wearer(set) else {
+            continue;
+        };
+        if let Some(&entity) = entities.0.get(&body_id)
+            && !wearers
+                .iter()
+                .any(|(_, b, w)| b.body_id == body_id && w.set == set)
+        {
+            commands.entity(entity).insert(ImuWearer { set });
+        }
+    }
+}
+
+/// `Publish`: each body's pose in world space, on its entity and in [`FusedLimbPoses`].
+fn write_poses(
+    state: Res<Trackers>,
     sensor: Res<SensorPose>,
-    placements: Res<ImuPlacements>,
-    sources: Res<Sources>,
+    mut bodies: Query<(&TrackedBody, &mut BodyPose)>,
     mut poses: ResMut<FusedLimbPoses>,
-    mut status: ResMut<TrackingStatus>,
+) {
+    let now = state.session_time;
+    let mut all = Vec::with_capacity(state.people.bodies().count());
+    for (body_id, tracker) in state.people.bodies() {
+        let fresh = state.fresh.get(&body_id).copied().unwrap_or_default();
+        all.push(body_pose(body_id, tracker, &sensor, now, fresh));
+    }
+    for (body, mut pose) in &mut bodies {
+        if let Some(new) = all.iter().find(|p| p.body_id == body.body_id) {
+            pose.set_if_neq(new.clone());
+        }
+    }
+    *poses = FusedLimbPoses {
+        bodies: all,
+        player: state.people.player(),
+        session_time: now,
+    };
+}
+
+fn body_pose(
+    body_id: u32,
+    tracker: &LimbTracker,
+    sensor: &SensorPose,
+    now: f64,
+    fresh: [bool; 2],
+) -> BodyPose {
+    let decision = tracker.facing();
+    let mut pose = BodyPose::new(body_id);
+    pose.calibrated = tracker.is_calibrated();
+    pose.facing_deg = decision.alpha_deg;
+    pose.kinect_reliable = decision.is_reliable();
+    for side in [Side::Left, Side::Right] {
+        let limb = tracker.arm(side).map(|arm| {
+            limb_pose(
+                &arm,
+                sensor,
+                pose.kinect_reliable,
+                now,
+                fresh[side as usize],
+            )
+        });
+        pose.set_arm(sensor.arm_of(side), limb);
+        let leg = tracker
+            .corrected_frame()
+            .and_then(|frame| leg_pose(frame, side, sensor, pose.kinect_reliable, now));
+        pose.set_leg(sensor.arm_of(side), leg);
+    }
+    pose
+}
+
+/// `Publish`: turned away and back (the paper's §4.1 alert), calibration done, and what an arm's
+/// calibration waits for.
+fn alert_facing_and_calibration(
+    mut state: ResMut<Trackers>,
     mut alerts: MessageWriter<TrackingAlert>,
 ) {
     let state = &mut *state;
     let now = state.session_time;
-
-    let primary = state.primary;
-    let mut bodies = Vec::with_capacity(state.bodies.len());
-    for (&body_id, body) in state.bodies.iter_mut() {
-        let decision = body.tracker.facing();
+    let in_view: HashSet<u32> = state.people.bodies().map(|(id, _)| id).collect();
+    state.alerts.retain(|id, _| in_view.contains(id));
+    for (body_id, tracker) in state.people.bodies() {
+        let body = state.alerts.entry(body_id).or_default();
+        let decision = tracker.facing();
         if !body.turned_away && decision.turned_away && decision.alpha_deg.is_some() {
             body.turned_away = true;
             alerts.write(TrackingAlert::TurnedAway {
@@ -285,19 +459,18 @@ fn publish(
                 alpha_deg: decision.alpha_deg,
             });
         }
-        if !body.calibrated && body.tracker.is_calibrated() {
+        if !body.calibrated && tracker.is_calibrated() {
             body.calibrated = true;
             alerts.write(TrackingAlert::CalibrationDone { body_id });
         }
-        // What an arm's calibration waits for, alerted for the body that wears the IMUs once it
-        // has lasted half a second (a flickering joint would otherwise alert every frame).
+        // What an arm's calibration waits for, alerted for the bodies that wear IMUs once it has
+        // lasted half a second (a flickering joint would otherwise alert every frame).
         // "Collecting" needs nothing from the user: it is in the status, not alerted.
-        for side in [Side::Left, Side::Right]
-            .into_iter()
-            .filter(|_| primary == Some(body_id))
-        {
-            let wait = body
-                .tracker
+        if state.people.set_worn_by(body_id).is_none() {
+            continue;
+        }
+        for side in [Side::Left, Side::Right] {
+            let wait = tracker
                 .calibration_wait(side)
                 .filter(|w| *w != CalibrationWait::Collecting);
             let seen = &mut body.wait_seen[side as usize];
@@ -317,35 +490,17 @@ fn publish(
                 });
             }
         }
-        let mut pose = BodyPose::new(body_id);
-        pose.calibrated = body.tracker.is_calibrated();
-        pose.facing_deg = decision.alpha_deg;
-        pose.kinect_reliable = decision.is_reliable();
-        for side in [Side::Left, Side::Right] {
-            let limb = body.tracker.arm(side).map(|arm| {
-                limb_pose(
-                    &arm,
-                    &sensor,
-                    pose.kinect_reliable,
-                    now,
-                    body.fresh[side as usize],
-                )
-            });
-            pose.set_arm(sensor.arm_of(side), limb);
-            let leg = body
-                .tracker
-                .corrected_frame()
-                .and_then(|frame| leg_pose(frame, side, &sensor, pose.kinect_reliable, now));
-            pose.set_leg(sensor.arm_of(side), leg);
-        }
-        bodies.push(pose);
     }
-    *poses = FusedLimbPoses {
-        bodies,
-        session_time: now,
-    };
+}
 
-    // Devices lost and back.
+/// `Publish`: the camera or an IMU lost, and back.
+fn alert_devices_lost(
+    mut state: ResMut<Trackers>,
+    sets: Res<ImuSets>,
+    mut alerts: MessageWriter<TrackingAlert>,
+) {
+    let state = &mut *state;
+    let now = state.session_time;
     if let Some(last) = state.last_kinect {
         let lost = now - last > KINECT_LOST_S;
         if lost != state.kinect_lost {
@@ -357,7 +512,7 @@ fn publish(
             });
         }
     }
-    for p in &placements.0 {
+    for p in sets.0.iter().flat_map(|s| &s.placements) {
         let Some(&last) = state.imu_last.get(&p.device_id) else {
             continue;
         };
@@ -375,8 +530,17 @@ fn publish(
             });
         }
     }
+}
 
-    // Rates over the last second of session time.
+/// `Publish`: [`TrackingStatus`]: rates over the last second of session time, rejections, each
+/// body's calibration and latency, each source's state.
+fn write_status(
+    mut state: ResMut<Trackers>,
+    sources: Res<Sources>,
+    mut status: ResMut<TrackingStatus>,
+) {
+    let state = &mut *state;
+    let now = state.session_time;
     let window = |times: &mut VecDeque<f64>| {
         while times.front().is_some_and(|&t| now - t > 1.0) {
             times.pop_front();
@@ -390,22 +554,17 @@ fn publish(
         .map(|(&id, times)| (id, window(times)))
         .collect();
     status.rejections = state.guard.counts();
-    status.unknown_devices = state
-        .bodies
-        .values()
-        .map(|b| b.tracker.unknown_device_samples())
-        .sum();
+    status.unknown_devices = state.people.unknown_device_samples();
     status.bodies = state
-        .bodies
-        .iter()
-        .map(|(&body_id, body)| BodyStatus {
+        .people
+        .bodies()
+        .map(|(body_id, tracker)| BodyStatus {
             body_id,
-            calibration_wait: [Side::Left, Side::Right].map(|s| body.tracker.calibration_wait(s)),
-            kinect_latency_s: body.tracker.kinect_latency_estimate_s(),
+            imu_set: state.people.set_worn_by(body_id),
+            calibration_wait: [Side::Left, Side::Right].map(|s| tracker.calibration_wait(s)),
+            kinect_latency_s: tracker.kinect_latency_estimate_s(),
         })
         .collect();
-
-    state.failed_reported.resize(sources.0.len(), false);
     status.sources = sources
         .0
         .iter()
@@ -417,6 +576,15 @@ fn publish(
             dropped: source.dropped(),
         })
         .collect();
+}
+
+/// `Publish`: a source that failed is logged and alerted, once.
+fn report_failed_sources(
+    mut state: ResMut<Trackers>,
+    status: Res<TrackingStatus>,
+    mut alerts: MessageWriter<TrackingAlert>,
+) {
+    state.failed_reported.resize(status.sources.len(), false);
     for (i, source) in status.sources.iter().enumerate() {
         if let SourceState::Failed(reason) = &source.state
             && !state.failed_reported[i]
@@ -455,6 +623,7 @@ fn limb_pose(
         hand_rotation: forearm,
         sample_time: arm.timestamp,
         fresh,
+        camera: *arm,
     }
 }
 

@@ -18,8 +18,9 @@ use limbfuse::Side;
 use limbfuse::glam::{Quat, Vec3};
 use rosc::{OscBundle, OscMessage, OscPacket, OscTime, OscType};
 
-use crate::schedule::LimbFuseSystems;
-use crate::tracking::Trackers;
+use crate::pose::FusedLimbPoses;
+use crate::schedule::{LimbFuseSchedule, LimbFuseSystems};
+use crate::world_space::SensorPose;
 
 /// VMC's default receiver port.
 pub const DEFAULT_VMC_PORT: u16 = 39539;
@@ -68,6 +69,7 @@ impl Plugin for LimbFuseVmcPlugin {
                 (None, Some(e.to_string()))
             }
         };
+        let schedule = LimbFuseSchedule::of(app);
         app.insert_resource(VmcSender {
             socket,
             target: self.target,
@@ -76,7 +78,7 @@ impl Plugin for LimbFuseVmcPlugin {
             sent: 0,
             error,
         })
-        .add_systems(PreUpdate, send_vmc.after(LimbFuseSystems::Publish));
+        .add_systems(schedule, send_vmc.after(LimbFuseSystems::Publish));
     }
 }
 
@@ -98,17 +100,25 @@ fn bone(name: &str, position: [f32; 3], rotation: [f32; 4]) -> OscPacket {
     })
 }
 
-fn send_vmc(trackers: Option<Res<Trackers>>, time: Res<Time>, mut sender: ResMut<VmcSender>) {
-    let Some(trackers) = trackers else { return };
-    let now = time.elapsed_secs_f64();
+/// Sends the player's arms; reads only what any plugin could (the published poses).
+fn send_vmc(
+    poses: Option<Res<FusedLimbPoses>>,
+    sensor: Option<Res<SensorPose>>,
+    mut sender: ResMut<VmcSender>,
+) {
+    let Some(poses) = poses else { return };
+    let sensor = sensor.map(|s| *s).unwrap_or_default();
+    let now = poses.session_time;
     if now < sender.next_s {
         return;
     }
     sender.next_s = now + sender.period_s;
-    let Some((_, tracker)) = trackers.bodies().next() else {
+    let Some(body) = poses.player() else {
         return;
     };
-    let (Some(left), Some(right)) = (tracker.arm(Side::Left), tracker.arm(Side::Right)) else {
+    // The user's arms in the camera's frame, as the method gave them.
+    let arm = |side| body.arm(sensor.arm_of(side)).map(|a| a.camera);
+    let (Some(left), Some(right)) = (arm(Side::Left), arm(Side::Right)) else {
         return;
     };
     let (root, rotations) = limbfuse_io::export::bvh_local_rotations(&left, &right);

@@ -22,7 +22,7 @@ fn app(dir: &std::path::Path) -> App {
             ..default()
         },
     ))
-    .add_plugins(LimbFusePlugin::default().with_config_file("limbfuse.ron"))
+    .add_plugins(LimbFusePlugins::default().with_config_file("limbfuse.ron"))
     .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_millis(
         16,
     )));
@@ -54,7 +54,7 @@ fn a_good_file_applies_and_a_bad_one_keeps_the_last_good_config() {
     });
     assert_eq!(
         app.world()
-            .resource::<ActiveConfig>()
+            .resource::<LimbFuseActiveConfig>()
             .0
             .facing
             .max_angle_deg,
@@ -91,7 +91,7 @@ fn a_good_file_applies_and_a_bad_one_keeps_the_last_good_config() {
     );
     assert_eq!(
         app.world()
-            .resource::<ActiveConfig>()
+            .resource::<LimbFuseActiveConfig>()
             .0
             .facing
             .max_angle_deg,
@@ -115,7 +115,7 @@ fn a_good_file_applies_and_a_bad_one_keeps_the_last_good_config() {
     });
     assert_eq!(
         app.world()
-            .resource::<ActiveConfig>()
+            .resource::<LimbFuseActiveConfig>()
             .0
             .facing
             .max_angle_deg,
@@ -139,7 +139,7 @@ fn the_shipped_config_loads_as_an_asset() {
         w.resource::<TrackingStatus>().configs_applied == 1
     });
     assert_eq!(
-        app.world().resource::<ActiveConfig>().0,
+        app.world().resource::<LimbFuseActiveConfig>().0,
         LimbFuseConfig::default()
     );
 }

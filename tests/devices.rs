@@ -14,7 +14,7 @@ fn a_udp_skeleton_stream_drives_the_pose() {
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins,
-        LimbFusePlugin::default().with_source(source),
+        LimbFusePlugins::default().with_source(source),
     ));
     app.update();
     let name = app.world().resource::<TrackingStatus>().sources[0]
@@ -53,8 +53,8 @@ fn a_udp_skeleton_stream_drives_the_pose() {
         "malformed datagrams are dropped"
     );
     let poses = app.world().resource::<FusedLimbPoses>();
-    let body = poses.first().expect("the stream's body");
-    assert!(body.arm(Side::Left).is_some() && body.leg(Side::Right).is_some());
+    let body = poses.player().expect("the stream's body");
+    assert!(body.arm(LimbSide::Left).is_some() && body.leg(LimbSide::Right).is_some());
 }
 
 #[test]
@@ -66,7 +66,7 @@ fn a_session_file_plays_as_a_source() {
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins,
-        LimbFusePlugin::default().with_source(session_file(path).unwrap()),
+        LimbFusePlugins::default().with_source(session_file(path).unwrap()),
     ))
     .insert_resource(bevy::time::TimeUpdateStrategy::ManualDuration(
         Duration::from_millis(20),

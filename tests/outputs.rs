@@ -11,7 +11,7 @@ fn sim_app() -> App {
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins,
-        LimbFusePlugin::default().with_source(SimulatorSource::seeded(5)),
+        LimbFusePlugins::default().with_source(SimulatorSource::seeded(5)),
     ))
     .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_millis(
         16,

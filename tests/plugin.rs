@@ -12,7 +12,7 @@ use limbfuse::{ImuPlacement, SensorEvent};
 use limbfuse_sim::body::Facing;
 use limbfuse_sim::{SimConfig, simulate};
 
-fn app(plugin: LimbFusePlugin, fps: f64) -> App {
+fn app(plugin: LimbFusePlugins, fps: f64) -> App {
     let mut app = App::new();
     app.add_plugins((MinimalPlugins, plugin))
         .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f64(
@@ -39,7 +39,7 @@ struct Seen(Vec<(f64, f64)>);
 fn a_system_after_publish_sees_this_frames_pose() {
     let (events, placements) = sim_events(&SimConfig::default());
     let source = ScriptedSource::new("sim", events).with_placements(placements);
-    let mut app = app(LimbFusePlugin::default().with_source(source), 60.0);
+    let mut app = app(LimbFusePlugins::default().with_source(source), 60.0);
     app.init_resource::<Seen>().add_systems(
         PreUpdate,
         (|time: Res<Time>, poses: Res<FusedLimbPoses>, mut seen: ResMut<Seen>| {
@@ -57,8 +57,8 @@ fn a_system_after_publish_sees_this_frames_pose() {
         "the pose lags the frame"
     );
     let poses = app.world().resource::<FusedLimbPoses>();
-    let body = poses.first().expect("the simulated body is tracked");
-    assert!(body.arm(Side::Left).is_some() && body.arm(Side::Right).is_some());
+    let body = poses.player().expect("the simulated body is tracked");
+    assert!(body.arm(LimbSide::Left).is_some() && body.arm(LimbSide::Right).is_some());
 }
 
 /// The final pose of the plugin, at a given frame rate, and of the core tracker fed the same
@@ -70,7 +70,7 @@ fn final_poses(fps: f64, seconds: f64) -> (FusedLimbPoses, Vec<Vec3>) {
     };
     let (events, placements) = sim_events(&config);
     let source = ScriptedSource::new("sim", events.clone()).with_placements(placements.clone());
-    let mut app = app(LimbFusePlugin::default().with_source(source), fps);
+    let mut app = app(LimbFusePlugins::default().with_source(source), fps);
     run_until(&mut app, seconds);
     let poses = app.world().resource::<FusedLimbPoses>().clone();
 
@@ -87,7 +87,7 @@ fn final_poses(fps: f64, seconds: f64) -> (FusedLimbPoses, Vec<Vec3>) {
     }
     let sensor = SensorPose::default();
     let mut reference = Vec::new();
-    for side in [Side::Left, Side::Right] {
+    for side in [LimbSide::Left, LimbSide::Right] {
         let arm = tracker.arm(side).expect("tracked");
         for p in [arm.shoulder, arm.elbow, arm.wrist, arm.hand] {
             reference.push(sensor.point(p));
@@ -97,10 +97,10 @@ fn final_poses(fps: f64, seconds: f64) -> (FusedLimbPoses, Vec<Vec3>) {
 }
 
 fn positions(poses: &FusedLimbPoses) -> Vec<Vec3> {
-    let body = poses.first().expect("tracked");
+    let body = poses.player().expect("tracked");
     let mut out = Vec::new();
     // The default sensor mirrors: the user's left arm is the pose's right.
-    for side in [Side::Right, Side::Left] {
+    for side in [LimbSide::Right, LimbSide::Left] {
         let arm = body.arm(side).expect("both arms");
         out.extend([arm.shoulder, arm.elbow, arm.wrist, arm.hand].map(|j| j.position));
     }
@@ -116,7 +116,7 @@ fn the_pose_does_not_depend_on_the_frame_rate() {
         for (g, r) in got.iter().zip(&reference) {
             assert!(g.distance(*r) < 1e-5, "{fps} fps: {g} vs {r}");
         }
-        assert!(poses.first().is_some_and(|b| b.calibrated));
+        assert!(poses.player().is_some_and(|b| b.calibrated));
         finals.push((poses.session_time, got));
     }
     // Frames that end on the same Kinect frame agree across rates too.
@@ -148,7 +148,7 @@ fn turning_away_and_back_raises_the_papers_alerts() {
         ..SimConfig::default()
     };
     let mut app = app(
-        LimbFusePlugin::default().with_source(bevy_limbfuse::SimulatorSource::new(config)),
+        LimbFusePlugins::default().with_source(bevy_limbfuse::SimulatorSource::new(config)),
         60.0,
     );
     app.init_resource::<Alerts>()
@@ -177,7 +177,7 @@ fn turning_away_and_back_raises_the_papers_alerts() {
 
 #[test]
 fn no_source_failing_source_and_empty_stream_do_not_panic() {
-    let mut app = app(LimbFusePlugin::default().without_default_simulator(), 60.0);
+    let mut app = app(LimbFusePlugins::default().without_default_simulator(), 60.0);
     for _ in 0..10 {
         app.update();
     }
@@ -188,7 +188,7 @@ fn no_source_failing_source_and_empty_stream_do_not_panic() {
     let failing = ThreadSource::new("serial /dev/ttyUSB9", 64, |_: SampleSender, _| {
         Err("cannot open /dev/ttyUSB9: no such file or directory".to_string())
     });
-    let mut app = app_with_alerts(LimbFusePlugin::default().with_source(failing));
+    let mut app = app_with_alerts(LimbFusePlugins::default().with_source(failing));
     app.update();
     std::thread::sleep(Duration::from_millis(50));
     for _ in 0..10 {
@@ -206,7 +206,7 @@ fn no_source_failing_source_and_empty_stream_do_not_panic() {
     );
 
     let mut app = app_with_alerts(
-        LimbFusePlugin::default().with_source(ScriptedSource::new("empty", Vec::new())),
+        LimbFusePlugins::default().with_source(ScriptedSource::new("empty", Vec::new())),
     );
     for _ in 0..10 {
         app.update();
@@ -217,7 +217,7 @@ fn no_source_failing_source_and_empty_stream_do_not_panic() {
     );
 }
 
-fn app_with_alerts(plugin: LimbFusePlugin) -> App {
+fn app_with_alerts(plugin: LimbFusePlugins) -> App {
     let mut app = app(plugin, 60.0);
     app.init_resource::<Alerts>()
         .add_systems(Update, record_alerts);
@@ -242,7 +242,7 @@ fn a_flood_is_bounded_and_counted() {
         }
         Ok(())
     });
-    let mut app = app(LimbFusePlugin::default().with_source(flood), 60.0);
+    let mut app = app(LimbFusePlugins::default().with_source(flood), 60.0);
     app.update(); // starts the reader
     std::thread::sleep(Duration::from_millis(100));
     app.update();
@@ -263,7 +263,7 @@ fn a_flood_is_bounded_and_counted() {
 fn the_same_seed_gives_the_same_poses() {
     let run = || {
         let mut app = app(
-            LimbFusePlugin::default().with_source(bevy_limbfuse::SimulatorSource::seeded(11)),
+            LimbFusePlugins::default().with_source(bevy_limbfuse::SimulatorSource::seeded(11)),
             60.0,
         );
         run_until(&mut app, 8.0);
@@ -295,7 +295,7 @@ fn bad_samples_are_dropped_and_counted_never_fused() {
         events.push(SensorEvent::Skeleton(repeated));
     }
     let source = ScriptedSource::new("sim", events).with_placements(placements);
-    let mut app = app(LimbFusePlugin::default().with_source(source), 60.0);
+    let mut app = app(LimbFusePlugins::default().with_source(source), 60.0);
     run_until(&mut app, 5.0);
     let status = app.world().resource::<TrackingStatus>();
     assert_eq!(status.rejections.non_finite, 1);
@@ -304,7 +304,7 @@ fn bad_samples_are_dropped_and_counted_never_fused() {
     for arm in poses
         .bodies
         .iter()
-        .flat_map(|b| [b.arm(Side::Left), b.arm(Side::Right)])
+        .flat_map(|b| [b.arm(LimbSide::Left), b.arm(LimbSide::Right)])
         .flatten()
     {
         for j in [arm.shoulder, arm.elbow, arm.wrist, arm.hand] {
@@ -322,13 +322,13 @@ fn bad_samples_are_dropped_and_counted_never_fused() {
 #[test]
 fn legs_come_from_the_camera() {
     let mut app = app(
-        LimbFusePlugin::default().with_source(bevy_limbfuse::SimulatorSource::seeded(2)),
+        LimbFusePlugins::default().with_source(bevy_limbfuse::SimulatorSource::seeded(2)),
         60.0,
     );
     run_until(&mut app, 4.0);
     let poses = app.world().resource::<FusedLimbPoses>();
-    let body = poses.first().unwrap();
-    for side in [Side::Left, Side::Right] {
+    let body = poses.player().unwrap();
+    for side in [LimbSide::Left, LimbSide::Right] {
         let leg = body
             .leg(side)
             .expect("the simulator's Kinect sees the legs");
@@ -351,7 +351,7 @@ fn parts_of_the_group_can_be_disabled_or_replaced() {
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins,
-        LimbFusePlugin::default()
+        LimbFusePlugins::default()
             .build()
             .disable::<LimbFuseConfigAssetPlugin>()
             .set(LimbFuseSchedulePlugin::new(PreUpdate)),
@@ -391,7 +391,7 @@ fn a_calibration_that_waits_says_what_for_and_the_latency_is_estimated() {
         }
     }
     let source = ScriptedSource::new("sim", events).with_placements(placements);
-    let mut app = app_with_alerts(LimbFusePlugin::default().with_source(source));
+    let mut app = app_with_alerts(LimbFusePlugins::default().with_source(source));
     run_until(&mut app, 35.0);
     let alerts = &app.world().resource::<Alerts>().0;
     assert!(alerts.iter().any(|(_, a)| matches!(

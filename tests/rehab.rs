@@ -48,7 +48,7 @@ fn app(exercise: LimbFuseExercisePlugin) -> App {
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins,
-        LimbFusePlugin::default().with_source(ScriptedSource::new("rehab script", script())),
+        LimbFusePlugins::default().with_source(ScriptedSource::new("rehab script", script())),
         exercise,
     ))
     .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f64(
@@ -145,7 +145,7 @@ fn a_malformed_exercise_file_is_named_and_nothing_breaks() {
     );
     assert!(progress.state.is_none() && progress.write_report("a.csv", "a.png").is_err());
     assert!(
-        app.world().resource::<FusedLimbPoses>().first().is_some(),
+        app.world().resource::<FusedLimbPoses>().player().is_some(),
         "tracking goes on"
     );
 }

@@ -40,7 +40,7 @@ fn a_flood_is_bounded_and_counted() {
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins,
-        LimbFusePlugin::default().with_source(udp_skeletons("127.0.0.1:0").unwrap()),
+        LimbFusePlugins::default().with_source(udp_skeletons("127.0.0.1:0").unwrap()),
     ));
     app.update();
     let address = app.world().resource::<TrackingStatus>().sources[0]
@@ -117,8 +117,8 @@ fn a_flood_is_bounded_and_counted() {
     );
     let poses = app.world().resource::<FusedLimbPoses>();
     let arm = poses
-        .first()
-        .and_then(|b| b.arm(Side::Left))
+        .player()
+        .and_then(|b| b.arm(LimbSide::Left))
         .expect("still tracking");
     assert!(arm.wrist.position.is_finite());
 }

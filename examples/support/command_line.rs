@@ -158,8 +158,8 @@ impl Options {
     }
 
     /// The plugin with the chosen source.
-    pub fn plugin(&self) -> Result<LimbFusePlugin, String> {
-        let plugin = LimbFusePlugin::default();
+    pub fn plugin(&self) -> Result<LimbFusePlugins, String> {
+        let plugin = LimbFusePlugins::default();
         Ok(match &self.source {
             SourceChoice::Simulator => plugin.with_source(SimulatorSource::seeded(1).looping()),
             SourceChoice::Session(path) => {

@@ -125,7 +125,7 @@ fn spawn_scene(
     part(BodyPart::Torso, &cube, &blue);
     part(BodyPart::Pelvis, &cube, &blue);
     part(BodyPart::Head, &ball, &skin);
-    for side in [Side::Left, Side::Right] {
+    for side in [LimbSide::Left, LimbSide::Right] {
         for i in 0..3 {
             let (bone, joint) = if i == 2 {
                 (&skin, &skin)
@@ -158,9 +158,9 @@ fn ball(at: Vec3, r: f32) -> Transform {
 /// The trunk's frame: hip centre, shoulder centre, the unit "up" along the spine and the unit
 /// line from the pose's right shoulder to its left.
 fn trunk(body: &BodyPose) -> Option<(Vec3, Vec3, Vec3, Vec3)> {
-    let (left, right) = (body.arm(Side::Left)?, body.arm(Side::Right)?);
+    let (left, right) = (body.arm(LimbSide::Left)?, body.arm(LimbSide::Right)?);
     let neck = (left.shoulder.position + right.shoulder.position) / 2.0;
-    let hips = match (body.leg(Side::Left), body.leg(Side::Right)) {
+    let hips = match (body.leg(LimbSide::Left), body.leg(LimbSide::Right)) {
         (Some(l), Some(r)) => (l.hip.position + r.hip.position) / 2.0,
         _ => neck - Vec3::Y * 0.5,
     };
@@ -173,7 +173,7 @@ fn pose_humanoid(
     poses: Res<FusedLimbPoses>,
     mut parts: Query<(&BodyPart, &mut Transform, &mut Visibility)>,
 ) {
-    let body = poses.first();
+    let body = poses.player();
     let trunk = body.and_then(trunk);
     for (part, mut transform, mut visibility) in &mut parts {
         let placed = body.and_then(|body| place(*part, body, trunk));
@@ -198,10 +198,10 @@ fn place(
             let (hips, neck, up, across) = trunk?;
             let rotation = Quat::from_mat3(&Mat3::from_cols(across, up, across.cross(up)));
             let width = body
-                .arm(Side::Left)?
+                .arm(LimbSide::Left)?
                 .shoulder
                 .position
-                .distance(body.arm(Side::Right)?.shoulder.position);
+                .distance(body.arm(LimbSide::Right)?.shoulder.position);
             Some(match part {
                 BodyPart::Torso => Transform {
                     translation: (hips + neck) / 2.0 + up * 0.02,
@@ -297,7 +297,7 @@ fn draw_overlay(
             }
         }
         // The bones the camera reports, thin and white.
-        for side in [Side::Left, Side::Right] {
+        for side in [LimbSide::Left, LimbSide::Right] {
             let chain = [
                 JointId::shoulder(side),
                 JointId::elbow(side),
@@ -316,8 +316,8 @@ fn draw_overlay(
             }
         }
     }
-    let Some(body) = poses.first() else { return };
-    for side in [Side::Left, Side::Right] {
+    let Some(body) = poses.player() else { return };
+    for side in [LimbSide::Left, LimbSide::Right] {
         let Some(arm) = body.arm(side) else { continue };
         for joint in [arm.shoulder, arm.elbow, arm.wrist, arm.hand] {
             gizmos.sphere(

@@ -57,7 +57,7 @@ fn capture_when_ready(
     mut plan: ResMut<Plan>,
     mut exit: MessageWriter<AppExit>,
 ) {
-    if poses.first().is_some_and(|b| b.calibrated) {
+    if poses.player().is_some_and(|b| b.calibrated) {
         plan.ready_frames = plan.ready_frames.saturating_add(1);
     }
     debug!(

@@ -298,14 +298,33 @@ impl People {
             body.place = place;
         }
         body.bones.update(frame);
+        // Somebody alone in view wears a free set of rule `Auto` from their first frame on (so
+        // one player's tracker misses nothing); the other rules compare the people of an
+        // instant, and go first.
+        let only_auto_free = self
+            .sets
+            .iter()
+            .all(|w| w.body.is_some() || w.set.wearer == WearerRule::Auto);
+        if self.bodies.len() == 1
+            && only_auto_free
+            && !self.is_worn(body_id)
+            && let Some(set) = self
+                .sets
+                .iter()
+                .position(|w| w.body.is_none() && w.set.wearer == WearerRule::Auto)
+        {
+            self.wear(set, body_id, None);
+        }
         match self.sets.iter_mut().find(|w| w.body == Some(body_id)) {
             Some(wearing) => wearing.tracker.on_skeleton(frame),
-            None => body
-                .tracker
-                .get_or_insert_with(|| {
-                    LimbTracker::new(camera_method(self.method), &self.config, &[])
-                })
-                .on_skeleton(frame),
+            None => {
+                let (method, config) = (camera_method(self.method), &self.config);
+                if let Some(body) = self.bodies.get_mut(&body_id) {
+                    body.tracker
+                        .get_or_insert_with(|| LimbTracker::new(method, config, &[]))
+                        .on_skeleton(frame);
+                }
+            }
         }
     }
 
