@@ -1,5 +1,5 @@
 //! The plugin's cost per frame: one body, two IMUs at 1 kHz and Kinect at 30 Hz, 60 frames per
-//! second. `cargo bench --bench plugin`.
+//! second; and two bodies (two players side by side), two IMUs each. `cargo bench --bench plugin`.
 
 use std::time::{Duration, Instant};
 
@@ -11,8 +11,18 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use limbfuse::{ImuPlacement, SensorEvent};
 use limbfuse_sim::{SimConfig, simulate};
 
-fn one_arm_session() -> (Vec<SensorEvent>, Vec<ImuPlacement>) {
-    let mut config = SimConfig::default();
+/// One person's left arm with two IMUs at 1 kHz, from `seed`'s session, moved `dx` along the
+/// camera's x, as body `body_id`, its IMUs numbered from `first_device`.
+fn one_arm_session(
+    seed: u64,
+    dx: f32,
+    body_id: u32,
+    first_device: u32,
+) -> (Vec<SensorEvent>, Vec<ImuPlacement>) {
+    let mut config = SimConfig {
+        seed,
+        ..SimConfig::default()
+    };
     config.imu.rate_hz = 1000.0;
     let session = simulate(&config);
     // Two IMUs: the left upper arm and forearm.
@@ -21,21 +31,62 @@ fn one_arm_session() -> (Vec<SensorEvent>, Vec<ImuPlacement>) {
         .iter()
         .copied()
         .filter(|p| p.device_id < 2)
+        .map(|p| ImuPlacement {
+            device_id: p.device_id + first_device,
+            ..p
+        })
         .collect();
     let events = session
         .events
         .into_iter()
         .filter(|e| !matches!(e, SensorEvent::Imu(s) if s.device_id >= 2))
+        .map(|mut e| {
+            match &mut e {
+                SensorEvent::Skeleton(frame) => {
+                    frame.body_id = body_id;
+                    for joint in frame.joints.iter_mut() {
+                        joint.position.x += dx;
+                    }
+                }
+                SensorEvent::Imu(sample) => sample.device_id += first_device,
+            }
+            e
+        })
         .collect();
     (events, placements)
 }
 
-fn app(events: &[SensorEvent], placements: &[ImuPlacement]) -> App {
-    let source = ScriptedSource::new("bench", events.to_vec()).with_placements(placements.to_vec());
+/// The scene of `bodies` people (1 or 2), and their IMU sets.
+fn scene(bodies: u32) -> (Vec<SensorEvent>, Vec<ImuSet>) {
+    let mut events = Vec::new();
+    let mut sets = Vec::new();
+    for person in 0..bodies {
+        let (e, placements) = one_arm_session(
+            3 + u64::from(person),
+            0.8 * person as f32,
+            1 + person,
+            4 * person,
+        );
+        events.extend(e);
+        let rule = if person == 0 {
+            WearerRule::Leftmost
+        } else {
+            WearerRule::Rightmost
+        };
+        sets.push(ImuSet::new(placements).worn_by(rule));
+    }
+    events.sort_by(|a, b| a.timestamp().total_cmp(&b.timestamp()));
+    (events, sets)
+}
+
+fn app(events: &[SensorEvent], sets: &[ImuSet]) -> App {
+    let source = ScriptedSource::new("bench", events.to_vec());
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins,
-        LimbFusePlugins::default().with_source(source),
+        LimbFusePlugins::default()
+            .with_source(source)
+            .with_imu_sets(sets.to_vec()),
     ))
     .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f64(
         1.0 / 60.0,
@@ -48,15 +99,29 @@ fn app(events: &[SensorEvent], placements: &[ImuPlacement]) -> App {
 }
 
 fn plugin_frame(c: &mut Criterion) {
-    let (events, placements) = one_arm_session();
+    for (bodies, name) in [
+        (1, "plugin/frame/1body_2imu_1khz_kinect_30hz_60fps"),
+        (2, "plugin/frame/2bodies_2imu_each_1khz_kinect_30hz_60fps"),
+    ] {
+        bench_scene(c, bodies, name);
+    }
+}
+
+fn bench_scene(c: &mut Criterion, bodies: u32, name: &str) {
+    let (events, sets) = scene(bodies);
     let end = events.last().map_or(0.0, |e| e.timestamp()) - 1.0;
-    c.bench_function("plugin/frame/1body_2imu_1khz_kinect_30hz_60fps", |b| {
+    c.bench_function(name, |b| {
         b.iter_custom(|iters| {
             let mut total = Duration::ZERO;
-            let mut app = app(&events, &placements);
+            let mut app = app(&events, &sets);
+            // Both wearers tracked, or the figure would not be of two bodies.
+            assert_eq!(
+                app.world().resource::<FusedLimbPoses>().bodies.len(),
+                bodies as usize
+            );
             for _ in 0..iters {
                 if app.world().resource::<FusedLimbPoses>().session_time > end {
-                    app = app_restart(&events, &placements);
+                    app = self::app(&events, &sets);
                 }
                 let start = Instant::now();
                 app.update();
@@ -65,10 +130,6 @@ fn plugin_frame(c: &mut Criterion) {
             total
         });
     });
-}
-
-fn app_restart(events: &[SensorEvent], placements: &[ImuPlacement]) -> App {
-    app(events, placements)
 }
 
 criterion_group!(benches, plugin_frame);

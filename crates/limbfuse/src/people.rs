@@ -511,6 +511,9 @@ impl People {
             let Some(wearer) = wearing.body else {
                 continue;
             };
+            if !self.bodies.keys().any(|&id| id != wearer && !self.is_worn(id)) {
+                continue; // nobody to take over
+            }
             let own = self.motion_match(set, wearer).unwrap_or(0.0);
             let best = self
                 .bodies
