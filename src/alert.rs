@@ -1,12 +1,14 @@
 //! [`TrackingAlert`]: what the app should tell the user, or react to.
 
 use bevy::prelude::Message;
+use bevy::reflect::Reflect;
 use limbfuse::Side;
 use limbfuse::fusion::CalibrationWait;
 
 /// A change in tracking the app may want to show (the paper asks for an alert to turn back to the
 /// camera, §4.1) or react to. Read with `MessageReader<TrackingAlert>`.
-#[derive(Message, Debug, Clone, PartialEq)]
+#[derive(Reflect, Message, Debug, Clone, PartialEq)]
+#[reflect(Debug, PartialEq)]
 pub enum TrackingAlert {
     /// The user turned too far from the camera, which can no longer be trusted: ask them to turn
     /// back.

@@ -1,14 +1,16 @@
 //! What game code reads: [`FusedLimbPoses`], this frame's pose of every tracked body.
 
 use bevy::math::{Quat, Vec3};
-use bevy::prelude::{Component, Resource};
+use bevy::prelude::{Component, ReflectComponent, ReflectDefault, ReflectResource, Resource};
+use bevy::reflect::Reflect;
 use limbfuse::Side;
 
 use limbfuse::fusion::ArmPose;
 pub use limbfuse::fusion::Provenance;
 
 /// One joint in the world.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Reflect, Debug, Clone, Copy, PartialEq)]
+#[reflect(Debug, PartialEq)]
 pub struct JointPose {
     /// Position in the Bevy world, metres.
     pub position: Vec3,
@@ -23,7 +25,8 @@ pub struct JointPose {
 /// Segment rotations take the segment frame to the world: their x axis runs along the bone toward
 /// the distal joint, their y axis is the segment's "up" in T-pose, and the roll about the bone is
 /// the IMU's where an IMU contributes (Kinect alone cannot see it).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Reflect, Debug, Clone, Copy, PartialEq)]
+#[reflect(Debug, PartialEq)]
 pub struct LimbPose {
     /// Shoulder joint.
     pub shoulder: JointPose,
@@ -49,7 +52,8 @@ pub struct LimbPose {
 }
 
 /// One leg of one body, from the camera alone (no IMU sits on the legs).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Reflect, Debug, Clone, Copy, PartialEq)]
+#[reflect(Debug, PartialEq)]
 pub struct LegPose {
     /// Hip joint.
     pub hip: JointPose,
@@ -66,7 +70,8 @@ pub struct LegPose {
 }
 
 /// One tracked body.
-#[derive(Component, Debug, Clone, PartialEq)]
+#[derive(Reflect, Component, Debug, Clone, PartialEq)]
+#[reflect(Component, Debug, PartialEq)]
 pub struct BodyPose {
     /// The camera's identifier for the body.
     pub body_id: u32,
@@ -132,7 +137,8 @@ impl BodyPose {
 /// }
 /// # App::new().add_systems(Update, follow_the_right_hand);
 /// ```
-#[derive(Resource, Debug, Clone, Default, PartialEq)]
+#[derive(Reflect, Resource, Debug, Clone, Default, PartialEq)]
+#[reflect(Resource, Debug, Default, PartialEq)]
 pub struct FusedLimbPoses {
     /// Every body in view, by ascending body id.
     pub bodies: Vec<BodyPose>,

@@ -65,7 +65,9 @@ impl LimbFuseExercisePlugin {
 }
 
 /// Something that happened in the exercise this frame. Read with `MessageReader<ExerciseEvent>`.
-#[derive(Message, Debug, Clone, PartialEq)]
+#[derive(Reflect, Message, Debug, Clone, PartialEq)]
+#[reflect(opaque)]
+#[reflect(Debug, PartialEq)]
 pub enum ExerciseEvent {
     /// A repetition counted (target reached and held, back to rest).
     Counted(Repetition),
@@ -83,7 +85,9 @@ pub enum ExerciseEvent {
 }
 
 /// The exercise's live state, for a HUD or a game.
-#[derive(Resource, Debug, Clone)]
+#[derive(Reflect, Resource, Debug, Clone)]
+#[reflect(opaque)]
+#[reflect(Resource, Debug)]
 pub struct ExerciseProgress {
     counter: Option<RepetitionCounter>,
     /// The latest state, once a body with the needed joints was seen.
@@ -145,7 +149,9 @@ impl Plugin for LimbFuseExercisePlugin {
             }
         };
         let schedule = LimbFuseSchedule::of(app);
-        app.insert_resource(progress)
+        app.register_type::<ExerciseProgress>()
+            .register_type::<ExerciseEvent>()
+            .insert_resource(progress)
             .add_message::<ExerciseEvent>()
             .add_systems(schedule, count.after(LimbFuseSystems::Publish));
     }

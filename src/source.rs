@@ -18,11 +18,13 @@ use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
+use bevy::reflect::Reflect;
 use limbfuse::{ImuPlacement, SensorEvent};
 use limbfuse_sim::{SimConfig, SimSession, simulate};
 
 /// What a source is doing.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Reflect, Debug, Clone, PartialEq, Eq)]
+#[reflect(Debug, PartialEq)]
 pub enum SourceState {
     /// Opening its device, or waiting for its first sample.
     Starting,

@@ -2,14 +2,16 @@
 
 use std::collections::BTreeMap;
 
-use bevy::prelude::Resource;
+use bevy::prelude::{ReflectDefault, ReflectResource, Resource};
+use bevy::reflect::Reflect;
 use limbfuse::fusion::CalibrationWait;
 use limbfuse::input::RejectionCounts;
 
 use crate::source::SourceState;
 
 /// One source's state and counters.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Reflect, Debug, Clone, PartialEq)]
+#[reflect(Debug, PartialEq)]
 pub struct SourceStatus {
     /// The source's name.
     pub name: String,
@@ -22,7 +24,8 @@ pub struct SourceStatus {
 }
 
 /// The state of tracking, updated every frame in `LimbFuseSystems::Publish`.
-#[derive(Resource, Debug, Clone, Default, PartialEq)]
+#[derive(Reflect, Resource, Debug, Clone, Default, PartialEq)]
+#[reflect(Resource, Debug, Default, PartialEq)]
 pub struct TrackingStatus {
     /// Every source, in the order they were added. Empty: no source is configured.
     pub sources: Vec<SourceStatus>,
@@ -43,7 +46,8 @@ pub struct TrackingStatus {
 }
 
 /// One body's tracking state in [`TrackingStatus`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Reflect, Debug, Clone, Copy, PartialEq)]
+#[reflect(Debug, PartialEq)]
 pub struct BodyStatus {
     /// The body.
     pub body_id: u32,

@@ -21,14 +21,18 @@ use crate::world_space::SensorPose;
 
 /// The config every tracker runs with. Change it (in code, or through the config file) and
 /// tracking restarts with it, including the T-pose calibration.
-#[derive(Resource, Debug, Clone, Default, PartialEq)]
+#[derive(Reflect, Resource, Debug, Clone, Default, PartialEq)]
+// The config tree is the core crate's, serialisable through serde: opaque to reflection.
+#[reflect(opaque)]
+#[reflect(Resource, Debug, Default, PartialEq)]
 pub struct LimbFuseActiveConfig(pub LimbFuseConfig);
 
 /// The IMU sets, each with the segments its IMUs sit on and who wears it. Defaults to one set
 /// of what the first source declares, or the four-IMU layout ([`ImuPlacement::both_arms`]),
 /// worn by [`WearerRule::Auto`](limbfuse::people::WearerRule::Auto). Change it and tracking
 /// restarts with it.
-#[derive(Resource, Debug, Clone, PartialEq)]
+#[derive(Reflect, Resource, Debug, Clone, PartialEq)]
+#[reflect(Resource, Debug, PartialEq)]
 pub struct ImuSets(pub Vec<ImuSet>);
 
 /// The sources the plugin drains every frame.
@@ -37,7 +41,10 @@ pub struct Sources(pub Vec<Box<dyn SampleSource>>);
 
 /// This frame's events, in timestamp order: filled in `Ingest`, cleaned in `Correct`, consumed in
 /// `Fuse`. A system of yours in `Correct` may edit them (remap axes, drop a device).
-#[derive(Resource, Debug, Default, Clone)]
+#[derive(Reflect, Resource, Debug, Default, Clone)]
+// Sensor events are the core crate's: opaque to reflection.
+#[reflect(opaque)]
+#[reflect(Resource, Debug, Default)]
 pub struct SampleQueue(pub Vec<SensorEvent>);
 
 /// How long without a sample before an alert says a device is lost, s.
@@ -150,6 +157,16 @@ impl Plugin for LimbFuseTrackingPlugin {
             .add_message::<TrackingAlert>()
             .add_message::<BodyAppeared>()
             .add_message::<BodyLost>()
+            // Inspectors and Bevy's remote protocol see every public resource, component and
+            // message (`Sources` holds trait objects: not reflectable).
+            .register_type::<FusedLimbPoses>()
+            .register_type::<BodyPose>()
+            .register_type::<SensorPose>()
+            .register_type::<TrackingStatus>()
+            .register_type::<TrackingAlert>()
+            .register_type::<LimbFuseActiveConfig>()
+            .register_type::<ImuSets>()
+            .register_type::<SampleQueue>()
             .register_type::<TrackedBody>()
             .register_type::<Player>()
             .register_type::<ImuWearer>()

@@ -10,11 +10,13 @@
 //! screen, which is its left. The pose's left arm is then the user's right arm, reflected.
 
 use bevy::math::{Mat3, Quat, Vec3};
-use bevy::prelude::Resource;
+use bevy::prelude::{ReflectDefault, ReflectResource, Resource};
+use bevy::reflect::Reflect;
 use limbfuse::Side;
 
 /// Where the depth sensor is in the world, and whether the pose is mirrored.
-#[derive(Resource, Debug, Clone, Copy, PartialEq)]
+#[derive(Reflect, Resource, Debug, Clone, Copy, PartialEq)]
+#[reflect(Resource, Debug, Default, PartialEq)]
 pub struct SensorPose {
     /// The sensor's position in the world, metres (default: 1 m above the origin).
     pub position: Vec3,

@@ -319,3 +319,58 @@ fn session_time_follows_the_real_clock_through_a_stall() {
         arm.sample_time
     );
 }
+
+#[test]
+fn bodies_and_published_resources_are_reflected() {
+    use bevy::ecs::reflect::{AppTypeRegistry, ReflectComponent, ReflectResource};
+    use bevy::reflect::GetPath;
+
+    let (events, placements) = session(3);
+    let source = ScriptedSource::new("sim", events).with_placements(placements);
+    let mut app = app(LimbFusePlugins::default().with_source(source));
+    run_until(&mut app, 4.0);
+    let registry = app.world().resource::<AppTypeRegistry>().clone();
+    let registry = registry.read();
+
+    // A body's pose, through its entity, as an inspector would read it.
+    let world = app.world_mut();
+    let entity = world
+        .query_filtered::<Entity, With<Player>>()
+        .single(world)
+        .expect("one player");
+    let pose = registry
+        .get(std::any::TypeId::of::<BodyPose>())
+        .and_then(|r| r.data::<ReflectComponent>())
+        .expect("BodyPose is a reflected component");
+    let reflected = pose
+        .reflect(world.entity(entity))
+        .expect("the player has a pose");
+    let calibrated = reflected
+        .reflect_path("calibrated")
+        .ok()
+        .and_then(|v| v.try_downcast_ref::<bool>().copied());
+    assert_eq!(calibrated, Some(true));
+    for type_id in [
+        std::any::TypeId::of::<FusedLimbPoses>(),
+        std::any::TypeId::of::<TrackingStatus>(),
+        std::any::TypeId::of::<SensorPose>(),
+        std::any::TypeId::of::<LimbFuseActiveConfig>(),
+        std::any::TypeId::of::<ImuSets>(),
+    ] {
+        let registration = registry.get(type_id).expect("registered");
+        assert!(registration.data::<ReflectResource>().is_some());
+        assert!(registration.data::<ReflectComponent>().is_some());
+    }
+    let player_id = world
+        .resource::<FusedLimbPoses>()
+        .reflect_path("player")
+        .ok()
+        .and_then(|v| v.try_downcast_ref::<Option<u32>>().copied());
+    assert_eq!(player_id, Some(Some(1)));
+    assert!(
+        registry
+            .get(std::any::TypeId::of::<TrackingAlert>())
+            .is_some()
+    );
+    assert!(registry.get(std::any::TypeId::of::<BodyLost>()).is_some());
+}

@@ -27,6 +27,7 @@ impl SensorEvent {
 
 /// A limb segment an IMU can be strapped to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub enum Segment {
     /// Shoulder to elbow.
     UpperArm,
@@ -40,6 +41,7 @@ pub enum Segment {
 /// (toward the elbow on the upper arm, toward the wrist on the forearm); its rotation about the
 /// bone is free, and calibration finds it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub struct ImuPlacement {
     /// The IMU's [`ImuSample::device_id`].
     pub device_id: u32,

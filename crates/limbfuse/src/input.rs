@@ -43,6 +43,7 @@ impl fmt::Display for Rejection {
 
 /// How many samples were rejected or repaired, by reason.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub struct RejectionCounts {
     /// IMU samples or skeleton frames dropped for a non-finite timestamp or reading.
     pub non_finite: u64,

@@ -68,6 +68,7 @@ pub const TAKE_OVER_HOLD_S: f64 = 2.0;
 
 /// Who wears an IMU set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub enum WearerRule {
     /// The nearest body to the camera that wears no other set, until the motion says otherwise:
     /// a body whose bones turn with the IMUs takes them over from one whose bones do not.
@@ -84,6 +85,7 @@ pub enum WearerRule {
 
 /// The IMUs one person wears, and how to find that person.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub struct ImuSet {
     /// Which IMU sits on which segment. Device ids are unique across sets.
     pub placements: Vec<ImuPlacement>,
@@ -511,7 +513,11 @@ impl People {
             let Some(wearer) = wearing.body else {
                 continue;
             };
-            if !self.bodies.keys().any(|&id| id != wearer && !self.is_worn(id)) {
+            if !self
+                .bodies
+                .keys()
+                .any(|&id| id != wearer && !self.is_worn(id))
+            {
                 continue; // nobody to take over
             }
             let own = self.motion_match(set, wearer).unwrap_or(0.0);

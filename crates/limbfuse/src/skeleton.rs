@@ -149,6 +149,7 @@ impl JointId {
 
 /// The user's left or right side (not the camera's).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub enum Side {
     /// The user's left.
     Left,

@@ -53,6 +53,7 @@ pub struct ArmCalibration {
 
 /// Why an arm's calibration has not finished yet.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub enum CalibrationWait {
     /// The camera does not see the arm (its shoulder, elbow, wrist or hand has no position).
     ArmNotSeen,

@@ -49,6 +49,7 @@ use shoulder::ShoulderTracker;
 
 /// The fusion methods limbfuse can run; see the module docs for what each does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub enum FusionMethod {
     /// Kinect's joints as reported.
     KinectRaw,
@@ -284,6 +285,7 @@ impl FusionConfig {
 
 /// Which sensors an arm's pose rests on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub enum PoseSource {
     /// Kinect alone.
     Kinect,
@@ -295,6 +297,7 @@ pub enum PoseSource {
 
 /// Which sensors a joint's position rests on, as reported to readers of a pose.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub enum Provenance {
     /// The depth camera alone.
     Kinect,
@@ -326,6 +329,7 @@ pub const KINECT_STALE_S: f64 = 0.5;
 
 /// One arm's estimated pose, camera space.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub struct ArmPose {
     /// Time of the newest sample it rests on, s.
     pub timestamp: f64,
