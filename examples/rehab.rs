@@ -48,7 +48,13 @@ fn main() -> AppExit {
         Ok((app, _)) => app,
         Err(exit) => return exit,
     };
-    app.add_plugins(LimbFuseExercisePlugin::from_file(exercise))
+    // A file of the asset folder loads through the asset server (and reloads when edited, with
+    // Bevy's `file_watcher`); any other path is read once.
+    let exercise = match exercise.strip_prefix("assets") {
+        Ok(in_assets) => LimbFuseExercisePlugin::from_asset(in_assets.to_string_lossy()),
+        Err(_) => LimbFuseExercisePlugin::from_file(exercise),
+    };
+    app.add_plugins(exercise)
         .insert_resource(ClearColor(Color::srgb(0.09, 0.10, 0.13)))
         .insert_resource(Report {
             dir: report,

@@ -1,6 +1,7 @@
-//! Rehab exercises in an app: an exercise ([`ExerciseConfig`], usually from an
-//! `assets/exercises/*.ron` file) counted on the first tracked body's fused pose every frame,
-//! from the first time the arm is at rest (so the calibration T-pose is no repetition).
+//! Rehab exercises in an app: an exercise ([`ExerciseConfig`], usually an
+//! `assets/exercises/*.ron` file loaded through the asset server, and reloaded when it changes)
+//! counted on the player's fused pose every frame, from the first time the arm is at rest (so
+//! the calibration T-pose is no repetition).
 //!
 //! The logic is `limbfuse::exercise` (engine-agnostic, unit-tested); this module feeds it
 //! [`FusedLimbPoses`] and publishes [`ExerciseProgress`] and [`ExerciseEvent`] messages. The
@@ -22,15 +23,18 @@
 //!
 //! App::new()
 //!     .add_plugins((DefaultPlugins, LimbFusePlugins::default()))
-//!     .add_plugins(LimbFuseExercisePlugin::from_file("assets/exercises/shoulder_abduction.ron"))
+//!     .add_plugins(LimbFuseExercisePlugin::from_asset("exercises/shoulder_abduction.ron"))
 //!     .add_systems(Update, cheer)
 //!     .run();
 //! ```
 
 use std::path::PathBuf;
 
+use bevy::asset::io::Reader;
+use bevy::asset::{AssetLoadFailedEvent, AssetLoader, LoadContext};
 use bevy::prelude::*;
 use limbfuse::Side;
+use limbfuse_io::exercise::parse_exercise;
 use limbfuse::exercise::{ExerciseConfig, ExerciseState, Posture, Repetition, RepetitionCounter};
 
 use crate::pose::{BodyPose, FusedLimbPoses};
@@ -41,7 +45,13 @@ use crate::world_space::SensorPose;
 /// [`LimbFuseSystems::Publish`], so `Update` systems see this frame's count.
 #[derive(Debug, Clone)]
 pub struct LimbFuseExercisePlugin {
-    exercise: Result<ExerciseConfig, String>,
+    exercise: Result<ExerciseSource, String>,
+}
+
+#[derive(Debug, Clone)]
+enum ExerciseSource {
+    Given(ExerciseConfig),
+    Asset(String),
 }
 
 impl LimbFuseExercisePlugin {
@@ -50,16 +60,31 @@ impl LimbFuseExercisePlugin {
         LimbFuseExercisePlugin {
             exercise: exercise
                 .validate()
-                .map(|()| exercise)
+                .map(|()| ExerciseSource::Given(exercise))
                 .map_err(|e| e.to_string()),
         }
     }
 
-    /// The exercise in a RON file. A file that cannot be read or is malformed is logged (file,
-    /// line and field) and kept in [`ExerciseProgress::error`]; nothing is counted.
+    /// The exercise in a RON file of the asset folder (e.g. `"exercises/shoulder_flexion.ron"`),
+    /// loaded through the asset server and reloaded when it changes if Bevy's `file_watcher`
+    /// feature is on (a new exercise starts a new set). A file that fails to load is logged
+    /// (file, line and field) and kept in [`ExerciseProgress::error`]; the last good exercise
+    /// goes on being counted. Needs Bevy's `AssetPlugin` first.
+    pub fn from_asset(path: impl Into<String>) -> Self {
+        LimbFuseExercisePlugin {
+            exercise: Ok(ExerciseSource::Asset(path.into())),
+        }
+    }
+
+    /// The exercise in a RON file anywhere, read once at build (no asset server needed; see
+    /// [`LimbFuseExercisePlugin::from_asset`] for hot reload). A file that cannot be read or is
+    /// malformed is logged (file, line and field) and kept in [`ExerciseProgress::error`];
+    /// nothing is counted.
     pub fn from_file(path: impl Into<PathBuf>) -> Self {
         LimbFuseExercisePlugin {
-            exercise: limbfuse_io::exercise::load_exercise(path.into()).map_err(|e| e.to_string()),
+            exercise: limbfuse_io::exercise::load_exercise(path.into())
+                .map(ExerciseSource::Given)
+                .map_err(|e| e.to_string()),
         }
     }
 }
@@ -133,27 +158,120 @@ impl ExerciseProgress {
 
 impl Plugin for LimbFuseExercisePlugin {
     fn build(&self, app: &mut App) {
-        let progress = match &self.exercise {
-            Ok(exercise) => ExerciseProgress {
-                counter: Some(RepetitionCounter::new(exercise.clone())),
-                state: None,
-                error: None,
-            },
-            Err(e) => {
-                error!("limbfuse: no exercise: {e}");
-                ExerciseProgress {
-                    counter: None,
-                    state: None,
-                    error: Some(e.clone()),
+        let mut progress = ExerciseProgress {
+            counter: None,
+            state: None,
+            error: None,
+        };
+        match &self.exercise {
+            Ok(ExerciseSource::Given(exercise)) => {
+                progress.counter = Some(RepetitionCounter::new(exercise.clone()));
+            }
+            Ok(ExerciseSource::Asset(path)) => {
+                if app.world().contains_resource::<AssetServer>() {
+                    app.init_asset::<ExerciseAsset>()
+                        .init_asset_loader::<ExerciseLoader>();
+                    let handle = app.world().resource::<AssetServer>().load(path.clone());
+                    app.insert_resource(ExerciseFile {
+                        path: path.clone(),
+                        handle,
+                    })
+                    .add_systems(First, follow_exercise_file);
+                } else {
+                    let e = format!(
+                        "no AssetPlugin before LimbFuseExercisePlugin, so the exercise file {path:?} \
+                         cannot load; add DefaultPlugins (or AssetPlugin) first, or use from_file"
+                    );
+                    error!("limbfuse: no exercise: {e}");
+                    progress.error = Some(e);
                 }
             }
-        };
+            Err(e) => {
+                error!("limbfuse: no exercise: {e}");
+                progress.error = Some(e.clone());
+            }
+        }
         let schedule = LimbFuseSchedule::of(app);
         app.register_type::<ExerciseProgress>()
             .register_type::<ExerciseEvent>()
             .insert_resource(progress)
             .add_message::<ExerciseEvent>()
             .add_systems(schedule, count.after(LimbFuseSystems::Publish));
+    }
+}
+
+/// An [`ExerciseConfig`] loaded from a RON file.
+#[derive(Asset, TypePath, Debug, Clone, PartialEq)]
+pub struct ExerciseAsset(pub ExerciseConfig);
+
+/// Loads [`ExerciseAsset`]s from `.ron` files (chosen over other RON loaders by asset type).
+#[derive(Default, TypePath)]
+pub struct ExerciseLoader;
+
+impl AssetLoader for ExerciseLoader {
+    type Asset = ExerciseAsset;
+    type Settings = ();
+    type Error = crate::config_asset::ConfigLoadError;
+
+    async fn load(
+        &self,
+        reader: &mut dyn Reader,
+        _settings: &(),
+        load_context: &mut LoadContext<'_>,
+    ) -> Result<Self::Asset, Self::Error> {
+        use crate::config_asset::ConfigLoadError;
+        let origin = load_context.path().to_string();
+        let mut bytes = Vec::new();
+        reader
+            .read_to_end(&mut bytes)
+            .await
+            .map_err(|e| ConfigLoadError::Io(origin.clone(), e))?;
+        let text =
+            String::from_utf8(bytes).map_err(|_| ConfigLoadError::NotText(origin.clone()))?;
+        parse_exercise(&text, &origin)
+            .map(ExerciseAsset)
+            .map_err(ConfigLoadError::Invalid)
+    }
+
+    fn extensions(&self) -> &[&str] {
+        &["ron"]
+    }
+}
+
+/// The exercise file the plugin follows, and its handle.
+#[derive(Resource, Debug, Clone)]
+pub struct ExerciseFile {
+    /// Path in the asset folder.
+    pub path: String,
+    /// The loaded asset.
+    pub handle: Handle<ExerciseAsset>,
+}
+
+/// Starts counting a newly loaded exercise; reports one that failed, keeping the last good one.
+fn follow_exercise_file(
+    file: Res<ExerciseFile>,
+    assets: Res<Assets<ExerciseAsset>>,
+    mut events: MessageReader<AssetEvent<ExerciseAsset>>,
+    mut failures: MessageReader<AssetLoadFailedEvent<ExerciseAsset>>,
+    mut progress: ResMut<ExerciseProgress>,
+) {
+    for failure in failures.read() {
+        if failure.id == file.handle.id() {
+            let message = failure.error.to_string();
+            error!("limbfuse: exercise not applied, keeping the previous one: {message}");
+            progress.error = Some(message);
+        }
+    }
+    for event in events.read() {
+        let loaded = matches!(event, AssetEvent::Added { id } | AssetEvent::Modified { id } if *id == file.handle.id());
+        if let Some(asset) = assets.get(&file.handle).filter(|_| loaded) {
+            if progress.exercise() != Some(&asset.0) {
+                progress.counter = Some(RepetitionCounter::new(asset.0.clone()));
+                progress.state = None;
+                info!("limbfuse: exercise {} from {}", asset.0.name, file.path);
+            }
+            progress.error = None;
+        }
     }
 }
 

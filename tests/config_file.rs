@@ -29,8 +29,11 @@ fn app(dir: &std::path::Path) -> App {
     app
 }
 
+/// Updates until `done`, with a generous wall-clock deadline: the asset server reads files on its
+/// own threads, which a loaded machine may delay, but never the outcome.
 fn update_until(app: &mut App, what: &str, done: impl Fn(&World) -> bool) {
-    for _ in 0..500 {
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    while std::time::Instant::now() < deadline {
         app.update();
         if done(app.world()) {
             return;

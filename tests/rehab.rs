@@ -149,3 +149,65 @@ fn a_malformed_exercise_file_is_named_and_nothing_breaks() {
         "tracking goes on"
     );
 }
+
+/// Updates until `done`, with a generous wall-clock deadline: the asset server reads files on its
+/// own threads, which a loaded machine may delay, but never the outcome.
+fn update_until(app: &mut App, what: &str, done: impl Fn(&World) -> bool) {
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    while std::time::Instant::now() < deadline {
+        app.update();
+        if done(app.world()) {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    panic!("timed out waiting for {what}");
+}
+
+#[test]
+fn an_exercise_asset_loads_reloads_and_a_bad_edit_keeps_the_last_good_one() {
+    let dir = std::env::temp_dir().join(format!("limbfuse-rehab-asset-{}", std::process::id()));
+    std::fs::create_dir_all(dir.join("exercises")).unwrap();
+    let file = dir.join("exercises/reach.ron");
+    std::fs::write(&file, "(name: \"Reach\", target_deg: 90.0)").unwrap();
+    let mut app = App::new();
+    app.add_plugins((
+        MinimalPlugins,
+        bevy::asset::AssetPlugin {
+            file_path: dir.display().to_string(),
+            ..default()
+        },
+        LimbFusePlugins::default().with_source(ScriptedSource::new("rehab script", script())),
+        LimbFuseExercisePlugin::from_asset("exercises/reach.ron"),
+    ))
+    .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f64(
+        1.0 / 60.0,
+    )));
+    let name = |w: &World| {
+        w.resource::<ExerciseProgress>()
+            .exercise()
+            .map(|e| e.name.clone())
+    };
+    update_until(&mut app, "the exercise", |w| name(w).is_some());
+    assert_eq!(name(app.world()).as_deref(), Some("Reach"));
+
+    std::fs::write(&file, "(\n  name: \"Reach\",\n  target_deg: \"high\",\n)").unwrap();
+    app.world().resource::<AssetServer>().reload("exercises/reach.ron");
+    update_until(&mut app, "the bad edit reported", |w| {
+        w.resource::<ExerciseProgress>().error.is_some()
+    });
+    let progress = app.world().resource::<ExerciseProgress>();
+    let error = progress.error.as_deref().unwrap_or_default();
+    assert!(error.contains("reach.ron:3") && error.contains("target_deg"), "{error}");
+    assert_eq!(name(app.world()).as_deref(), Some("Reach"), "the last good one goes on");
+
+    std::fs::write(&file, "(name: \"Reach higher\", target_deg: 120.0)").unwrap();
+    app.world().resource::<AssetServer>().reload("exercises/reach.ron");
+    update_until(&mut app, "the good edit", |w| {
+        name(w).as_deref() == Some("Reach higher")
+    });
+    let progress = app.world().resource::<ExerciseProgress>();
+    assert!(progress.error.is_none());
+    assert_eq!(progress.exercise().map(|e| e.target_deg), Some(120.0));
+    let _ = std::fs::remove_dir_all(&dir);
+}
