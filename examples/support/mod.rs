@@ -45,15 +45,21 @@ pub fn windowed_app(
     })?;
     let mut app = App::new();
     app.add_plugins((
-        DefaultPlugins.set(WindowPlugin {
-            primary_window: Some(Window {
-                title: format!("limbfuse {name}"),
-                resolution: WindowResolution::from((1280, 720)),
-                present_mode: PresentMode::AutoNoVsync,
+        DefaultPlugins
+            .set(WindowPlugin {
+                primary_window: Some(Window {
+                    title: format!("limbfuse {name}"),
+                    resolution: WindowResolution::from((1280, 720)),
+                    present_mode: PresentMode::AutoNoVsync,
+                    ..default()
+                }),
+                ..default()
+            })
+            // The repository's asset folder, wherever the example binary is run from.
+            .set(bevy::asset::AssetPlugin {
+                file_path: concat!(env!("CARGO_MANIFEST_DIR"), "/assets").to_string(),
                 ..default()
             }),
-            ..default()
-        }),
         plugin,
         HumanoidPlugin,
     ))
