@@ -34,8 +34,8 @@ use bevy::asset::io::Reader;
 use bevy::asset::{AssetLoadFailedEvent, AssetLoader, LoadContext};
 use bevy::prelude::*;
 use limbfuse::Side;
-use limbfuse_io::exercise::parse_exercise;
 use limbfuse::exercise::{ExerciseConfig, ExerciseState, Posture, Repetition, RepetitionCounter};
+use limbfuse_io::exercise::parse_exercise;
 
 use crate::pose::{BodyPose, FusedLimbPoses};
 use crate::schedule::{LimbFuseSchedule, LimbFuseSystems};

@@ -192,17 +192,28 @@ fn an_exercise_asset_loads_reloads_and_a_bad_edit_keeps_the_last_good_one() {
     assert_eq!(name(app.world()).as_deref(), Some("Reach"));
 
     std::fs::write(&file, "(\n  name: \"Reach\",\n  target_deg: \"high\",\n)").unwrap();
-    app.world().resource::<AssetServer>().reload("exercises/reach.ron");
+    app.world()
+        .resource::<AssetServer>()
+        .reload("exercises/reach.ron");
     update_until(&mut app, "the bad edit reported", |w| {
         w.resource::<ExerciseProgress>().error.is_some()
     });
     let progress = app.world().resource::<ExerciseProgress>();
     let error = progress.error.as_deref().unwrap_or_default();
-    assert!(error.contains("reach.ron:3") && error.contains("target_deg"), "{error}");
-    assert_eq!(name(app.world()).as_deref(), Some("Reach"), "the last good one goes on");
+    assert!(
+        error.contains("reach.ron:3") && error.contains("target_deg"),
+        "{error}"
+    );
+    assert_eq!(
+        name(app.world()).as_deref(),
+        Some("Reach"),
+        "the last good one goes on"
+    );
 
     std::fs::write(&file, "(name: \"Reach higher\", target_deg: 120.0)").unwrap();
-    app.world().resource::<AssetServer>().reload("exercises/reach.ron");
+    app.world()
+        .resource::<AssetServer>()
+        .reload("exercises/reach.ron");
     update_until(&mut app, "the good edit", |w| {
         name(w).as_deref() == Some("Reach higher")
     });

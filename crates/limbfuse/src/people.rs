@@ -501,10 +501,14 @@ impl People {
     }
 
     /// Under [`WearerRule::Auto`], a body whose bones follow the IMUs clearly better than the
-    /// wearer's, for [`TAKE_OVER_HOLD_S`], takes the set over. Its tracker starts afresh: what
-    /// was calibrated was calibrated on the wrong person.
+    /// wearer's, for [`TAKE_OVER_HOLD_S`], takes the set over: a body nobody wears, or the wearer
+    /// of another `Auto` set whose IMUs follow this set's wearer as clearly (two players who
+    /// were guessed the wrong way round swap). The trackers start afresh: what was calibrated was
+    /// calibrated on the wrong person.
     fn take_over_by_motion(&mut self, t: f64) {
         let bin = (t / motion_match::BIN_S).floor() as i64;
+        let clearly =
+            |r: f32, than: f32| r >= TAKE_OVER_CORRELATION && r - than >= TAKE_OVER_MARGIN;
         for set in 0..self.sets.len() {
             let wearing = &self.sets[set];
             if wearing.set.wearer != WearerRule::Auto || wearing.considered_bin == bin {
@@ -513,41 +517,67 @@ impl People {
             let Some(wearer) = wearing.body else {
                 continue;
             };
-            if !self
+            self.sets[set].considered_bin = bin;
+            let candidates: Vec<(u32, Option<usize>)> = self
                 .bodies
                 .keys()
-                .any(|&id| id != wearer && !self.is_worn(id))
-            {
+                .filter(|&&id| id != wearer)
+                .filter_map(|&id| match self.set_worn_by(id) {
+                    None => Some((id, None)),
+                    Some(other) if self.sets[other].set.wearer == WearerRule::Auto => {
+                        Some((id, Some(other)))
+                    }
+                    Some(_) => None,
+                })
+                .collect();
+            if candidates.is_empty() {
                 continue; // nobody to take over
             }
             let own = self.motion_match(set, wearer).unwrap_or(0.0);
-            let best = self
-                .bodies
-                .keys()
-                .filter(|&&id| id != wearer && !self.is_worn(id))
-                .filter_map(|&id| Some((id, self.motion_match(set, id)?)))
-                .max_by(|a, b| a.1.total_cmp(&b.1));
-            let wearing = &mut self.sets[set];
-            wearing.considered_bin = bin;
-            match best {
-                Some((id, r)) if r >= TAKE_OVER_CORRELATION && r - own >= TAKE_OVER_MARGIN => {
-                    let since = match wearing.challenger {
-                        Some((c, since)) if c == id => since,
-                        _ => t,
-                    };
-                    wearing.challenger = Some((id, since));
-                    if t - since >= TAKE_OVER_HOLD_S {
-                        wearing.tracker =
-                            LimbTracker::new(self.method, &self.config, &wearing.set.placements);
-                        if let Some(body) = self.bodies.get_mut(&wearer) {
-                            body.tracker = None; // made afresh, camera-only, at its next frame
-                        }
-                        self.wear(set, id, Some(wearer));
+            let best = candidates
+                .iter()
+                .filter_map(|&(id, other)| {
+                    let r = self.motion_match(set, id)?;
+                    if !clearly(r, own) {
+                        return None;
                     }
-                }
-                _ => wearing.challenger = None,
+                    if let Some(other) = other {
+                        let theirs = self.motion_match(other, wearer)?;
+                        let their_own = self.motion_match(other, id).unwrap_or(0.0);
+                        if !clearly(theirs, their_own) {
+                            return None;
+                        }
+                    }
+                    Some((id, other, r))
+                })
+                .max_by(|a, b| a.2.total_cmp(&b.2));
+            let Some((id, other, _)) = best else {
+                self.sets[set].challenger = None;
+                continue;
+            };
+            let since = match self.sets[set].challenger {
+                Some((c, since)) if c == id => since,
+                _ => t,
+            };
+            self.sets[set].challenger = Some((id, since));
+            if t - since < TAKE_OVER_HOLD_S {
+                continue;
+            }
+            self.start_afresh(set);
+            if let Some(body) = self.bodies.get_mut(&wearer) {
+                body.tracker = None; // made afresh, camera-only, at its next frame
+            }
+            self.wear(set, id, Some(wearer));
+            if let Some(other) = other {
+                self.start_afresh(other);
+                self.wear(other, wearer, Some(id));
             }
         }
+    }
+
+    fn start_afresh(&mut self, set: usize) {
+        let wearing = &mut self.sets[set];
+        wearing.tracker = LimbTracker::new(self.method, &self.config, &wearing.set.placements);
     }
 
     fn wear(&mut self, set: usize, body_id: u32, from: Option<u32>) {
@@ -741,6 +771,47 @@ mod tests {
             p.tracker(3).map(|t| t.method()),
             Some(FusionMethod::KinectCorrected)
         );
+    }
+
+    #[test]
+    fn two_players_guessed_the_wrong_way_round_swap_on_the_motion() {
+        let other = |t: f64| (0.9 * (t * 2.1 + 1.0).sin() * (t * 0.29 + 0.5).sin().max(0.0)) as f32;
+        let nine = vec![ImuPlacement {
+            device_id: 9,
+            side: Side::Left,
+            segment: Segment::Forearm,
+        }];
+        let sets = vec![ImuSet::new(forearm_imu()), ImuSet::new(nine)];
+        let mut p = People::new(FusionMethod::Limbfuse, &LimbFuseConfig::default(), sets);
+        // Body 3 is nearer and moves with device 9; body 4 moves with device 1.
+        for tick in 0..(14.0 * 300.0) as i64 {
+            let t = tick as f64 / 300.0;
+            if tick % 3 == 0 {
+                p.process(&imu(t, 1, swing));
+                p.process(&imu(t, 9, other));
+            }
+            if tick % 10 == 0 {
+                p.process(&body(t, 3, 0.6, 1.5, other(t - 0.1)));
+                p.process(&body(t, 4, -0.5, 2.5, swing(t - 0.1)));
+            }
+        }
+        assert_eq!((p.wearer(0), p.wearer(1)), (Some(4), Some(3)));
+        let changes = p.take_changes();
+        assert!(changes.contains(&PeopleChange::Bound {
+            set: 0,
+            body_id: 3,
+            from: None
+        }));
+        assert!(changes.contains(&PeopleChange::Bound {
+            set: 0,
+            body_id: 4,
+            from: Some(3)
+        }));
+        assert!(changes.contains(&PeopleChange::Bound {
+            set: 1,
+            body_id: 3,
+            from: Some(4)
+        }));
     }
 
     #[test]
