@@ -10,6 +10,9 @@
 //! - [`plot`]: line charts as SVG or PNG, with no system library.
 //! - [`serial`]: serial IMUs: line dialects, device clocks, a reader that survives unplugging.
 //! - [`session`]: session files, recorded line by line and read back exactly.
+//! - [`source`]: serial IMUs, UDP skeleton streams and session files as sample sources with
+//!   stable ids, drained together in time order, with their drops and malformed input counted;
+//!   the Bevy plugin and `limbfuse record` both read devices through them.
 //! - [`udp`]: Kinect skeletons over UDP from a bridge: the datagram, a receiver.
 //! - [`table`]: read named numeric columns from a CSV file (calibration sweeps, recordings), with
 //!   errors that name the file, line and column.
@@ -25,6 +28,7 @@ pub mod import;
 pub mod plot;
 pub mod serial;
 pub mod session;
+pub mod source;
 pub mod table;
 pub mod udp;
 
