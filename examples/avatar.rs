@@ -96,12 +96,12 @@ fn switch_method(
     info!("fusion method: {}", next.name());
     config.0.fusion.method = next;
     if simulator.0 {
-        sources.0.clear();
-        sources.0.push(Box::new(
+        sources.clear();
+        sources.add(
             SimulatorSource::seeded(1)
                 .looping()
                 .starting_at(poses.session_time),
-        ));
+        );
     }
 }
 
@@ -119,8 +119,8 @@ fn update_hud(
     )];
     for source in &status.sources {
         lines.push(format!(
-            "{}: {:?}, {} events, {} dropped",
-            source.name, source.state, source.events, source.dropped
+            "{}: {:?}, {} events, {} dropped, {} malformed",
+            source.name, source.state, source.events, source.dropped, source.malformed
         ));
     }
     let imu: Vec<String> = status

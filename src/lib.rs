@@ -47,8 +47,9 @@
 //! - [`FusedLimbPoses`]: per body, per arm, shoulder/elbow/wrist/hand in world space with a
 //!   confidence and a provenance each, segment rotations with the IMU's roll, the sample time;
 //!   per leg, hip/knee/ankle/foot from the camera alone.
-//! - [`TrackingStatus`]: per source its state and counters, sample rates, rejected samples by
-//!   reason, the last config error.
+//! - [`TrackingStatus`]: per source its id, state and counters (events, drops, malformed input
+//!   such as garbage serial lines), sample rates, rejected samples by reason, the last config
+//!   error.
 //! - [`TrackingAlert`] messages: turned away / back in range (the paper's §4.1 alert), Kinect or an
 //!   IMU lost and back, calibration done, a source failed.
 //! - [`ActiveConfig`]: the method's parameters (settable in code, or from a RON file with hot
@@ -99,7 +100,9 @@ pub use alert::TrackingAlert;
 pub use config_asset::{LimbFuseConfigAsset, LimbFuseConfigAssetPlugin};
 pub use pose::{BodyPose, FusedLimbPoses, JointPose, LegPose, LimbPose, Provenance};
 pub use schedule::{LimbFuseSchedulePlugin, LimbFuseSystems};
-pub use source::{SampleSource, ScriptedSource, SimulatorSource, SourceState, ThreadSource};
+pub use source::{
+    SampleSource, ScriptedSource, SimulatorSource, SourceId, SourceState, ThreadSource,
+};
 pub use status::{BodyStatus, SourceStatus, TrackingStatus};
 pub use tracking::{ActiveConfig, ImuPlacements, LimbFuseTrackingPlugin, SampleQueue, Sources};
 pub use world_space::SensorPose;

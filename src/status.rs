@@ -6,25 +6,17 @@ use bevy::prelude::Resource;
 use limbfuse::fusion::CalibrationWait;
 use limbfuse::input::RejectionCounts;
 
-use crate::source::SourceState;
+use crate::source::{SourceId, SourceState};
 
-/// One source's state and counters.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SourceStatus {
-    /// The source's name.
-    pub name: String,
-    /// What it is doing.
-    pub state: SourceState,
-    /// Events it delivered.
-    pub events: u64,
-    /// Events lost before reaching the ECS (a full channel).
-    pub dropped: u64,
-}
+/// One source's state and counters (defined with the sources in [`limbfuse_io::source`]).
+pub use limbfuse_io::source::SourceStatus;
 
 /// The state of tracking, updated every frame in `LimbFuseSystems::Publish`.
 #[derive(Resource, Debug, Clone, Default, PartialEq)]
 pub struct TrackingStatus {
-    /// Every source, in the order they were added. Empty: no source is configured.
+    /// Every source, in the order they were added, with its id, state, events delivered, events
+    /// dropped by a full channel, and malformed input (garbage serial lines, bad datagrams)
+    /// counted and skipped. Empty: no source is configured.
     pub sources: Vec<SourceStatus>,
     /// Skeleton frames per second over the last second of session time.
     pub kinect_rate_hz: f32,
@@ -55,6 +47,11 @@ pub struct BodyStatus {
 }
 
 impl TrackingStatus {
+    /// The source with this id, while it is in [`crate::Sources`].
+    pub fn source(&self, id: SourceId) -> Option<&SourceStatus> {
+        self.sources.iter().find(|s| s.id == id)
+    }
+
     /// Whether any source is delivering or about to.
     pub fn has_live_source(&self) -> bool {
         self.sources

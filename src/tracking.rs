@@ -13,8 +13,10 @@ use limbfuse::{
 use crate::alert::TrackingAlert;
 use crate::pose::{BodyPose, FusedLimbPoses, JointPose, LegPose, LimbPose, Provenance};
 use crate::schedule::LimbFuseSystems;
-use crate::source::{SampleSource, SimulatorSource, SourceState};
-use crate::status::{BodyStatus, SourceStatus, TrackingStatus};
+/// The sources the plugin drains (now in [`crate::source`], here for the old path).
+pub use crate::source::Sources;
+use crate::source::{SampleSource, SimulatorSource, publish_source_status};
+use crate::status::{BodyStatus, TrackingStatus};
 use crate::world_space::SensorPose;
 
 /// The config every tracker runs with. Change it (in code, or through the config file) and
@@ -26,10 +28,6 @@ pub struct ActiveConfig(pub LimbFuseConfig);
 /// ([`ImuPlacement::both_arms`]) or what the first source declares.
 #[derive(Resource, Debug, Clone, PartialEq)]
 pub struct ImuPlacements(pub Vec<ImuPlacement>);
-
-/// The sources the plugin drains every frame.
-#[derive(Resource, Default)]
-pub struct Sources(pub Vec<Box<dyn SampleSource>>);
 
 /// This frame's events, in timestamp order: filled in `Ingest`, cleaned in `Correct`, consumed in
 /// `Fuse`. A system of yours in `Correct` may edit them (remap axes, drop a device).
@@ -67,9 +65,6 @@ pub(crate) struct Trackers {
     imu_lost: BTreeMap<u32, bool>,
     kinect_times: VecDeque<f64>,
     imu_times: BTreeMap<u32, VecDeque<f64>>,
-    failed_reported: Vec<bool>,
-    source_events: Vec<u64>,
-    started: usize,
     session_time: f64,
 }
 
@@ -105,7 +100,10 @@ impl Plugin for LimbFuseTrackingPlugin {
             .find_map(|s| s.placements())
             .unwrap_or_else(ImuPlacement::both_arms);
         app.init_resource::<Sources>();
-        app.world_mut().resource_mut::<Sources>().0.extend(added);
+        let mut sources = app.world_mut().resource_mut::<Sources>();
+        for source in added {
+            sources.add_boxed(source);
+        }
         app.insert_resource(ActiveConfig(self.config.clone()))
             .insert_resource(self.sensor)
             .insert_resource(ImuPlacements(placements))
@@ -122,7 +120,9 @@ impl Plugin for LimbFuseTrackingPlugin {
                         .in_set(LimbFuseSystems::Ingest),
                     guard_samples.in_set(LimbFuseSystems::Correct),
                     fuse.in_set(LimbFuseSystems::Fuse),
-                    publish.in_set(LimbFuseSystems::Publish),
+                    (publish, publish_source_status)
+                        .chain()
+                        .in_set(LimbFuseSystems::Publish),
                 ),
             );
     }
@@ -151,25 +151,13 @@ fn ingest(
     mut state: ResMut<Trackers>,
 ) {
     let until = time.elapsed_secs_f64();
-    // Sources added since the last frame start now, on the app's clock.
-    if state.started < sources.0.len() {
-        for source in sources.0.iter_mut().skip(state.started) {
-            source.start(real.startup());
-        }
-        state.started = sources.0.len();
-    }
+    // Sources added since the last frame start now, on the app's clock; the set knows which by
+    // id, so removing one never leaves another unstarted.
+    sources.start(real.startup());
     state.session_time = until;
     queue.0.clear();
-    state.source_events.resize(sources.0.len(), 0);
-    for (i, source) in sources.0.iter_mut().enumerate() {
-        let before = queue.0.len();
-        source.poll(until, &mut queue.0);
-        state.source_events[i] += (queue.0.len() - before) as u64;
-    }
-    // Stable: each source's own order is kept among equal timestamps.
-    queue
-        .0
-        .sort_by(|a, b| a.timestamp().total_cmp(&b.timestamp()));
+    // Sorted by timestamp, stably: each source's own order is kept among equal timestamps.
+    sources.poll(until, &mut queue.0);
 }
 
 /// `Correct`: drop non-finite and out-of-order samples, counted by reason.
@@ -260,7 +248,6 @@ fn publish(
     mut state: ResMut<Trackers>,
     sensor: Res<SensorPose>,
     placements: Res<ImuPlacements>,
-    sources: Res<Sources>,
     mut poses: ResMut<FusedLimbPoses>,
     mut status: ResMut<TrackingStatus>,
     mut alerts: MessageWriter<TrackingAlert>,
@@ -404,31 +391,6 @@ fn publish(
             kinect_latency_s: body.tracker.kinect_latency_estimate_s(),
         })
         .collect();
-
-    state.failed_reported.resize(sources.0.len(), false);
-    status.sources = sources
-        .0
-        .iter()
-        .enumerate()
-        .map(|(i, source)| SourceStatus {
-            name: source.name().to_string(),
-            state: source.state(),
-            events: state.source_events.get(i).copied().unwrap_or(0),
-            dropped: source.dropped(),
-        })
-        .collect();
-    for (i, source) in status.sources.iter().enumerate() {
-        if let SourceState::Failed(reason) = &source.state
-            && !state.failed_reported[i]
-        {
-            state.failed_reported[i] = true;
-            error!("limbfuse: source {} failed: {reason}", source.name);
-            alerts.write(TrackingAlert::SourceFailed {
-                source: source.name.clone(),
-                reason: reason.clone(),
-            });
-        }
-    }
 }
 
 fn limb_pose(
