@@ -3,19 +3,17 @@
 use std::io::Write as _;
 use std::net::UdpSocket;
 use std::path::Path;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use limbfuse::fusion::{FusionMethod, LimbTracker};
 use limbfuse::glam::Vec3;
 use limbfuse::{ImuPlacement, LimbFuseConfig, SensorEvent, Side};
-use limbfuse_io::serial::{SerialHandle, SerialImuConfig, run_serial_imu};
+use limbfuse_io::serial::SerialImuConfig;
 use limbfuse_io::session::{
     ArmTruth, Session, SessionHeader, SessionRecord, SessionWriter, TruthRecord, read_session,
 };
-use limbfuse_io::udp::{UdpCounters, UdpSkeletonReceiver, encode_skeleton};
+use limbfuse_io::source::{SourceSet, SourceState, serial_imu, udp_skeletons};
+use limbfuse_io::udp::encode_skeleton;
 use limbfuse_sim::{SimConfig, simulate};
 use serde_json::json;
 
@@ -106,128 +104,123 @@ fn record_devices(
     let mut header = SessionHeader::new(describe(&sources), placements, LimbFuseConfig::default());
     header.notes =
         "port 1: left upper arm (sensor 0) and forearm (sensor 1); port 2: right arm".into();
-    let mut writer = SessionWriter::create(out, &header).map_err(|e| e.to_string())?;
 
-    let epoch = Instant::now();
-    let (tx, rx) = mpsc::sync_channel::<SensorEvent>(8192);
-    let stop = Arc::new(AtomicBool::new(false));
-    let mut threads = Vec::new();
-    let mut serial_handles = Vec::new();
+    // The same sources the Bevy plugin reads: a thread per device, a bounded channel each.
+    let mut devices = SourceSet::new();
     for (i, path) in sources.serial.iter().enumerate() {
         let mut config = SerialImuConfig::new(path.clone());
         config.baud = sources.baud;
         config.stream.device_id = 2 * i as u32;
-        let handle = SerialHandle {
-            stop: stop.clone(),
-            ..SerialHandle::default()
-        };
-        serial_handles.push((path.clone(), handle.clone()));
-        let tx = tx.clone();
-        let (ready_tx, ready_rx) = mpsc::channel();
-        threads.push(std::thread::spawn(move || {
-            let mut first = Some(ready_tx);
-            let result = run_serial_imu(
-                &config,
-                epoch,
-                &handle.counters,
-                &handle.stop,
-                |e| tx.send(e).is_ok(),
-                |_| {
-                    if let Some(ready) = first.take() {
-                        let _ = ready.send(Ok(()));
-                    }
-                },
-            );
-            if let (Err(e), Some(ready)) = (&result, first.take()) {
-                let _ = ready.send(Err(e.clone()));
-            }
-        }));
-        // A port that cannot be opened is an error now, naming it.
-        match ready_rx.recv_timeout(Duration::from_secs(5)) {
-            Ok(Err(e)) => {
-                stop.store(true, Ordering::Relaxed);
-                return Err(e);
-            }
-            Ok(Ok(())) => {}
-            Err(_) => return Err(format!("{path}: the port did not open within 5 s")),
-        }
+        devices.add(serial_imu(config));
     }
-    let udp_counters = Arc::new(UdpCounters::default());
     if let Some(address) = &sources.udp {
-        let receiver = UdpSkeletonReceiver::bind(address)?;
-        let (tx, stop, counters) = (tx.clone(), stop.clone(), udp_counters.clone());
-        threads.push(std::thread::spawn(move || {
-            receiver.run(epoch, &counters, &stop, |e| tx.send(e).is_ok())
-        }));
+        devices.add(udp_skeletons(address)?);
     }
-    drop(tx);
+    let mut writer = SessionWriter::create(out, &header).map_err(|e| e.to_string())?;
+    let epoch = Instant::now();
+    devices.start(epoch);
+    // A port that cannot be opened is an error now, naming it.
+    let opened_by = Instant::now() + Duration::from_secs(5);
+    loop {
+        let status = devices.status();
+        if let Some(failed) = status.iter().find_map(|s| match &s.state {
+            SourceState::Failed(reason) => Some(reason.clone()),
+            _ => None,
+        }) {
+            return Err(failed);
+        }
+        let Some(waiting) = status.iter().find(|s| s.state == SourceState::Starting) else {
+            break;
+        };
+        if Instant::now() >= opened_by {
+            return Err(format!("{}: did not open within 5 s", waiting.name));
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let mut stderr = std::io::stderr();
+    let _ = writeln!(
+        stderr,
+        "recording {} into {}{}",
+        describe(&sources),
+        out.display(),
+        seconds.map_or(" until stopped (Ctrl-C)".to_string(), |s| format!(
+            " for {s} s"
+        ))
+    );
 
     let end = seconds.map(|s| epoch + Duration::from_secs_f64(s));
     let mut last_line = Instant::now();
-    let mut last_counts: Vec<u64> = vec![0; serial_handles.len() + 1];
-    let mut stderr = std::io::stderr();
+    let mut last_events: Vec<u64> = vec![0; devices.len()];
+    let mut batch = Vec::new();
     loop {
         if end.is_some_and(|end| Instant::now() >= end) {
             break;
         }
-        match rx.recv_timeout(Duration::from_millis(100)) {
-            Ok(event) => writer
-                .write(&SessionRecord::from_event(&event))
-                .map_err(|e| e.to_string())?,
-            Err(mpsc::RecvTimeoutError::Timeout) => {}
-            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+        batch.clear();
+        // Device sources hand over whatever has arrived, merged in time order.
+        devices.poll(f64::INFINITY, &mut batch);
+        for event in &batch {
+            writer
+                .write(&SessionRecord::from_event(event))
+                .map_err(|e| e.to_string())?;
+        }
+        let status = devices.status();
+        if !status.iter().any(|s| s.state.is_live()) {
+            break;
         }
         let since = last_line.elapsed();
         if since > Duration::from_millis(500) {
             last_line = Instant::now();
-            let mut rate = |i: usize, count: u64| {
-                let r = (count - last_counts[i]) as f64 / since.as_secs_f64();
-                last_counts[i] = count;
-                r
-            };
-            let mut status = format!(
+            let mut line = format!(
                 "\r{:>7.1} s  records {:>8}",
                 epoch.elapsed().as_secs_f64(),
                 writer.records()
             );
-            for (i, (path, h)) in serial_handles.iter().enumerate() {
-                let c = &h.counters;
-                let samples = c.samples.load(Ordering::Relaxed);
-                let lost = if c.open.load(Ordering::Relaxed) {
-                    ""
-                } else {
-                    " (lost, reopening)"
+            for (s, last) in status.iter().zip(last_events.iter_mut()) {
+                let rate = (s.events - *last) as f64 / since.as_secs_f64();
+                *last = s.events;
+                let state = match &s.state {
+                    SourceState::Reconnecting(_) => " (lost, reopening)",
+                    _ => "",
                 };
-                status += &format!(
-                    "  {path}: {:.0} Hz, {samples} samples, {} garbage{lost}",
-                    rate(i, samples),
-                    c.garbage.load(Ordering::Relaxed),
+                line += &format!(
+                    "  {}: {rate:.0} Hz, {} events, {} malformed, {} dropped{state}",
+                    s.name, s.events, s.malformed, s.dropped
                 );
             }
-            if sources.udp.is_some() {
-                let frames = udp_counters.frames.load(Ordering::Relaxed);
-                let bad = udp_counters.malformed.load(Ordering::Relaxed)
-                    + udp_counters.oversized.load(Ordering::Relaxed);
-                status += &format!(
-                    "  udp: {:.0} Hz, {frames} frames, {bad} malformed",
-                    rate(serial_handles.len(), frames)
-                );
-            }
-            let _ = write!(stderr, "{status}");
+            let _ = write!(stderr, "{line}");
             let _ = stderr.flush();
         }
+        // The channels hold seconds of samples at device rates; 10 ms keeps the file current
+        // without spinning.
+        std::thread::sleep(Duration::from_millis(10));
     }
-    stop.store(true, Ordering::Relaxed);
-    while let Ok(event) = rx.try_recv() {
+    batch.clear();
+    devices.poll(f64::INFINITY, &mut batch);
+    for event in &batch {
         writer
-            .write(&SessionRecord::from_event(&event))
+            .write(&SessionRecord::from_event(event))
             .map_err(|e| e.to_string())?;
     }
-    for t in threads {
-        let _ = t.join();
-    }
+    let counts: Vec<String> = devices
+        .status()
+        .iter()
+        .map(|s| {
+            format!(
+                "{}: {} events, {} malformed, {} dropped",
+                s.name, s.events, s.malformed, s.dropped
+            )
+        })
+        .collect();
+    // Dropping the set stops the readers.
+    drop(devices);
     let _ = writeln!(stderr);
-    Ok(format!("{}: {} records", out.display(), writer.records()))
+    Ok(format!(
+        "{}: {} records ({})",
+        out.display(),
+        writer.records(),
+        counts.join("; ")
+    ))
 }
 
 fn describe(sources: &RecordSources) -> String {

@@ -132,6 +132,47 @@ fn bad_inputs_fail_clearly() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("nonsense"));
 }
 
+/// A child's standard error, read on a thread as it comes, so a test can wait for what it says.
+#[cfg(unix)]
+struct Watched(std::sync::Arc<std::sync::Mutex<String>>);
+
+#[cfg(unix)]
+impl Watched {
+    fn new(mut from: impl std::io::Read + Send + 'static) -> Watched {
+        let text = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
+        let sink = text.clone();
+        std::thread::spawn(move || {
+            let mut buffer = [0u8; 4096];
+            while let Ok(n) = from.read(&mut buffer) {
+                if n == 0 {
+                    break;
+                }
+                sink.lock()
+                    .unwrap()
+                    .push_str(&String::from_utf8_lossy(&buffer[..n]));
+            }
+        });
+        Watched(text)
+    }
+
+    /// Waits until `done` holds for what was said so far; a generous deadline, since a loaded
+    /// machine can be slow to start a debug binary.
+    fn wait_for(&self, what: &str, done: impl Fn(&str) -> bool) {
+        let deadline = std::time::Instant::now() + Duration::from_secs(60);
+        loop {
+            let text = self.0.lock().unwrap().clone();
+            if done(&text) {
+                return;
+            }
+            assert!(
+                std::time::Instant::now() < deadline,
+                "timed out waiting for {what}; it said:\n{text}"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
 #[cfg(unix)]
 #[test]
 fn record_reads_a_serial_imu_and_a_udp_stream() {
@@ -143,23 +184,25 @@ fn record_reads_a_serial_imu_and_a_udp_stream() {
     let address = probe.local_addr().unwrap().to_string();
     drop(probe);
     let file = scratch("devices.session");
-    let child = Command::new(env!("CARGO_BIN_EXE_limbfuse"))
+    // No --seconds: the recording runs until the test has seen everything arrive and stops it,
+    // as a user stops one with Ctrl-C; no guess at how long a loaded machine takes.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_limbfuse"))
         .args([
             "record",
             "--imu-serial",
             &port,
             "--skeleton-udp",
             &address,
-            "--seconds",
-            "2",
             "--out",
             file.to_str().unwrap(),
         ])
-        .stdout(Stdio::piped())
+        .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(500));
+    let stderr = Watched::new(child.stderr.take().unwrap());
+    // Once it says it records, the port is open and the socket bound: nothing sent is lost.
+    stderr.wait_for("the recorder to start", |text| text.contains("recording "));
     // The device: header, samples, a garbage line. The bridge: two skeleton frames.
     device
         .write_all(b"# limbfuse-mpu6050 v1 accel_range_g=2 gyro_range_dps=250 rate_hz=200\n")
@@ -175,12 +218,19 @@ fn record_reads_a_serial_imu_and_a_udp_stream() {
             .send_to(&limbfuse_io::udp::encode_skeleton(&frame, None), &address)
             .unwrap();
     }
-    let out = child.wait_with_output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    // The live line, rewritten every half second, counts what is already in the file.
+    let serial = format!("serial {port}: ");
+    stderr.wait_for("the live line to count everything", |text| {
+        text.split('\r').any(|line| {
+            line.split("  ").any(|part| {
+                part.starts_with(&serial) && part.contains("50 events, 1 malformed, 0 dropped")
+            }) && line.split("  ").any(|part| {
+                part.starts_with("udp ") && part.contains("2 events, 0 malformed, 0 dropped")
+            })
+        })
+    });
+    child.kill().unwrap();
+    child.wait().unwrap();
     let session = limbfuse_io::session::read_session(&file).unwrap();
     let imu = session
         .events
@@ -195,9 +245,30 @@ fn record_reads_a_serial_imu_and_a_udp_stream() {
             .iter()
             .any(|e| matches!(e, limbfuse::SensorEvent::Imu(s) if s.device_id == 1))
     );
+}
+
+#[test]
+fn record_stops_after_its_seconds_and_sums_up_each_source() {
+    let file = scratch("quiet.session");
+    let out = limbfuse(&[
+        "record",
+        "--skeleton-udp",
+        "127.0.0.1:0",
+        "--seconds",
+        "0.3",
+        "--out",
+        file.to_str().unwrap(),
+    ]);
+    let text = ok(&out);
     assert!(
-        String::from_utf8_lossy(&out.stderr).contains("1 garbage"),
-        "the live line shows the counters"
+        text.contains("0 records (udp 127.0.0.1:")
+            && text.contains(": 0 events, 0 malformed, 0 dropped)"),
+        "{text}"
+    );
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("for 0.3 s"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
     );
 }
 
