@@ -29,15 +29,22 @@ fn app(dir: &std::path::Path) -> App {
     app
 }
 
+/// Updates until `done` holds. The asset server loads on its own threads: a deadline of wall time,
+/// generous for a loaded machine, rather than a number of frames that a quiet one gets through
+/// in a second.
 fn update_until(app: &mut App, what: &str, done: impl Fn(&World) -> bool) {
-    for _ in 0..500 {
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    loop {
         app.update();
         if done(app.world()) {
             return;
         }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "timed out waiting for {what}"
+        );
         std::thread::sleep(Duration::from_millis(2));
     }
-    panic!("timed out waiting for {what}");
 }
 
 #[test]

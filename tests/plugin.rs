@@ -1,12 +1,14 @@
 //! The plugin in headless apps: `MinimalPlugins`, no window, no GPU.
 
-use std::time::Duration;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 
 use bevy::prelude::*;
 use bevy::time::TimeUpdateStrategy;
 use bevy_limbfuse::prelude::*;
 use bevy_limbfuse::source::SampleSender;
-use bevy_limbfuse::{ScriptedSource, SourceState, ThreadSource};
+use bevy_limbfuse::{ScriptedSource, SourceState, Sources, ThreadSource};
 use limbfuse::fusion::LimbTracker;
 use limbfuse::{ImuPlacement, SensorEvent};
 use limbfuse_sim::body::Facing;
@@ -189,8 +191,16 @@ fn no_source_failing_source_and_empty_stream_do_not_panic() {
         Err("cannot open /dev/ttyUSB9: no such file or directory".to_string())
     });
     let mut app = app_with_alerts(LimbFusePlugin::default().with_source(failing));
-    app.update();
-    std::thread::sleep(Duration::from_millis(50));
+    // The reader fails on its own thread: wait for it, however long a loaded machine takes.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while !matches!(
+        app.world().resource::<TrackingStatus>().sources.first(),
+        Some(s) if matches!(s.state, SourceState::Failed(_))
+    ) {
+        assert!(Instant::now() < deadline, "the source never failed");
+        app.update();
+        std::thread::sleep(Duration::from_millis(1));
+    }
     for _ in 0..10 {
         app.update();
     }
@@ -226,8 +236,15 @@ fn app_with_alerts(plugin: LimbFusePlugin) -> App {
 
 #[test]
 fn a_flood_is_bounded_and_counted() {
-    let flood = ThreadSource::new("flood", 16, |sender: SampleSender, _| {
+    // The reader floods only once the test says so, after the frame that started it: the frame
+    // that starts a source also polls it, and what it took then would depend on the scheduler.
+    let go = Arc::new(AtomicBool::new(false));
+    let flooding = go.clone();
+    let flood = ThreadSource::new("flood", 16, move |sender: SampleSender, _| {
         sender.set_state(SourceState::Running);
+        while !flooding.load(Ordering::Relaxed) {
+            std::thread::sleep(Duration::from_millis(1));
+        }
         for i in 0..5_000 {
             let sample = limbfuse::ImuSample {
                 timestamp: i as f64 * 1e-4,
@@ -244,16 +261,21 @@ fn a_flood_is_bounded_and_counted() {
     });
     let mut app = app(LimbFusePlugin::default().with_source(flood), 60.0);
     app.update(); // starts the reader
-    std::thread::sleep(Duration::from_millis(100));
+    let id = app.world().resource::<TrackingStatus>().sources[0].id;
+    go.store(true, Ordering::Relaxed);
+    // The consumer stays stopped until the reader has sent everything (it has ended then).
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while app.world().resource::<Sources>().get(id).map(|s| s.state()) != Some(SourceState::Ended) {
+        assert!(Instant::now() < deadline, "the reader did not finish");
+        std::thread::sleep(Duration::from_millis(1));
+    }
     app.update();
     let queued = app.world().resource::<bevy_limbfuse::SampleQueue>().0.len();
-    assert!(
-        queued <= 16,
-        "{queued} events in one frame from a channel of 16"
-    );
+    assert_eq!(queued, 16, "one frame takes the full channel of 16");
     let status = app.world().resource::<TrackingStatus>();
-    assert!(
-        status.sources[0].dropped >= 5_000 - 16 - 16,
+    assert_eq!(
+        status.sources[0].dropped,
+        5_000 - 16,
         "{:?}",
         status.sources[0]
     );

@@ -23,12 +23,30 @@ fn plug_in(link: &PathBuf) -> TTYPort {
     master
 }
 
+/// Waits for what another thread does, with a deadline generous for a loaded machine.
 fn wait_for(what: &str, mut done: impl FnMut() -> bool) {
-    let deadline = Instant::now() + Duration::from_secs(10);
+    let deadline = Instant::now() + Duration::from_secs(30);
     while !done() {
         assert!(Instant::now() < deadline, "timed out waiting for {what}");
         std::thread::sleep(Duration::from_millis(10));
     }
+}
+
+/// The next `n` events, and no more. The reader bumps its counter just before it hands a sample
+/// on, so a counter at `n` does not mean the channel holds `n` yet: wait for them.
+fn take(received: &mpsc::Receiver<SensorEvent>, n: usize) -> Vec<SensorEvent> {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let mut events = Vec::with_capacity(n);
+    while events.len() < n {
+        let left = deadline.saturating_duration_since(Instant::now());
+        events.push(
+            received
+                .recv_timeout(left)
+                .unwrap_or_else(|_| panic!("{} of {n} events arrived", events.len())),
+        );
+    }
+    assert!(received.try_recv().is_err(), "more than {n} events");
+    events
 }
 
 #[test]
@@ -82,8 +100,7 @@ fn a_device_streams_hangs_up_and_comes_back() {
         "partial + binary + short line"
     );
 
-    let samples: Vec<SensorEvent> = received.try_iter().collect();
-    assert_eq!(samples.len(), 505);
+    let samples = take(&received, 505);
     let mut last = f64::NEG_INFINITY;
     for e in &samples {
         let SensorEvent::Imu(s) = e else {
@@ -112,6 +129,7 @@ fn a_device_streams_hangs_up_and_comes_back() {
         handle.counters.lost.load(Ordering::Relaxed) == 1
     });
     assert!(!handle.counters.open.load(Ordering::Relaxed));
+    // Stay unplugged for a few reopen attempts (nothing below depends on how many).
     std::thread::sleep(Duration::from_millis(300));
 
     // Plug back in at the same path: the reader resumes by itself.
@@ -128,8 +146,7 @@ fn a_device_streams_hangs_up_and_comes_back() {
     wait_for("samples after the reconnect", || {
         handle.counters.samples.load(Ordering::Relaxed) >= 515
     });
-    let after: Vec<SensorEvent> = received.try_iter().collect();
-    assert_eq!(after.len(), 10);
+    let after = take(&received, 10);
     let SensorEvent::Imu(resumed) = &after[0] else {
         unreachable!()
     };
@@ -184,4 +201,54 @@ fn a_missing_port_or_a_file_that_is_no_port_is_a_clear_error() {
     )
     .unwrap_err();
     assert!(err.contains("remap"), "{err}");
+}
+
+#[test]
+fn the_serial_source_counts_garbage_and_stops_when_dropped() {
+    use limbfuse_io::source::{SampleSource, SourceState, serial_imu};
+    let link = std::env::temp_dir().join(format!("limbfuse-tty-source-{}", std::process::id()));
+    let mut device = plug_in(&link);
+    let mut source = serial_imu(SerialImuConfig::new(link.display().to_string()));
+    source.start(Instant::now());
+    wait_for("the port to open", || {
+        source.state() == SourceState::Running
+    });
+    device
+        .write_all(b"# limbfuse-mpu6050 v1 accel_range_g=2 gyro_range_dps=250 rate_hz=200\n")
+        .unwrap();
+    device.write_all(b"garbage\n1,2,3\n").unwrap();
+    writeln!(device, "1000,0,0,0,16384,0,0,0,0").unwrap();
+    device.write_all(b"\xff\n").unwrap();
+    writeln!(device, "6000,0,0,0,16384,0,0,0,0").unwrap();
+    device.flush().unwrap();
+    let mut events = Vec::new();
+    // The last sample follows the garbage: once it is in, the garbage has been counted.
+    wait_for("two samples", || {
+        source.poll(f64::INFINITY, &mut events);
+        events.len() == 2
+    });
+    assert_eq!((source.malformed(), source.dropped()), (3, 0));
+
+    // Unplugged for good: the source reports the loss; dropped, its reader stops reopening.
+    drop(device);
+    let _ = std::fs::remove_file(&link);
+    wait_for("the loss", || {
+        matches!(source.state(), SourceState::Reconnecting(_))
+    });
+    #[cfg(target_os = "linux")]
+    assert_eq!(reader_threads(), 1);
+    drop(source);
+    #[cfg(target_os = "linux")]
+    wait_for("the reader to end", || reader_threads() == 0);
+}
+
+/// Threads of this process named as `ThreadSource` names a serial reader (Linux keeps the
+/// first 15 bytes of a name); no other test in this file starts one.
+#[cfg(target_os = "linux")]
+fn reader_threads() -> usize {
+    std::fs::read_dir("/proc/self/task")
+        .unwrap()
+        .filter_map(|task| std::fs::read_to_string(task.ok()?.path().join("comm")).ok())
+        .filter(|name| name.trim_end() == "limbfuse serial")
+        .count()
 }

@@ -27,13 +27,22 @@ fn frames_arrive_and_garbage_is_counted_not_fatal() {
     let sender = UdpSocket::bind("127.0.0.1:0").unwrap();
     let mut frame = SkeletonFrame::empty(100.0, 4);
     *frame.joint_mut(JointId::WristLeft) = Joint::tracked(Vec3::new(-0.7, 0.45, 2.0));
+    let mut sent = Vec::new();
+    let start = Instant::now();
     for i in 0..20 {
-        frame.timestamp = 100.0 + i as f64 / 30.0;
+        // Paced as a camera would send them, against the start rather than by relative sleeps
+        // (which add up on a loaded machine), and stamped with the instant actually sent, as a
+        // camera stamps its frames: the spacing checked below is then the sender's whatever the
+        // scheduler did to the pacing.
+        let due = start + Duration::from_secs_f64(i as f64 / 30.0);
+        if let Some(wait) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
+        }
+        frame.timestamp = 100.0 + start.elapsed().as_secs_f64();
+        sent.push(frame.timestamp);
         sender
             .send_to(&encode_skeleton(&frame, None), address)
             .unwrap();
-        // Paced as a camera would send them.
-        std::thread::sleep(Duration::from_millis(33));
         if i == 5 {
             sender.send_to(b"hello", address).unwrap();
             sender.send_to(&vec![0u8; 2000], address).unwrap();
@@ -42,28 +51,31 @@ fn frames_arrive_and_garbage_is_counted_not_fatal() {
             sender.send_to(&wrong, address).unwrap();
         }
     }
-    let deadline = Instant::now() + Duration::from_secs(5);
-    while counters.frames.load(Ordering::Relaxed) < 20 {
-        assert!(Instant::now() < deadline, "frames did not arrive");
-        std::thread::sleep(Duration::from_millis(5));
+    // Received as they come (the counter is bumped just before a frame is handed on, so it is
+    // no sign that the frame is in the channel yet), with a deadline generous for a loaded machine.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let mut frames: Vec<SkeletonFrame> = Vec::new();
+    while frames.len() < 20 {
+        let left = deadline.saturating_duration_since(Instant::now());
+        match rx.recv_timeout(left).expect("frames did not arrive") {
+            SensorEvent::Skeleton(f) => frames.push(*f),
+            SensorEvent::Imu(_) => panic!("only frames"),
+        }
     }
     stop.store(true, Ordering::Relaxed);
     thread.join().unwrap();
 
+    // The bad datagrams were sent before the 7th frame and a socket delivers in order.
     assert_eq!(counters.malformed.load(Ordering::Relaxed), 2);
     assert_eq!(counters.oversized.load(Ordering::Relaxed), 1);
-    let frames: Vec<SkeletonFrame> = rx
-        .try_iter()
-        .map(|e| match e {
-            SensorEvent::Skeleton(f) => *f,
-            SensorEvent::Imu(_) => panic!("only frames"),
-        })
-        .collect();
-    assert_eq!(frames.len(), 20);
+    assert!(rx.try_iter().next().is_none(), "20 frames, no more");
     assert!(frames.windows(2).all(|w| w[1].timestamp > w[0].timestamp));
     // Mapped to session time, spaced as the sender spaced them.
-    assert!(frames[0].timestamp < 5.0);
-    assert!(((frames[19].timestamp - frames[0].timestamp) - 19.0 / 30.0).abs() < 0.02);
+    assert!(frames[0].timestamp < 30.0);
+    for (got, at) in frames.iter().zip(&sent) {
+        let spacing = (got.timestamp - frames[0].timestamp) - (at - sent[0]);
+        assert!(spacing.abs() < 1e-6, "{spacing}");
+    }
     assert_eq!(
         frames[3].joint(JointId::WristLeft).position,
         Vec3::new(-0.7, 0.45, 2.0)
@@ -84,4 +96,39 @@ fn bad_addresses_are_named() {
             .unwrap_err()
             .contains(&address)
     );
+}
+
+#[test]
+fn the_udp_source_counts_bad_datagrams_as_malformed() {
+    use limbfuse_io::source::{SampleSource, SourceState, udp_skeletons};
+    let mut source = udp_skeletons("127.0.0.1:0").unwrap();
+    let address = source
+        .name()
+        .trim_start_matches("udp ")
+        .parse::<std::net::SocketAddr>()
+        .unwrap();
+    source.start(Instant::now());
+    let sender = UdpSocket::bind("127.0.0.1:0").unwrap();
+    sender.send_to(b"hello", address).unwrap();
+    sender.send_to(&[0u8; 2000], address).unwrap();
+    sender
+        .send_to(
+            &encode_skeleton(&SkeletonFrame::empty(1.0, 1), None),
+            address,
+        )
+        .unwrap();
+    sender.send_to(b"bye", address).unwrap();
+    // The last datagram is malformed: once three are counted, every datagram has been read.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while source.malformed() < 3 {
+        assert!(Instant::now() < deadline, "{}", source.malformed());
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let mut events = Vec::new();
+    source.poll(f64::INFINITY, &mut events);
+    assert_eq!(
+        (events.len(), source.malformed(), source.dropped()),
+        (1, 3, 0)
+    );
+    assert_eq!(source.state(), SourceState::Running);
 }
