@@ -15,8 +15,10 @@ use crate::alert::TrackingAlert;
 use crate::bodies::{BodyAppeared, BodyLost, ImuWearer, Player, TrackedBody};
 use crate::pose::{BodyPose, FusedLimbPoses, JointPose, LegPose, LimbPose, Provenance};
 use crate::schedule::LimbFuseSystems;
-use crate::source::{SampleSource, SimulatorSource, SourceState};
-use crate::status::{BodyStatus, SourceStatus, TrackingStatus};
+/// The sources the plugin drains (now in [`crate::source`], here for the old path).
+pub use crate::source::Sources;
+use crate::source::{SampleSource, SimulatorSource, publish_source_status};
+use crate::status::{BodyStatus, TrackingStatus};
 use crate::world_space::SensorPose;
 
 /// The config every tracker runs with. Change it (in code, or through the config file) and
@@ -34,10 +36,6 @@ pub struct LimbFuseActiveConfig(pub LimbFuseConfig);
 #[derive(Reflect, Resource, Debug, Clone, PartialEq)]
 #[reflect(Resource, Debug, PartialEq)]
 pub struct ImuSets(pub Vec<ImuSet>);
-
-/// The sources the plugin drains every frame.
-#[derive(Resource, Default)]
-pub struct Sources(pub Vec<Box<dyn SampleSource>>);
 
 /// This frame's events, in timestamp order: filled in `Ingest`, cleaned in `Correct`, consumed in
 /// `Fuse`. A system of yours in `Correct` may edit them (remap axes, drop a device).
@@ -79,9 +77,6 @@ pub(crate) struct Trackers {
     imu_lost: BTreeMap<u32, bool>,
     kinect_times: VecDeque<f64>,
     imu_times: BTreeMap<u32, VecDeque<f64>>,
-    failed_reported: Vec<bool>,
-    source_events: Vec<u64>,
-    started: usize,
     session_time: f64,
 }
 
@@ -98,9 +93,6 @@ impl Trackers {
             imu_lost: BTreeMap::new(),
             kinect_times: VecDeque::new(),
             imu_times: BTreeMap::new(),
-            failed_reported: Vec::new(),
-            source_events: Vec::new(),
-            started: 0,
             session_time: 0.0,
         }
     }
@@ -145,7 +137,10 @@ impl Plugin for LimbFuseTrackingPlugin {
             )]
         });
         app.init_resource::<Sources>();
-        app.world_mut().resource_mut::<Sources>().0.extend(added);
+        let mut sources = app.world_mut().resource_mut::<Sources>();
+        for source in added {
+            sources.add_boxed(source);
+        }
         app.insert_resource(Trackers::new(&self.config, &sets))
             .insert_resource(LimbFuseActiveConfig(self.config.clone()))
             .insert_resource(self.sensor)
@@ -188,7 +183,7 @@ impl Plugin for LimbFuseTrackingPlugin {
                             alert_facing_and_calibration,
                             alert_devices_lost,
                             write_status,
-                            report_failed_sources,
+                            publish_source_status,
                         ),
                     )
                         .chain()
@@ -230,25 +225,13 @@ fn ingest(
     mut state: ResMut<Trackers>,
 ) {
     let until = real.elapsed_secs_f64();
-    // Sources added since the last frame start now, on the app's clock.
-    if state.started < sources.0.len() {
-        for source in sources.0.iter_mut().skip(state.started) {
-            source.start(real.startup());
-        }
-        state.started = sources.0.len();
-    }
+    // Sources added since the last frame start now, on the app's clock; the set knows which by
+    // id, so removing one never leaves another unstarted.
+    sources.start(real.startup());
     state.session_time = until;
     queue.0.clear();
-    state.source_events.resize(sources.0.len(), 0);
-    for (i, source) in sources.0.iter_mut().enumerate() {
-        let before = queue.0.len();
-        source.poll(until, &mut queue.0);
-        state.source_events[i] += (queue.0.len() - before) as u64;
-    }
-    // Stable: each source's own order is kept among equal timestamps.
-    queue
-        .0
-        .sort_by(|a, b| a.timestamp().total_cmp(&b.timestamp()));
+    // Sorted by timestamp, stably: each source's own order is kept among equal timestamps.
+    sources.poll(until, &mut queue.0);
 }
 
 /// `Correct`: drop non-finite and out-of-order samples, counted by reason.
@@ -550,12 +533,8 @@ fn alert_devices_lost(
 }
 
 /// `Publish`: [`TrackingStatus`]: rates over the last second of session time, rejections, each
-/// body's calibration and latency, each source's state.
-fn write_status(
-    mut state: ResMut<Trackers>,
-    sources: Res<Sources>,
-    mut status: ResMut<TrackingStatus>,
-) {
+/// body's calibration and latency (each source's state: `publish_source_status`).
+fn write_status(mut state: ResMut<Trackers>, mut status: ResMut<TrackingStatus>) {
     let state = &mut *state;
     let now = state.session_time;
     let window = |times: &mut VecDeque<f64>| {
@@ -582,38 +561,6 @@ fn write_status(
             kinect_latency_s: tracker.kinect_latency_estimate_s(),
         })
         .collect();
-    status.sources = sources
-        .0
-        .iter()
-        .enumerate()
-        .map(|(i, source)| SourceStatus {
-            name: source.name().to_string(),
-            state: source.state(),
-            events: state.source_events.get(i).copied().unwrap_or(0),
-            dropped: source.dropped(),
-        })
-        .collect();
-}
-
-/// `Publish`: a source that failed is logged and alerted, once.
-fn report_failed_sources(
-    mut state: ResMut<Trackers>,
-    status: Res<TrackingStatus>,
-    mut alerts: MessageWriter<TrackingAlert>,
-) {
-    state.failed_reported.resize(status.sources.len(), false);
-    for (i, source) in status.sources.iter().enumerate() {
-        if let SourceState::Failed(reason) = &source.state
-            && !state.failed_reported[i]
-        {
-            state.failed_reported[i] = true;
-            error!("limbfuse: source {} failed: {reason}", source.name);
-            alerts.write(TrackingAlert::SourceFailed {
-                source: source.name.clone(),
-                reason: reason.clone(),
-            });
-        }
-    }
 }
 
 fn limb_pose(
