@@ -3,6 +3,7 @@
 use bevy::prelude::Message;
 use bevy::reflect::Reflect;
 use limbfuse::Side;
+use limbfuse_io::source::SourceId;
 use limbfuse::fusion::CalibrationWait;
 
 /// A change in tracking the app may want to show (the paper asks for an alert to turn back to the
@@ -67,6 +68,8 @@ pub enum TrackingAlert {
     },
     /// A source failed (its reason is also in `TrackingStatus`).
     SourceFailed {
+        /// The source's id in [`Sources`](crate::Sources).
+        id: SourceId,
         /// The source's name.
         source: String,
         /// Why.

@@ -83,6 +83,7 @@ pub(crate) fn publish_source_status(
         {
             error!("limbfuse: source {} failed: {reason}", source.name);
             alerts.write(TrackingAlert::SourceFailed {
+                id: source.id,
                 source: source.name.clone(),
                 reason: reason.clone(),
             });

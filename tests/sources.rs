@@ -49,12 +49,12 @@ fn app() -> App {
 }
 
 #[derive(Resource, Default)]
-struct Failures(Vec<String>);
+struct Failures(Vec<(SourceId, String)>);
 
 fn count_failures(mut alerts: MessageReader<TrackingAlert>, mut failures: ResMut<Failures>) {
     for alert in alerts.read() {
-        if let TrackingAlert::SourceFailed { source, .. } = alert {
-            failures.0.push(source.clone());
+        if let TrackingAlert::SourceFailed { id, source, .. } = alert {
+            failures.0.push((*id, source.clone()));
         }
     }
 }
@@ -171,7 +171,7 @@ fn a_source_that_fails_at_run_time_is_alerted_once_and_can_be_removed() {
     }
     assert_eq!(
         app.world().resource::<Failures>().0,
-        ["serial /dev/ttyGONE"],
+        [(bad, "serial /dev/ttyGONE".to_string())],
         "one alert, however many frames it stays failed"
     );
     app.world_mut().resource_mut::<Sources>().remove(bad);
