@@ -27,19 +27,23 @@ use line::{Line, LineParser, StreamConfig};
 pub struct SerialImuConfig {
     /// The port, e.g. `/dev/ttyUSB0`, `/dev/ttyACM0` or `COM3`.
     pub path: String,
-    /// Baud rate (the firmware uses 115200).
+    /// Baud rate (the shipped firmware uses [`FIRMWARE_BAUD`]).
     pub baud: u32,
     /// How to read its lines.
     #[serde(default)]
     pub stream: StreamConfig,
 }
 
+/// The baud rate of the shipped firmware (`assets/firmware/limbfuse_mpu6050`): two sensors at
+/// 200 Hz need more than 115200, and 500000 is exact on 16 MHz boards.
+pub const FIRMWARE_BAUD: u32 = 500_000;
+
 impl SerialImuConfig {
-    /// A port at 115200 baud with the default stream settings.
+    /// A port at the firmware's [`FIRMWARE_BAUD`] with the default stream settings.
     pub fn new(path: impl Into<String>) -> SerialImuConfig {
         SerialImuConfig {
             path: path.into(),
-            baud: 115_200,
+            baud: FIRMWARE_BAUD,
             stream: StreamConfig::default(),
         }
     }
