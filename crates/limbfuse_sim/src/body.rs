@@ -71,6 +71,9 @@ pub struct Subject {
     pub shoulder_height_m: f64,
     /// Distance from the camera to the shoulder centre, along the camera's axis (default 2.0 m).
     pub distance_m: f64,
+    /// Where the shoulder centre stands across the view, camera x (default 0: on the camera's
+    /// axis; positive is the camera's left, the right of a user facing it).
+    pub lateral_m: f64,
     /// Amplitude of the body's slow sway, metres (nobody stands perfectly still).
     pub sway_m: f64,
 }
@@ -84,6 +87,7 @@ impl Default for Subject {
             hand_m: 0.08,
             shoulder_height_m: 0.45,
             distance_m: 2.0,
+            lateral_m: 0.0,
             sway_m: 0.01,
         }
     }
@@ -493,7 +497,11 @@ pub fn moving_body_state(
         0.3 * (2.0 * std::f64::consts::PI * 0.17 * t).sin(),
         0.6 * (2.0 * std::f64::consts::PI * 0.31 * t + 1.0).sin(),
     ) * subject.sway_m;
-    let centre = DVec3::new(0.0, subject.shoulder_height_m, subject.distance_m) + body * sway;
+    let centre = DVec3::new(
+        subject.lateral_m,
+        subject.shoulder_height_m,
+        subject.distance_m,
+    ) + body * sway;
     // Without trunk motion every joint is `centre + body * local`, the arithmetic of the sessions
     // recorded before trunk motion existed, so they stay the same bit for bit.
     let (base, rotation) = match (trunk, pose) {
@@ -517,14 +525,6 @@ pub fn moving_body_state(
     };
 
     let mut joints = [DVec3::ZERO; JointId::COUNT];
-    let half = subject.shoulder_width_m / 2.0;
-    let trunk_joints: [(JointId, DVec3); 5] = [
-        (JointId::ShoulderCenter, DVec3::ZERO),
-        (JointId::Head, DVec3::new(0.0, 0.25, 0.0)),
-        (JointId::Spine, DVec3::new(0.0, -0.25, 0.0)),
-        (JointId::ShoulderLeft, DVec3::new(half, 0.0, 0.0)),
-        (JointId::ShoulderRight, DVec3::new(-half, 0.0, 0.0)),
-    ];
     let standing: [(JointId, DVec3); 9] = [
         (JointId::HipCenter, PIVOT),
         (JointId::HipLeft, DVec3::new(0.1, -0.52, 0.0)),
@@ -549,7 +549,7 @@ pub fn moving_body_state(
         (JointId::FootLeft, DVec3::new(0.1, -0.98, 0.51)),
         (JointId::FootRight, DVec3::new(-0.1, -0.98, 0.51)),
     ];
-    for (id, local) in trunk_joints {
+    for (id, local) in upper_body_layout(subject) {
         joints[id as usize] = upper(local);
     }
     for (id, local) in if seated { sitting } else { standing } {
@@ -559,34 +559,10 @@ pub fn moving_body_state(
     // The arms move in the trunk's frame, so they ride along with it.
     let trunk_frame = rotation.map_or(body, |r| body * r);
     let arms = [Side::Left, Side::Right].map(|side| {
-        let s = lateral(side);
-        let (upper_rel, fore_rel) = protocol.arm_rotations(t, s);
-        // T-pose segment frame in the body frame: x along the bone, y up.
-        let tpose = if s > 0.0 {
-            DQuat::IDENTITY
-        } else {
-            DQuat::from_rotation_y(std::f64::consts::PI)
-        };
-        let upper_arm = trunk_frame * upper_rel * tpose;
-        let forearm = trunk_frame * fore_rel * tpose;
-        let shoulder = joints[JointId::shoulder(side) as usize];
-        let elbow = shoulder + upper_arm * DVec3::X * subject.upper_arm_m;
-        let wrist = elbow + forearm * DVec3::X * subject.forearm_m;
-        let hand = wrist + forearm * DVec3::X * subject.hand_m;
-        ArmTruth {
-            shoulder,
-            elbow,
-            wrist,
-            hand,
-            upper_arm,
-            forearm,
-        }
+        let rotations = protocol.arm_rotations(t, lateral(side));
+        arm_truth(subject, side, trunk_frame, rotations, &joints)
     });
-    for (side, arm) in [Side::Left, Side::Right].into_iter().zip(&arms) {
-        joints[JointId::elbow(side) as usize] = arm.elbow;
-        joints[JointId::wrist(side) as usize] = arm.wrist;
-        joints[JointId::hand(side) as usize] = arm.hand;
-    }
+    place_arms(&mut joints, &arms);
 
     BodyState {
         t,
@@ -596,6 +572,59 @@ pub fn moving_body_state(
         trunk: trunk_frame,
         joints,
         arms,
+    }
+}
+
+/// The upper body's joints in the body frame, relative to the shoulder centre: head, spine and
+/// the shoulders (the shoulder width is the subject's).
+pub(crate) fn upper_body_layout(subject: &Subject) -> [(JointId, DVec3); 5] {
+    let half = subject.shoulder_width_m / 2.0;
+    [
+        (JointId::ShoulderCenter, DVec3::ZERO),
+        (JointId::Head, DVec3::new(0.0, 0.25, 0.0)),
+        (JointId::Spine, DVec3::new(0.0, -0.25, 0.0)),
+        (JointId::ShoulderLeft, DVec3::new(half, 0.0, 0.0)),
+        (JointId::ShoulderRight, DVec3::new(-half, 0.0, 0.0)),
+    ]
+}
+
+/// One arm from its segments' rotations relative to T-pose (`(upper arm, forearm)`, in the frame
+/// `trunk_frame` turns to camera space), hung from the shoulder already placed in `joints`.
+pub(crate) fn arm_truth(
+    subject: &Subject,
+    side: Side,
+    trunk_frame: DQuat,
+    (upper_rel, fore_rel): (DQuat, DQuat),
+    joints: &[DVec3; JointId::COUNT],
+) -> ArmTruth {
+    // T-pose segment frame in the body frame: x along the bone, y up.
+    let tpose = if lateral(side) > 0.0 {
+        DQuat::IDENTITY
+    } else {
+        DQuat::from_rotation_y(std::f64::consts::PI)
+    };
+    let upper_arm = trunk_frame * upper_rel * tpose;
+    let forearm = trunk_frame * fore_rel * tpose;
+    let shoulder = joints[JointId::shoulder(side) as usize];
+    let elbow = shoulder + upper_arm * DVec3::X * subject.upper_arm_m;
+    let wrist = elbow + forearm * DVec3::X * subject.forearm_m;
+    let hand = wrist + forearm * DVec3::X * subject.hand_m;
+    ArmTruth {
+        shoulder,
+        elbow,
+        wrist,
+        hand,
+        upper_arm,
+        forearm,
+    }
+}
+
+/// Writes both arms' elbows, wrists and hands into `joints`.
+pub(crate) fn place_arms(joints: &mut [DVec3; JointId::COUNT], arms: &[ArmTruth; 2]) {
+    for (side, arm) in [Side::Left, Side::Right].into_iter().zip(arms) {
+        joints[JointId::elbow(side) as usize] = arm.elbow;
+        joints[JointId::wrist(side) as usize] = arm.wrist;
+        joints[JointId::hand(side) as usize] = arm.hand;
     }
 }
 

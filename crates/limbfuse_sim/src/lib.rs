@@ -13,6 +13,8 @@
 //! - [`imu`]: the MPU-6050 model (noise densities, bias drifting with temperature, eq. 4's gain,
 //!   warm-up, misalignment, the specific force of the real motion).
 //! - [`posed`]: noiseless camera frames of a user standing in a chosen pose (scripted demos).
+//! - [`scene`]: who else is in the view, and when the camera renames the user: a
+//!   re-identification, a second user with their own IMUs, a passer-by without any.
 //! - [`eval`]: the paper's evaluation of every fusion method on simulated sessions.
 //!
 //! Seeded and deterministic: the same [`SimConfig`] gives the same session, bit for bit.
@@ -33,14 +35,16 @@ pub mod kinect;
 pub mod posed;
 pub mod protocol;
 pub mod rng;
+pub mod scene;
 
 use limbfuse::{ImuPlacement, SensorEvent};
 
-use body::{ArmTruth, Facing, Subject, TrunkMotion, TrunkPath, moving_body_state};
+use body::{ArmTruth, BodyState, Facing, Subject, TrunkMotion, TrunkPath, moving_body_state};
 use imu::{ImuModel, SimImu};
 use kinect::{KinectCamera, KinectModel};
 use protocol::{Protocol, ProtocolTiming};
 use rng::SimRng;
+use scene::{FIRST_BODY_ID, PASSER_BY_STREAM, SECOND_USER_STREAM, Scene, Walk};
 
 /// Everything that defines a simulated session.
 #[derive(Debug, Clone, PartialEq)]
@@ -61,9 +65,13 @@ pub struct SimConfig {
     /// [`ImuPlacement::both_arms`]). Each device draws its errors from stream `1 + device_id`, so
     /// leaving one out does not change the others.
     pub placements: Vec<ImuPlacement>,
-    /// How the trunk moves during the sequences (default `None`: it stands still, as in the
-    /// paper; see [`body`]'s docs).
+    /// How the first user's trunk moves during the sequences (default `None`: it stands still,
+    /// as in the paper; see [`body`]'s docs).
     pub trunk: Option<TrunkMotion>,
+    /// Who else is in the view, and whether the camera renames the first user (default: nobody,
+    /// never; see [`scene`]). The first user's frames and samples are the same whatever it holds,
+    /// but for the body id a re-identification gives.
+    pub scene: Scene,
 }
 
 impl Default for SimConfig {
@@ -77,6 +85,7 @@ impl Default for SimConfig {
             imu: ImuModel::default(),
             placements: ImuPlacement::both_arms(),
             trunk: None,
+            scene: Scene::default(),
         }
     }
 }
@@ -86,40 +95,165 @@ impl Default for SimConfig {
 pub struct TruthFrame {
     /// The frame's timestamp, s.
     pub timestamp: f64,
-    /// The protocol sequence under way, if any.
+    /// The protocol sequence under way, if any (in the protocol of the person seen, see
+    /// [`SimPerson::protocol`]).
     pub sequence: Option<usize>,
     /// The facing angle, degrees.
     pub facing_deg: f64,
     /// Left and right arm.
     pub arms: [ArmTruth; 2],
+    /// Whose frame it is: an index into [`SimSession::people`] (0, the first user, in a session
+    /// without a [`Scene`]).
+    pub person: usize,
+    /// The body id the frame carries.
+    pub body_id: u32,
+}
+
+/// What part someone plays in a session.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Role {
+    /// Plays the protocol, wearing IMUs.
+    User,
+    /// Walks through the view, without IMUs.
+    PasserBy,
+}
+
+/// Someone the camera sees in a session.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimPerson {
+    /// What part they play.
+    pub role: Role,
+    /// The protocol they play: [`TruthFrame::sequence`] indexes its sequences (`None` for a
+    /// passer-by).
+    pub protocol: Option<Protocol>,
+    /// The IMU set they wear, an index into [`SimSession::imu_sets`] (`None` for a passer-by).
+    pub imu_set: Option<usize>,
+    /// The body ids the camera gives them, each with the time from which it does, in time order.
+    pub body_ids: Vec<(f64, u32)>,
+}
+
+impl SimPerson {
+    /// The body id the camera gives them at `t`.
+    pub fn body_id_at(&self, t: f64) -> u32 {
+        let later = self.body_ids.partition_point(|(from, _)| *from <= t);
+        self.body_ids[later.saturating_sub(1)].1
+    }
 }
 
 /// A simulated session: the sensor stream and the truth.
 #[derive(Debug, Clone)]
 pub struct SimSession {
-    /// The protocol played.
+    /// The protocol the first user plays.
     pub protocol: Protocol,
-    /// Which IMU is on which segment.
+    /// Which IMU the first user wears on which segment: IMU set 0, the set the paper's
+    /// evaluation scores.
     pub placements: Vec<ImuPlacement>,
+    /// Every IMU set in the session, set `i` worn by the person whose [`SimPerson::imu_set`] is
+    /// `i`: set 0 is [`SimSession::placements`], set 1 the [`scene::SecondUser`]'s.
+    pub imu_sets: Vec<Vec<ImuPlacement>>,
+    /// Everyone the camera sees: the first user, then the second user, then the passer-by, as
+    /// far as the [`Scene`] has them ([`TruthFrame::person`] indexes this).
+    pub people: Vec<SimPerson>,
     /// Every skeleton frame and IMU sample, in timestamp order.
     pub events: Vec<SensorEvent>,
-    /// The truth at each skeleton frame's timestamp, in the same order as the frames.
+    /// The truth at each skeleton frame, in the same order as the frames.
     pub truth: Vec<TruthFrame>,
-    /// The simulated devices, with their drawn errors.
+    /// The simulated devices of every set, with their drawn errors.
     pub imus: Vec<SimImu>,
-    /// The trunk's path, when the trunk moves.
+    /// The first user's trunk path, when the trunk moves.
     pub trunk: Option<TrunkPath>,
+    /// How long the camera and the IMUs run, s: the longest protocol (the first user's but for a
+    /// second user who starts later; whoever has finished holds the T-pose).
+    pub duration_s: f64,
+}
+
+impl SimSession {
+    /// The session `person` would have given alone in the view: their frames, the samples of
+    /// the IMUs they wear and their truth, all else left out. They become person 0 and their IMU
+    /// set set 0, so [`eval::evaluate`] scores them. Every person's frames and samples come from
+    /// their own random streams, so this is bit for bit what the simulator gives with that
+    /// person alone (for the first user: the same seed with no [`Scene`], but for the body ids of
+    /// a re-identification and the time the session runs).
+    ///
+    /// # Panics
+    ///
+    /// When `person` is not one of [`SimSession::people`].
+    pub fn only(&self, person: usize) -> SimSession {
+        let who = &self.people[person];
+        let set = who
+            .imu_set
+            .map(|s| self.imu_sets[s].clone())
+            .unwrap_or_default();
+        let worn = |id: u32| set.iter().any(|p| p.device_id == id);
+        let mut frame = 0;
+        let events = self
+            .events
+            .iter()
+            .filter(|e| match e {
+                SensorEvent::Skeleton(_) => {
+                    let theirs = self.truth[frame].person == person;
+                    frame += 1;
+                    theirs
+                }
+                SensorEvent::Imu(sample) => worn(sample.device_id),
+            })
+            .cloned()
+            .collect();
+        SimSession {
+            protocol: who
+                .protocol
+                .clone()
+                .unwrap_or_else(|| self.protocol.clone()),
+            placements: set.clone(),
+            imu_sets: if who.imu_set.is_some() {
+                vec![set.clone()]
+            } else {
+                Vec::new()
+            },
+            people: vec![SimPerson {
+                imu_set: who.imu_set.map(|_| 0),
+                ..who.clone()
+            }],
+            events,
+            truth: self
+                .truth
+                .iter()
+                .filter(|t| t.person == person)
+                .map(|t| TruthFrame {
+                    person: 0,
+                    ..t.clone()
+                })
+                .collect(),
+            imus: self
+                .imus
+                .iter()
+                .filter(|i| worn(i.placement.device_id))
+                .cloned()
+                .collect(),
+            trunk: if person == 0 {
+                self.trunk.clone()
+            } else {
+                None
+            },
+            duration_s: self.duration_s,
+        }
+    }
 }
 
 /// The seed's stream for the trunk's motion (the camera draws from 0, the IMUs from 1 + device
-/// id).
+/// id; [`scene`] lists the streams of the other people).
 pub const TRUNK_STREAM: u64 = 100;
 
-/// Simulates the paper's protocol.
+/// Simulates the paper's protocol, with whoever else the [`Scene`] puts in the view.
+///
+/// # Panics
+///
+/// When two people of the scene would share a body id, or two IMUs a device id: a session where
+/// the camera or the IMUs cannot tell people apart is not one the simulator can make.
 pub fn simulate(config: &SimConfig) -> SimSession {
+    let scene = &config.scene;
     let protocol = Protocol::paper(config.timing);
     let subject = &config.subject;
-    let lengths = (subject.upper_arm_m, subject.forearm_m);
     let trunk = config.trunk.as_ref().map(|motion| {
         TrunkPath::new(
             motion,
@@ -130,58 +264,182 @@ pub fn simulate(config: &SimConfig) -> SimSession {
         )
     });
     let state = |t: f64| moving_body_state(subject, &protocol, &config.facing, trunk.as_ref(), t);
+    let second = scene
+        .second_user
+        .as_ref()
+        .map(|user| (user, user.protocol(config.timing, config.seed)));
+    let second_state = |t: f64| {
+        second
+            .as_ref()
+            .map(|(user, p)| moving_body_state(&user.subject, p, &user.facing, None, t))
+    };
+    let passer_by = scene.passer_by.as_ref().map(|p| {
+        (
+            p,
+            Walk::new(p, SimRng::stream(config.seed, PASSER_BY_STREAM)),
+        )
+    });
+    let duration_s = second.as_ref().map_or(protocol.duration_s, |(_, p)| {
+        protocol.duration_s.max(p.duration_s)
+    });
+
+    let mut people = vec![SimPerson {
+        role: Role::User,
+        protocol: Some(protocol.clone()),
+        imu_set: Some(0),
+        body_ids: std::iter::once((0.0, FIRST_BODY_ID))
+            .chain(scene.reidentification.map(|r| (r.at_s, r.body_id)))
+            .collect(),
+    }];
+    let mut imu_sets = vec![config.placements.clone()];
+    if let Some((user, p)) = &second {
+        people.push(SimPerson {
+            role: Role::User,
+            protocol: Some(p.clone()),
+            imu_set: Some(1),
+            body_ids: vec![(0.0, user.body_id)],
+        });
+        imu_sets.push(user.placements.clone());
+    }
+    if let Some((p, _)) = &passer_by {
+        people.push(SimPerson {
+            role: Role::PasserBy,
+            protocol: None,
+            imu_set: None,
+            body_ids: vec![(p.start_s, p.body_id)],
+        });
+    }
+    let mut ids: Vec<u32> = people
+        .iter()
+        .flat_map(|p| p.body_ids.iter().map(|(_, id)| *id))
+        .collect();
+    ids.sort_unstable();
+    assert!(
+        ids.windows(2).all(|w| w[0] != w[1]),
+        "two people of the scene share a body id: {ids:?}"
+    );
+    let mut devices: Vec<u32> = imu_sets.iter().flatten().map(|p| p.device_id).collect();
+    devices.sort_unstable();
+    assert!(
+        devices.windows(2).all(|w| w[0] != w[1]),
+        "two IMUs share a device id: {devices:?}"
+    );
+    let second_person = second.as_ref().map(|_| 1);
+    let passer_person = people.len() - 1;
 
     let mut events = Vec::new();
     let mut truth = Vec::new();
+    // One camera state per body: each person's noise comes from their own stream, so nobody's
+    // frames change with who else is in the view.
     let mut camera = KinectCamera::new(config.kinect.clone(), SimRng::stream(config.seed, 0));
-    let frames = (protocol.duration_s * config.kinect.rate_hz).floor() as usize;
-    for k in 0..frames {
-        let t = k as f64 / config.kinect.rate_hz;
-        let seen = state(t - config.kinect.latency_s);
-        events.push(SensorEvent::Skeleton(Box::new(camera.frame(t, &seen))));
-        let now = state(t);
+    let mut second_camera = KinectCamera::new(
+        config.kinect.clone(),
+        SimRng::stream(config.seed, SECOND_USER_STREAM + 1),
+    );
+    let mut passer_camera = KinectCamera::new(
+        config.kinect.clone(),
+        SimRng::stream(config.seed, PASSER_BY_STREAM + 1),
+    );
+    let latency = config.kinect.latency_s;
+    let frames = (duration_s * config.kinect.rate_hz).floor() as usize;
+    let mut see = |camera: &mut KinectCamera,
+                   t: f64,
+                   seen: &BodyState,
+                   now: &BodyState,
+                   person: usize,
+                   sequence: Option<usize>| {
+        let body_id = people[person].body_id_at(t);
+        let mut frame = camera.frame(t, seen);
+        frame.body_id = body_id;
+        events.push(SensorEvent::Skeleton(Box::new(frame)));
         truth.push(TruthFrame {
             timestamp: t,
-            sequence: protocol.sequence_at(t),
+            sequence,
             facing_deg: now.facing_deg,
             arms: now.arms,
+            person,
+            body_id,
         });
+    };
+    for k in 0..frames {
+        let t = k as f64 / config.kinect.rate_hz;
+        let lost = scene
+            .reidentification
+            .is_some_and(|r| t >= r.at_s - r.gap_s && t < r.at_s);
+        if !lost {
+            let (seen, now) = (state(t - latency), state(t));
+            see(&mut camera, t, &seen, &now, 0, protocol.sequence_at(t));
+        }
+        if let (Some(person), Some(seen), Some(now)) =
+            (second_person, second_state(t - latency), second_state(t))
+        {
+            let sequence = second.as_ref().and_then(|(_, p)| p.sequence_at(t));
+            see(&mut second_camera, t, &seen, &now, person, sequence);
+        }
+        if let Some((p, walk)) = &passer_by
+            && p.in_view(t)
+        {
+            let (seen, now) = (walk.state_at(t - latency), walk.state_at(t));
+            see(&mut passer_camera, t, &seen, &now, passer_person, None);
+        }
     }
 
     let placements = config.placements.clone();
-    let mut imus: Vec<SimImu> = placements
-        .iter()
-        .map(|p| {
-            let stream = SimRng::stream(config.seed, 1 + u64::from(p.device_id));
-            SimImu::new(&config.imu, *p, stream)
-        })
-        .collect();
-    let h = 0.002;
-    for imu in imus.iter_mut() {
-        let count = ((protocol.duration_s - imu.phase_s) * config.imu.rate_hz).floor() as usize;
-        for i in 0..count {
-            let t = imu.phase_s + i as f64 / config.imu.rate_hz;
-            let bodies = [state(t - h), state(t), state(t + h)];
-            let sample = imu.sample(
-                &config.imu,
-                t,
-                h,
-                [&bodies[0], &bodies[1], &bodies[2]],
-                lengths,
-            );
-            events.push(SensorEvent::Imu(sample));
-        }
+    let mut imus = Vec::new();
+    let mut sample_all =
+        |set: &[ImuPlacement], lengths: (f64, f64), state: &dyn Fn(f64) -> BodyState| {
+            let mut worn: Vec<SimImu> = set
+                .iter()
+                .map(|p| {
+                    let stream = SimRng::stream(config.seed, 1 + u64::from(p.device_id));
+                    SimImu::new(&config.imu, *p, stream)
+                })
+                .collect();
+            let h = 0.002;
+            for imu in worn.iter_mut() {
+                let count = ((duration_s - imu.phase_s) * config.imu.rate_hz).floor() as usize;
+                for i in 0..count {
+                    let t = imu.phase_s + i as f64 / config.imu.rate_hz;
+                    let bodies = [state(t - h), state(t), state(t + h)];
+                    let sample = imu.sample(
+                        &config.imu,
+                        t,
+                        h,
+                        [&bodies[0], &bodies[1], &bodies[2]],
+                        lengths,
+                    );
+                    events.push(SensorEvent::Imu(sample));
+                }
+            }
+            imus.extend(worn);
+        };
+    sample_all(
+        &placements,
+        (subject.upper_arm_m, subject.forearm_m),
+        &state,
+    );
+    if let Some((user, p)) = &second {
+        let state = |t: f64| moving_body_state(&user.subject, p, &user.facing, None, t);
+        sample_all(
+            &user.placements,
+            (user.subject.upper_arm_m, user.subject.forearm_m),
+            &state,
+        );
     }
-    // Stable: a skeleton frame and an IMU sample at the same instant keep that order.
+    // Stable: a skeleton frame and an IMU sample at the same instant keep that order, and frames
+    // of the same instant stay in person order.
     events.sort_by(|a, b| a.timestamp().total_cmp(&b.timestamp()));
 
     SimSession {
         protocol,
         placements,
+        imu_sets,
+        people,
         events,
         truth,
         imus,
         trunk,
+        duration_s,
     }
 }
 

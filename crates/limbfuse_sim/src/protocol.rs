@@ -161,10 +161,17 @@ pub struct Protocol {
 impl Protocol {
     /// The paper's protocol with this timing.
     pub fn paper(timing: ProtocolTiming) -> Protocol {
+        Protocol::in_order(timing, Move::ALL)
+    }
+
+    /// The paper's protocol with this timing and the four moves in another order (each still
+    /// repeated `timing.repetitions` times before the next): what a second user in the same
+    /// session plays ([`crate::scene::SecondUser`]), so that the two do not move alike.
+    pub fn in_order(timing: ProtocolTiming, order: [Move; 4]) -> Protocol {
         let length = timing.tpose_hold_s + 2.0 * timing.transition_s + timing.final_hold_s;
         let mut t = timing.first_sequence_s();
         let mut sequences = Vec::new();
-        for movement in Move::ALL {
+        for movement in order {
             for repetition in 0..timing.repetitions {
                 sequences.push(Sequence {
                     movement,
