@@ -14,6 +14,18 @@
 //! The writer appends and flushes line by line, so a crash leaves every complete line readable;
 //! the reader reports a cut-off last line and skips it. A file from a newer format version is a
 //! clear error rather than a guess.
+//!
+//! # Several people
+//!
+//! A camera may see several bodies (skeleton frames with different `body_id`s, two at the same
+//! instant), and several people may wear IMUs. The header's `devices` are IMU set 0, the
+//! player's, and `extra_imu_sets` the others' (set 1, 2, …). A simulated session's truth records
+//! say whose they are ([`TruthRecord::person`]: person `i` wears IMU set `i` where there is one;
+//! people without IMUs come after those with) and which body id the frame carries. Version 2 of
+//! the format is version 1 with these: a file with more than one person or IMU set is written as
+//! version 2 (so a limbfuse that reads only version 1 refuses it rather than scoring one person
+//! against another's truth), a file with one of each as version 1, byte for byte what it was
+//! before version 2 existed.
 
 use std::fmt;
 use std::fs::File;
@@ -25,8 +37,11 @@ use serde::{Deserialize, Serialize};
 
 /// The format's name, in every header.
 pub const FORMAT: &str = "limbfuse-session";
-/// The newest format version this crate reads and the one it writes.
-pub const VERSION: u32 = 1;
+/// The newest format version this crate reads, and the one it writes for a session with several
+/// people or IMU sets (see the module docs).
+pub const VERSION: u32 = 2;
+/// The version it writes for a session with one person and at most one IMU set.
+pub const SINGLE_PERSON_VERSION: u32 = 1;
 
 /// The first line of a session file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -40,8 +55,16 @@ pub struct SessionHeader {
     pub created_by: String,
     /// Where the samples came from, e.g. `"simulator seed 1"` or `"serial /dev/ttyUSB0"`.
     pub source: String,
-    /// Which IMU is on which segment.
+    /// Which IMU is on which segment: IMU set 0, the one the player (the first user) wears.
     pub devices: Vec<ImuPlacement>,
+    /// Further IMU sets, each worn by another person (set 1 first); device ids differ across
+    /// sets. Version 2.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub extra_imu_sets: Vec<Vec<ImuPlacement>>,
+    /// How many people the truth records follow (simulated sessions; 1 when absent). Version 2
+    /// when more than 1.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub people: u32,
     /// The config in force while recording.
     pub config: LimbFuseConfig,
     /// Whether `Truth` records follow (simulated sessions).
@@ -53,7 +76,8 @@ pub struct SessionHeader {
 }
 
 impl SessionHeader {
-    /// A header for a new recording.
+    /// A header for a new recording of one person (version [`SINGLE_PERSON_VERSION`]; see
+    /// [`SessionHeader::with_people`] for more).
     pub fn new(
         source: impl Into<String>,
         devices: Vec<ImuPlacement>,
@@ -61,15 +85,67 @@ impl SessionHeader {
     ) -> SessionHeader {
         SessionHeader {
             format: FORMAT.to_string(),
-            version: VERSION,
+            version: SINGLE_PERSON_VERSION,
             created_by: format!("limbfuse {}", env!("CARGO_PKG_VERSION")),
             source: source.into(),
             devices,
+            extra_imu_sets: Vec::new(),
+            people: 1,
             config,
             has_truth: false,
             notes: String::new(),
         }
     }
+
+    /// Declares `people` people and, beside [`SessionHeader::devices`], the IMU sets they wear
+    /// (set 1 first), and sets the version these need.
+    pub fn with_people(
+        mut self,
+        people: u32,
+        extra_imu_sets: Vec<Vec<ImuPlacement>>,
+    ) -> SessionHeader {
+        self.people = people.max(1);
+        self.extra_imu_sets = extra_imu_sets;
+        self.version = self.version.max(self.version_needed());
+        self
+    }
+
+    /// The oldest format version that can carry what this header declares.
+    pub fn version_needed(&self) -> u32 {
+        if self.people > 1 || !self.extra_imu_sets.is_empty() {
+            VERSION
+        } else {
+            SINGLE_PERSON_VERSION
+        }
+    }
+
+    /// Every IMU set, set 0 (`devices`) first.
+    pub fn imu_sets(&self) -> Vec<Vec<ImuPlacement>> {
+        std::iter::once(self.devices.clone())
+            .chain(self.extra_imu_sets.iter().cloned())
+            .collect()
+    }
+}
+
+fn one() -> u32 {
+    1
+}
+
+fn is_one(n: &u32) -> bool {
+    *n == 1
+}
+
+fn is_zero(n: &u32) -> bool {
+    *n == 0
+}
+
+/// The body id of the truth records written before they named one: the simulator's only body.
+fn first_body() -> u32 {
+    1
+}
+
+fn is_first_body(id: &u32) -> bool {
+    *id == first_body()
 }
 
 /// The true joints of one arm at one instant, camera space, metres.
@@ -90,10 +166,18 @@ pub struct ArmTruth {
 pub struct TruthRecord {
     /// The frame's timestamp, s.
     pub timestamp: f64,
-    /// The protocol sequence under way, if any.
+    /// The protocol sequence under way, if any (in this person's protocol).
     pub sequence: Option<u32>,
     /// Left and right arm.
     pub arms: [ArmTruth; 2],
+    /// Whose frame it is: person 0 is the player, the wearer of IMU set 0 (0 when absent, as in
+    /// every file from before there could be more than one; written only when not 0).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub person: u32,
+    /// The body id of the frame it belongs to (1 when absent, the only body the simulator had
+    /// before; written only when not 1).
+    #[serde(default = "first_body", skip_serializing_if = "is_first_body")]
+    pub body_id: u32,
 }
 
 /// A reference system's frame (an optical motion-capture recording beside the sensors): each
@@ -406,6 +490,8 @@ mod tests {
                     wrist: [0.7, 0.8, 0.9],
                     hand: [1.0, 1.1, 1.2],
                 }; 2],
+                person: 0,
+                body_id: 1,
             }),
         ]
     }
@@ -477,10 +563,10 @@ mod tests {
         let err = parse_session("(format: \"other\", version: 1)\n", "a.session").unwrap_err();
         assert!(err.message.contains("\"other\""));
         let err =
-            parse_session("(format: \"limbfuse-session\", version: 2)\n", "a.session").unwrap_err();
+            parse_session("(format: \"limbfuse-session\", version: 3)\n", "a.session").unwrap_err();
         assert!(
             err.to_string()
-                .starts_with("a.session:1: format version 2 is newer"),
+                .starts_with("a.session:1: format version 3 is newer"),
             "{err}"
         );
         let good = ron::to_string(&header()).unwrap();
@@ -492,6 +578,78 @@ mod tests {
         assert_eq!(err.line, Some(2));
         let err = read_session("/no/such.session").unwrap_err();
         assert!(err.message.contains("cannot read"));
+    }
+
+    #[test]
+    fn a_version_1_file_reads_as_one_person_on_body_1() {
+        // Lines as limbfuse wrote them before several people (the truth line from a recording of
+        // `record --simulate --seed 3`).
+        let header = "(format:\"limbfuse-session\",version:1,created_by:\"limbfuse 0.1.0\",\
+                      source:\"simulator seed 3\",devices:[(device_id:0,side:Left,segment:UpperArm)],\
+                      config:(),has_truth:true)";
+        let truth = "Truth((timestamp:0.0,sequence:None,arms:((shoulder:(-0.19,0.45,1.99),\
+                     elbow:(-0.49,0.45,1.99),wrist:(-0.74,0.45,1.99),hand:(-0.82,0.45,1.99)),\
+                     (shoulder:(0.19,0.45,1.99),elbow:(0.49,0.45,1.99),wrist:(0.74,0.45,1.99),\
+                     hand:(0.82,0.45,1.99)))))";
+        let s = parse_session(&format!("{header}\n{truth}\n"), "old.session").unwrap();
+        assert_eq!(s.header.version, 1);
+        assert_eq!(s.header.people, 1);
+        assert!(s.header.extra_imu_sets.is_empty());
+        assert_eq!(s.header.imu_sets().len(), 1);
+        assert_eq!((s.truth[0].person, s.truth[0].body_id), (0, 1));
+        assert_eq!(s.truth[0].arms[1].wrist, [0.74, 0.45, 1.99]);
+        // The shipped recording (version 1) still reads.
+        let shipped = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../assets/sessions/keraal_ctk_g3_p1t1.session"
+        );
+        assert_eq!(read_session(shipped).unwrap().header.version, 1);
+    }
+
+    #[test]
+    fn one_person_is_written_as_version_1_as_before_and_several_as_version_2() {
+        // One person: not a byte of the new fields, so older limbfuse reads it.
+        let single = ron::to_string(&header()).unwrap();
+        assert!(single.contains("version:1,"), "{single}");
+        assert!(!single.contains("people") && !single.contains("extra_imu_sets"));
+        let truth = ron::to_string(&records()[2]).unwrap();
+        assert!(
+            !truth.contains("person") && !truth.contains("body_id"),
+            "{truth}"
+        );
+
+        let second: Vec<ImuPlacement> = ImuPlacement::both_arms()
+            .into_iter()
+            .map(|p| ImuPlacement {
+                device_id: p.device_id + 4,
+                ..p
+            })
+            .collect();
+        let two = header().with_people(3, vec![second.clone()]);
+        assert_eq!(two.version, 2);
+        assert_eq!(two.imu_sets(), vec![ImuPlacement::both_arms(), second]);
+        assert_eq!(header().with_people(2, Vec::new()).version, 2);
+        assert_eq!(header().with_people(1, Vec::new()).version, 1);
+        let path = scratch("people");
+        let mut w = SessionWriter::create(&path, &two).unwrap();
+        let mut frame = SkeletonFrame::empty(0.1, 3);
+        *frame.joint_mut(JointId::Head) = Joint::tracked(Vec3::new(1.0, 0.7, 3.0));
+        let SessionRecord::Truth(mut t) = records()[2] else {
+            unreachable!()
+        };
+        t.person = 2;
+        t.body_id = 3;
+        w.write(&SessionRecord::Skeleton(frame)).unwrap();
+        w.write(&SessionRecord::Truth(t)).unwrap();
+        let s = read_session(&path).unwrap();
+        assert_eq!(s.header, two);
+        assert_eq!(s.truth, vec![t]);
+        // A reader of version 1 only refuses it (as this one refuses version 3).
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.starts_with("(format:\"limbfuse-session\",version:2,"));
+        let newer = text.replacen("version:2,", "version:3,", 1);
+        let err = parse_session(&newer, "newer.session").unwrap_err();
+        assert!(err.message.contains("version 3 is newer"), "{err}");
     }
 
     #[test]
