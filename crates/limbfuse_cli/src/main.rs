@@ -10,7 +10,7 @@
 //! limbfuse eval broad --data DIR [--filter NAME|all] [--json]
 //! limbfuse eval keraal --data DIR [--json]
 //! limbfuse exercise --exercise FILE --session FILE [--method NAME] [--report-csv F] [--plot F] [--json]
-//! limbfuse record (--simulate [--seed N] | --imu-serial PATH[,PATH…] [--baud N] [--skeleton-udp ADDR]) [--seconds S] --out FILE
+//! limbfuse record (--simulate [--seed N] [--reidentify-at S] [--passer-by START_S] [--two-users [SPACING_M]] | --imu-serial PATH[,PATH…] [--baud N] [--skeleton-udp ADDR]) [--seconds S] --out FILE
 //! limbfuse replay FILE [--speed X | --as-fast-as-possible] [--method NAME] [--export OUT.csv|OUT.bvh] [--rate HZ]
 //! limbfuse send FILE [--to ADDR] [--speed X]
 //! limbfuse import utd-mhad --skeleton FILE --inertial FILE --out FILE
@@ -86,6 +86,25 @@ enum Command {
         /// Seed of the simulation.
         #[arg(long, default_value_t = 1, requires = "simulate")]
         seed: u64,
+        /// Simulation: from this time on, s, every frame of the user carries a new body id, as
+        /// when the camera loses and re-finds them.
+        #[arg(long = "reidentify-at", value_name = "S", requires = "simulate")]
+        reidentify_at: Option<f64>,
+        /// Simulation: someone without IMUs walks through the view, 1 m behind the user, for
+        /// 10 s from this time, s.
+        #[arg(long = "passer-by", value_name = "START_S", requires = "simulate")]
+        passer_by: Option<f64>,
+        /// Simulation: a second user wearing IMUs 4-7, playing the protocol their own way, this
+        /// far to the first user's right, m (default 1.7: their T-poses just clear each other).
+        #[arg(
+            long = "two-users",
+            value_name = "SPACING_M",
+            num_args = 0..=1,
+            default_missing_value = "1.7",
+            allow_negative_numbers = true,
+            requires = "simulate"
+        )]
+        two_users: Option<f64>,
         /// Serial ports of the IMUs, comma-separated (port 1: left arm, port 2: right arm).
         #[arg(long = "imu-serial", value_delimiter = ',')]
         imu_serial: Vec<String>,
@@ -370,6 +389,9 @@ fn main() -> ExitCode {
         Command::Record {
             simulate,
             seed,
+            reidentify_at,
+            passer_by,
+            two_users,
             imu_serial,
             baud,
             skeleton_udp,
@@ -377,7 +399,12 @@ fn main() -> ExitCode {
             out,
         } => sessions::record(
             sessions::RecordSources {
-                simulate: simulate.then_some(seed),
+                simulate: simulate.then_some(sessions::Simulation {
+                    seed,
+                    reidentify_at,
+                    passer_by,
+                    second_user_at: two_users,
+                }),
                 serial: imu_serial,
                 baud,
                 udp: skeleton_udp,

@@ -16,13 +16,106 @@ use limbfuse_io::session::{
     ArmTruth, Session, SessionHeader, SessionRecord, SessionWriter, TruthRecord, read_session,
 };
 use limbfuse_io::udp::{UdpCounters, UdpSkeletonReceiver, encode_skeleton};
+use limbfuse_sim::body::Subject;
+use limbfuse_sim::scene::{PasserBy, Reidentification, SecondUser};
 use limbfuse_sim::{SimConfig, simulate};
 use serde_json::json;
 
+/// What `limbfuse record --simulate` plays.
+pub struct Simulation {
+    /// The seed.
+    pub seed: u64,
+    /// From this time on, s, the camera gives the user a new body id.
+    pub reidentify_at: Option<f64>,
+    /// Someone without IMUs walks through the view for 10 s from this time, s.
+    pub passer_by: Option<f64>,
+    /// A second user with IMUs this far to the first user's side, m.
+    pub second_user_at: Option<f64>,
+}
+
+impl Simulation {
+    /// The simulator's configuration, and a description of the scene for the header.
+    fn config(&self) -> Result<(SimConfig, String), String> {
+        let mut config = SimConfig {
+            seed: self.seed,
+            ..SimConfig::default()
+        };
+        let mut source = format!("simulator seed {}", self.seed);
+        let scene = &mut config.scene;
+        if let Some(spacing) = self.second_user_at {
+            if !spacing.is_finite() {
+                return Err(format!(
+                    "--two-users must be a distance in metres, got {spacing}"
+                ));
+            }
+            let default = SecondUser::default();
+            let user = SecondUser {
+                subject: Subject {
+                    lateral_m: spacing,
+                    ..default.subject
+                },
+                ..default
+            };
+            source += &format!(
+                ", a second user (body {}, IMUs {}) {spacing} m to the side",
+                user.body_id,
+                device_range(&user.placements)
+            );
+            scene.second_user = Some(user);
+        }
+        if let Some(start) = self.passer_by {
+            if !(start >= 0.0 && start.is_finite()) {
+                return Err(format!(
+                    "--passer-by must be a time in seconds, 0 or more, got {start}"
+                ));
+            }
+            let passer = PasserBy {
+                start_s: start,
+                ..PasserBy::default()
+            };
+            source += &format!(
+                ", a passer-by (body {}) from {start} s for {} s",
+                passer.body_id, passer.duration_s
+            );
+            scene.passer_by = Some(passer);
+        }
+        if let Some(at) = self.reidentify_at {
+            if !(at >= 0.0 && at.is_finite()) {
+                return Err(format!(
+                    "--reidentify-at must be a time in seconds, 0 or more, got {at}"
+                ));
+            }
+            // The next id nobody else has, as a camera counts its bodies.
+            let taken: Vec<u32> = [Some(limbfuse_sim::scene::FIRST_BODY_ID)]
+                .into_iter()
+                .chain([
+                    scene.second_user.as_ref().map(|u| u.body_id),
+                    scene.passer_by.as_ref().map(|p| p.body_id),
+                ])
+                .flatten()
+                .collect();
+            let body_id = (1..).find(|id| !taken.contains(id)).unwrap_or(u32::MAX);
+            source += &format!(", the user re-identified as body {body_id} at {at} s");
+            scene.reidentification = Some(Reidentification::at(at, body_id));
+        }
+        Ok((config, source))
+    }
+}
+
+/// `"4-7"` for devices 4 to 7.
+fn device_range(placements: &[ImuPlacement]) -> String {
+    let ids = placements.iter().map(|p| p.device_id);
+    match (ids.clone().min(), ids.max()) {
+        (Some(lo), Some(hi)) if lo != hi => format!("{lo}-{hi}"),
+        (Some(lo), _) => lo.to_string(),
+        _ => "none".into(),
+    }
+}
+
 /// Where `limbfuse record` takes its samples from.
 pub struct RecordSources {
-    /// Record the simulator with this seed instead of devices.
-    pub simulate: Option<u64>,
+    /// Record the simulator instead of devices.
+    pub simulate: Option<Simulation>,
     /// Serial IMU ports.
     pub serial: Vec<String>,
     /// Baud rate of the serial ports.
@@ -42,6 +135,8 @@ fn truth_record(t: &limbfuse_sim::TruthFrame) -> TruthRecord {
         timestamp: t.timestamp,
         sequence: t.sequence.map(|s| s as u32),
         arms: [arm(&t.arms[0]), arm(&t.arms[1])],
+        person: t.person as u32,
+        body_id: t.body_id,
     }
 }
 
@@ -52,8 +147,8 @@ pub fn record(sources: RecordSources, seconds: Option<f64>, out: &Path) -> Resul
     {
         return Err(format!("--seconds must be positive, got {s}"));
     }
-    if let Some(seed) = sources.simulate {
-        return record_simulation(seed, seconds, out);
+    if let Some(simulation) = sources.simulate {
+        return record_simulation(&simulation, seconds, out);
     }
     if sources.serial.is_empty() && sources.udp.is_none() {
         return Err(
@@ -63,15 +158,22 @@ pub fn record(sources: RecordSources, seconds: Option<f64>, out: &Path) -> Resul
     record_devices(sources, seconds, out)
 }
 
-fn record_simulation(seed: u64, seconds: Option<f64>, out: &Path) -> Result<String, String> {
-    let session = simulate(&SimConfig {
-        seed,
-        ..SimConfig::default()
-    });
+fn record_simulation(
+    simulation: &Simulation,
+    seconds: Option<f64>,
+    out: &Path,
+) -> Result<String, String> {
+    let (config, source) = simulation.config()?;
+    let session = simulate(&config);
+    // Person i wears IMU set i, as the session format numbers them.
     let mut header = SessionHeader::new(
-        format!("simulator seed {seed}"),
+        source.clone(),
         session.placements.clone(),
         LimbFuseConfig::default(),
+    )
+    .with_people(
+        session.people.len() as u32,
+        session.imu_sets.iter().skip(1).cloned().collect(),
     );
     header.has_truth = true;
     let mut writer = SessionWriter::create(out, &header).map_err(|e| e.to_string())?;
@@ -90,7 +192,7 @@ fn record_simulation(seed: u64, seconds: Option<f64>, out: &Path) -> Result<Stri
         }
     }
     Ok(format!(
-        "{}: {} records from simulator seed {seed}",
+        "{}: {} records from {source}",
         out.display(),
         writer.records()
     ))
