@@ -9,8 +9,22 @@
 //! none for an arm (IMU only, on an arm without IMUs) has no figures for that arm, and one that
 //! gives none for either arm has no figures at all ([`MethodResult::total`] is `None`: not
 //! applicable), rather than a zero that reads as perfect.
+//!
+//! # Several people
+//!
+//! The session's events go through [`limbfuse::people::People`], as an app's would, with every
+//! IMU set of the session (rule [`limbfuse::people::WearerRule::Auto`]), so the evaluation also
+//! scores the routing. Person `p` ([`evaluate_person`]; [`evaluate`] scores the first user) is
+//! scored on their own frames (their [`crate::TruthFrame`]s), with the tracker of whoever the
+//! router says wears their IMU set: a router that gave the IMUs to somebody else is scored on
+//! that person's pose against this one's truth, and a frame while nobody wears the set is not
+//! scored (it shows in [`MethodResult::frames`]). Somebody without IMUs is scored with their own
+//! body's tracker. With one person in view the router hands every event to that person's
+//! tracker, so the figures are those of one [`limbfuse::fusion::LimbTracker`] on the session,
+//! to the last bit.
 
-use limbfuse::fusion::{FusionMethod, LimbTracker};
+use limbfuse::fusion::FusionMethod;
+use limbfuse::people::{ImuSet, People};
 use limbfuse::{ImuPlacement, LimbFuseConfig, SensorEvent, Side};
 
 use crate::SimSession;
@@ -109,14 +123,44 @@ fn summarise(per_sequence: &[Sums]) -> Option<ArmResult> {
     })
 }
 
-/// Runs `method` over `session` and scores it.
+/// The router an app would run on `session`: every IMU set of it, worn by rule `Auto`, the
+/// wearers tracked with `method`.
+pub fn router(session: &SimSession, method: FusionMethod, config: &LimbFuseConfig) -> People {
+    let sets = session
+        .imu_sets
+        .iter()
+        .map(|set| ImuSet::new(set.clone()))
+        .collect();
+    People::new(method, config, sets)
+}
+
+/// Runs `method` over `session` and scores the first user (person 0, the wearer of IMU set 0).
 pub fn evaluate(
     session: &SimSession,
     method: FusionMethod,
     config: &LimbFuseConfig,
 ) -> MethodResult {
-    let mut tracker = LimbTracker::new(method, config, &session.placements);
-    let sequences = session.protocol.sequences.len();
+    evaluate_person(session, method, config, 0)
+}
+
+/// Runs `method` over `session`, routed as an app would route it ([`router`]), and scores
+/// `person` (an index into [`SimSession::people`]; see the module docs).
+///
+/// # Panics
+///
+/// When `person` is not one of the session's people.
+pub fn evaluate_person(
+    session: &SimSession,
+    method: FusionMethod,
+    config: &LimbFuseConfig,
+    person: usize,
+) -> MethodResult {
+    let who = &session.people[person];
+    let mut people = router(session, method, config);
+    let sequences = who
+        .protocol
+        .as_ref()
+        .map_or(0, |protocol| protocol.sequences.len());
     // Per sequence: both arms in the order they come (the totals, summed as they always were so
     // the figures stay the same to the last bit), and each arm alone.
     let mut per_sequence = vec![Sums::default(); sequences];
@@ -127,13 +171,23 @@ pub fn evaluate(
     let mut frames = 0;
     let mut frame = 0;
     for event in &session.events {
-        tracker.process(event);
+        people.process(event);
         if !matches!(event, SensorEvent::Skeleton(_)) {
             continue;
         }
         let truth = &session.truth[frame];
         frame += 1;
+        if truth.person != person {
+            continue;
+        }
         let Some(sequence) = truth.sequence else {
+            continue;
+        };
+        let body = match who.imu_set {
+            Some(set) => people.wearer(set),
+            None => Some(truth.body_id),
+        };
+        let Some(tracker) = body.and_then(|id| people.tracker(id)) else {
             continue;
         };
         let mut any = false;
