@@ -88,11 +88,21 @@ enum Command {
         seed: u64,
         /// Simulation: from this time on, s, every frame of the user carries a new body id, as
         /// when the camera loses and re-finds them.
-        #[arg(long = "reidentify-at", value_name = "S", requires = "simulate")]
+        #[arg(
+            long = "reidentify-at",
+            value_name = "S",
+            allow_negative_numbers = true,
+            requires = "simulate"
+        )]
         reidentify_at: Option<f64>,
         /// Simulation: someone without IMUs walks through the view, 1 m behind the user, for
         /// 10 s from this time, s.
-        #[arg(long = "passer-by", value_name = "START_S", requires = "simulate")]
+        #[arg(
+            long = "passer-by",
+            value_name = "START_S",
+            allow_negative_numbers = true,
+            requires = "simulate"
+        )]
         passer_by: Option<f64>,
         /// Simulation: a second user wearing IMUs 4-7, playing the protocol their own way, this
         /// far to the first user's right, m (default 1.7: their T-poses just clear each other).

@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 
 use limbfuse::fusion::{FusionMethod, LimbTracker};
 use limbfuse::glam::Vec3;
+use limbfuse::people::{ImuSet, People, PeopleChange};
 use limbfuse::{ImuPlacement, LimbFuseConfig, SensorEvent, Side};
 use limbfuse_io::serial::{SerialHandle, SerialImuConfig, run_serial_imu};
 use limbfuse_io::session::{
@@ -512,7 +513,7 @@ impl JointStats {
     }
 }
 
-/// Per-session consistency and accuracy figures for one method.
+/// Per-session consistency and accuracy figures for one method and one user.
 pub struct SessionFigures {
     upper_arm: JointStats,
     forearm: JointStats,
@@ -521,6 +522,8 @@ pub struct SessionFigures {
     elbow_error: JointStats,
     wrist_error: JointStats,
     frames: u64,
+    /// What the router saw happen, with when.
+    changes: Vec<(f64, PeopleChange)>,
 }
 
 /// Whether `method` needs IMU samples for a pose of its own (the Kinect-only methods do not).
@@ -534,16 +537,12 @@ fn needs_imus(method: FusionMethod) -> bool {
     )
 }
 
-/// Which arms (left, right) have at least one sample from an IMU the header places on them.
-fn arms_with_imu_samples(session: &Session) -> [bool; 2] {
+/// Which arms (left, right) have at least one sample from an IMU of set `set` placed on them.
+fn arms_with_imu_samples(session: &Session, set: &[ImuPlacement]) -> [bool; 2] {
     let mut arms = [false; 2];
     for event in &session.events {
         if let SensorEvent::Imu(sample) = event
-            && let Some(p) = session
-                .header
-                .devices
-                .iter()
-                .find(|p| p.device_id == sample.device_id)
+            && let Some(p) = set.iter().find(|p| p.device_id == sample.device_id)
         {
             arms[p.side as usize] = true;
         }
@@ -551,36 +550,57 @@ fn arms_with_imu_samples(session: &Session) -> [bool; 2] {
     arms
 }
 
-/// Why `method` has no figures on `session`, if it has none: a method that needs IMUs on a
-/// session without an IMU sample, or IMU only without a sample from an IMU on either arm, would
-/// otherwise be scored on what it made up (or on Kinect), and its figures would mislead.
-fn not_applicable(session: &Session, method: FusionMethod) -> Option<&'static str> {
-    let any_imu = session
-        .events
-        .iter()
-        .any(|e| matches!(e, SensorEvent::Imu(_)));
+/// Why `method` has no figures for the wearer of `set`, if it has none: a method that needs
+/// IMUs without a sample from the set's IMUs, or IMU only without a sample from an IMU of the set
+/// on either arm, would otherwise be scored on what it made up (or on Kinect), and its figures
+/// would mislead.
+fn not_applicable(
+    session: &Session,
+    method: FusionMethod,
+    set: &[ImuPlacement],
+) -> Option<&'static str> {
+    let any_imu = session.events.iter().any(|e| {
+        matches!(e, SensorEvent::Imu(sample) if set.iter().any(|p| p.device_id == sample.device_id))
+    });
     if needs_imus(method) && !any_imu {
         return Some("needs IMU samples; the session has none");
     }
-    if method == FusionMethod::ImuOnly && arms_with_imu_samples(session) == [false, false] {
+    if method == FusionMethod::ImuOnly && arms_with_imu_samples(session, set) == [false, false] {
         return Some("needs IMU samples from an arm's IMUs; the session has none");
     }
     None
 }
 
-/// Runs `method` over `session` and measures it, on every skeleton frame after calibration;
-/// `Err` with the reason where the method is not applicable to the session. IMU only is measured
-/// only on the arms that have IMU samples.
-pub fn measure(session: &Session, method: FusionMethod) -> Result<SessionFigures, &'static str> {
-    if let Some(reason) = not_applicable(session, method) {
+/// Runs `method` over `session`, routed through [`People`] with every IMU set of the header as
+/// an app routes it, and measures the wearer of IMU set `set` (the user, person `set` of a
+/// simulated session), on every skeleton frame of theirs after calibration; `Err` with the
+/// reason where the method is not applicable to them. IMU only is measured only on the arms that
+/// have IMU samples.
+///
+/// A frame is the user's when its truth record says so (simulated sessions: the figures show a
+/// router that gave the IMUs to somebody else, scored against the user's truth), else when it
+/// carries the body id the router says wears the set. With one person and one set this is one
+/// tracker on every frame, as before there could be more.
+pub fn measure(
+    session: &Session,
+    method: FusionMethod,
+    set: usize,
+) -> Result<SessionFigures, &'static str> {
+    let sets = session.header.imu_sets();
+    let placements = sets.get(set).map_or(&[][..], Vec::as_slice);
+    if let Some(reason) = not_applicable(session, method, placements) {
         return Err(reason);
     }
     let scored = if method == FusionMethod::ImuOnly {
-        arms_with_imu_samples(session)
+        arms_with_imu_samples(session, placements)
     } else {
         [true, true]
     };
-    let mut tracker = LimbTracker::new(method, &session.header.config, &session.header.devices);
+    let mut people = People::new(
+        method,
+        &session.header.config,
+        sets.iter().map(|s| ImuSet::new(s.clone())).collect(),
+    );
     let mut f = SessionFigures {
         upper_arm: JointStats::default(),
         forearm: JointStats::default(),
@@ -589,9 +609,11 @@ pub fn measure(session: &Session, method: FusionMethod) -> Result<SessionFigures
         elbow_error: JointStats::default(),
         wrist_error: JointStats::default(),
         frames: 0,
+        changes: Vec::new(),
     };
     let mut previous: [Option<(Vec3, Vec3)>; 2] = [None, None];
-    let mut truth = session.truth.iter().peekable();
+    // The first truth record not before the frame being scored.
+    let mut next_truth = 0;
     let start = session.events.first().map_or(0.0, |e| e.timestamp());
     // Simulated sessions are scored as `eval paper` scores them, after the T-pose; real recordings
     // (often a few seconds long, with no T-pose) on every frame.
@@ -601,21 +623,40 @@ pub fn measure(session: &Session, method: FusionMethod) -> Result<SessionFigures
         0.0
     };
     for event in &session.events {
-        tracker.process(event);
+        people.process(event);
+        f.changes.extend(
+            people
+                .take_changes()
+                .into_iter()
+                .map(|c| (event.timestamp(), c)),
+        );
         let SensorEvent::Skeleton(frame) = event else {
             continue;
         };
-        while truth.peek().is_some_and(|t| t.timestamp < frame.timestamp) {
-            truth.next();
+        let truth = &session.truth;
+        while truth
+            .get(next_truth)
+            .is_some_and(|t| t.timestamp < frame.timestamp)
+        {
+            next_truth += 1;
         }
-        let here = truth
-            .peek()
-            .filter(|t| t.timestamp == frame.timestamp)
-            .copied();
-        if frame.timestamp - start < skip {
+        // Several bodies share an instant: the frame's own record is the one of its body.
+        let here = truth[next_truth.min(truth.len())..]
+            .iter()
+            .take_while(|t| t.timestamp == frame.timestamp)
+            .find(|t| t.body_id == frame.body_id);
+        let wearer = people.wearer(set);
+        let theirs = match here {
+            Some(t) => t.person as usize == set,
+            None => wearer == Some(frame.body_id),
+        };
+        if !theirs || frame.timestamp - start < skip {
             continue;
         }
         f.frames += 1;
+        let Some(tracker) = wearer.and_then(|id| people.tracker(id)) else {
+            continue;
+        };
         for side in [Side::Left, Side::Right] {
             if !scored[side as usize] {
                 continue;
@@ -643,6 +684,47 @@ pub fn measure(session: &Session, method: FusionMethod) -> Result<SessionFigures
     Ok(f)
 }
 
+/// Whether the camera reports more than one body id in `session`.
+fn several_bodies(session: &Session) -> bool {
+    let mut first = None;
+    session.events.iter().any(|e| match e {
+        SensorEvent::Skeleton(frame) => *first.get_or_insert(frame.body_id) != frame.body_id,
+        SensorEvent::Imu(_) => false,
+    })
+}
+
+/// The router's changes as text, one line each.
+fn describe_changes(changes: &[(f64, PeopleChange)]) -> String {
+    changes
+        .iter()
+        .map(|(t, c)| match c {
+            PeopleChange::Appeared { body_id } => format!("{t:>8.2} s  body {body_id} appeared"),
+            PeopleChange::Lost { body_id } => format!("{t:>8.2} s  body {body_id} lost"),
+            PeopleChange::Bound { set, body_id, from } => format!(
+                "{t:>8.2} s  IMU set {set} bound to body {body_id}{}",
+                from.map(|f| format!(" (from body {f})"))
+                    .unwrap_or_default()
+            ),
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+fn changes_json(changes: &[(f64, PeopleChange)]) -> Vec<serde_json::Value> {
+    changes
+        .iter()
+        .map(|(t, c)| match c {
+            PeopleChange::Appeared { body_id } => {
+                json!({"t": t, "change": "appeared", "body_id": body_id})
+            }
+            PeopleChange::Lost { body_id } => json!({"t": t, "change": "lost", "body_id": body_id}),
+            PeopleChange::Bound { set, body_id, from } => {
+                json!({"t": t, "change": "bound", "set": set, "body_id": body_id, "from": from})
+            }
+        })
+        .collect()
+}
+
 /// `limbfuse eval session`.
 pub fn eval_session(file: &Path, method: Option<&str>, json: bool) -> Result<String, String> {
     let session = read_session(file).map_err(|e| e.to_string())?;
@@ -653,9 +735,24 @@ pub fn eval_session(file: &Path, method: Option<&str>, json: bool) -> Result<Str
         Some(name) => vec![parse_method(name)?],
         None => FusionMethod::ALL.to_vec(),
     };
-    let results: Vec<(FusionMethod, Result<SessionFigures, &str>)> =
-        methods.iter().map(|&m| (m, measure(&session, m))).collect();
-    let imu_arms = arms_with_imu_samples(&session);
+    let sets = session.header.imu_sets();
+    // Each user, the wearer of one IMU set, measured on their own.
+    let users: Vec<Vec<(FusionMethod, Result<SessionFigures, &str>)>> = (0..sets.len())
+        .map(|set| {
+            methods
+                .iter()
+                .map(|&m| (m, measure(&session, m, set)))
+                .collect()
+        })
+        .collect();
+    // The routing does not depend on the method: the first applicable run's changes tell it.
+    let changes: Vec<(f64, PeopleChange)> = users
+        .iter()
+        .flatten()
+        .find_map(|(_, f)| f.as_ref().ok())
+        .map(|f| f.changes.clone())
+        .unwrap_or_default();
+    let routed = several_bodies(&session) || sets.len() > 1;
     let number = |v: f64| {
         if v.is_finite() {
             json!(v)
@@ -664,49 +761,64 @@ pub fn eval_session(file: &Path, method: Option<&str>, json: bool) -> Result<Str
         }
     };
     if json {
-        let methods: Vec<serde_json::Value> = results
-            .iter()
-            .map(|(m, f)| {
-                let f = match f {
-                    Ok(f) => f,
-                    Err(reason) => {
-                        return json!({
-                            "name": m.name(),
-                            "applicable": false,
-                            "reason": reason,
-                            "frames": null,
-                            "upper_arm_length": null,
-                            "forearm_length": null,
-                            "elbow_jitter_m": null,
-                            "wrist_jitter_m": null,
-                            "elbow_error_m": null,
-                            "wrist_error_m": null,
-                        });
-                    }
-                };
-                let arms: Vec<&str> = [(Side::Left, "left"), (Side::Right, "right")]
-                    .into_iter()
-                    .filter(|(side, _)| *m != FusionMethod::ImuOnly || imu_arms[*side as usize])
-                    .map(|(_, name)| name)
-                    .collect();
-                json!({
-                    "name": m.name(),
-                    "applicable": true,
-                    "arms": arms,
-                    "frames": f.frames,
-                    "upper_arm_length": {"mean_m": number(f.upper_arm.mean()), "std_m": number(f.upper_arm.std())},
-                    "forearm_length": {"mean_m": number(f.forearm.mean()), "std_m": number(f.forearm.std())},
-                    "elbow_jitter_m": number(f.elbow_jitter.mean()),
-                    "wrist_jitter_m": number(f.wrist_jitter.mean()),
-                    "elbow_error_m": number(f.elbow_error.mean()),
-                    "wrist_error_m": number(f.wrist_error.mean()),
+        let methods_json = |set: usize| -> Vec<serde_json::Value> {
+            let imu_arms = arms_with_imu_samples(&session, &sets[set]);
+            users[set]
+                .iter()
+                .map(|(m, f)| {
+                    let f = match f {
+                        Ok(f) => f,
+                        Err(reason) => {
+                            return json!({
+                                "name": m.name(),
+                                "applicable": false,
+                                "reason": reason,
+                                "frames": null,
+                                "upper_arm_length": null,
+                                "forearm_length": null,
+                                "elbow_jitter_m": null,
+                                "wrist_jitter_m": null,
+                                "elbow_error_m": null,
+                                "wrist_error_m": null,
+                            });
+                        }
+                    };
+                    let arms: Vec<&str> = [(Side::Left, "left"), (Side::Right, "right")]
+                        .into_iter()
+                        .filter(|(side, _)| {
+                            *m != FusionMethod::ImuOnly || imu_arms[*side as usize]
+                        })
+                        .map(|(_, name)| name)
+                        .collect();
+                    json!({
+                        "name": m.name(),
+                        "applicable": true,
+                        "arms": arms,
+                        "frames": f.frames,
+                        "upper_arm_length": {"mean_m": number(f.upper_arm.mean()), "std_m": number(f.upper_arm.std())},
+                        "forearm_length": {"mean_m": number(f.forearm.mean()), "std_m": number(f.forearm.std())},
+                        "elbow_jitter_m": number(f.elbow_jitter.mean()),
+                        "wrist_jitter_m": number(f.wrist_jitter.mean()),
+                        "elbow_error_m": number(f.elbow_error.mean()),
+                        "wrist_error_m": number(f.wrist_error.mean()),
+                    })
                 })
-            })
-            .collect();
-        return Ok(json!({"session": file.display().to_string(), "source": session.header.source, "has_truth": session.header.has_truth, "methods": methods}).to_string());
+                .collect()
+        };
+        let mut out = json!({"session": file.display().to_string(), "source": session.header.source, "has_truth": session.header.has_truth, "methods": methods_json(0)});
+        if routed {
+            out["users"] = (0..sets.len())
+                .map(|set| {
+                    let devices: Vec<u32> = sets[set].iter().map(|p| p.device_id).collect();
+                    json!({"imu_set": set, "devices": devices, "methods": methods_json(set)})
+                })
+                .collect();
+            out["people_changes"] = changes_json(&changes).into();
+        }
+        return Ok(out.to_string());
     }
     let mut out = format!(
-        "{}: {} ({} events{})\n\n{:<18} {:>12} {:>12} {:>12} {:>12}",
+        "{}: {} ({} events{})\n",
         file.display(),
         session.header.source,
         session.events.len(),
@@ -715,59 +827,82 @@ pub fn eval_session(file: &Path, method: Option<&str>, json: bool) -> Result<Str
         } else {
             ""
         },
-        "method",
-        "upper arm sd",
-        "forearm sd",
-        "elbow jitter",
-        "wrist jitter"
     );
-    if session.header.has_truth {
-        out += &format!(" {:>12} {:>12}", "elbow error", "wrist error");
-    }
-    out += "\n";
     let mut reasons = Vec::new();
-    for (m, f) in &results {
-        let f = match f {
-            Ok(f) => f,
-            Err(reason) => {
-                let columns = if session.header.has_truth { 6 } else { 4 };
-                out += &format!("{:<18}", m.name());
-                out += &format!(" {:>12}", "n/a").repeat(columns);
-                out += "\n";
-                reasons.push(format!("{}: n/a, {reason}", m.name()));
-                continue;
-            }
-        };
-        out += &format!(
-            "{:<18} {:>12.4} {:>12.4} {:>12.4} {:>12.4}",
-            m.name(),
-            f.upper_arm.std(),
-            f.forearm.std(),
-            f.elbow_jitter.mean(),
-            f.wrist_jitter.mean()
-        );
-        if session.header.has_truth {
+    let mut imu_only_on_one_arm = false;
+    for (set, results) in users.iter().enumerate() {
+        if sets.len() > 1 {
             out += &format!(
-                " {:>12.4} {:>12.4}",
-                f.elbow_error.mean(),
-                f.wrist_error.mean()
+                "\nuser {set}: the wearer of IMU set {set} (devices {})",
+                device_range(&sets[set])
             );
         }
+        out += &format!(
+            "\n{:<18} {:>12} {:>12} {:>12} {:>12}",
+            "method", "upper arm sd", "forearm sd", "elbow jitter", "wrist jitter"
+        );
+        if session.header.has_truth {
+            out += &format!(" {:>12} {:>12}", "elbow error", "wrist error");
+        }
         out += "\n";
+        for (m, f) in results {
+            let f = match f {
+                Ok(f) => f,
+                Err(reason) => {
+                    let columns = if session.header.has_truth { 6 } else { 4 };
+                    out += &format!("{:<18}", m.name());
+                    out += &format!(" {:>12}", "n/a").repeat(columns);
+                    out += "\n";
+                    let user = if sets.len() > 1 {
+                        format!("user {set}, ")
+                    } else {
+                        String::new()
+                    };
+                    reasons.push(format!("{user}{}: n/a, {reason}", m.name()));
+                    continue;
+                }
+            };
+            out += &format!(
+                "{:<18} {:>12.4} {:>12.4} {:>12.4} {:>12.4}",
+                m.name(),
+                f.upper_arm.std(),
+                f.forearm.std(),
+                f.elbow_jitter.mean(),
+                f.wrist_jitter.mean()
+            );
+            if session.header.has_truth {
+                out += &format!(
+                    " {:>12.4} {:>12.4}",
+                    f.elbow_error.mean(),
+                    f.wrist_error.mean()
+                );
+            }
+            out += "\n";
+        }
+        imu_only_on_one_arm |= arms_with_imu_samples(&session, &sets[set]) != [true, true]
+            && results
+                .iter()
+                .any(|(m, f)| *m == FusionMethod::ImuOnly && f.is_ok());
     }
     out += "\nMetres. Bone-length standard deviation over frames (both arms; a rigid arm has 0), mean \
             frame-to-frame movement of elbow and wrist (jitter and motion together), and, where the file \
             carries truth, mean distance from the true joint in the protocol's sequences (the T-pose \
             calibration left out, as `eval paper` does).";
-    if imu_arms != [true, true]
-        && results
-            .iter()
-            .any(|(m, f)| *m == FusionMethod::ImuOnly && f.is_ok())
-    {
+    if routed {
+        out += " Each user is measured on their own frames, with the tracker of whoever the router \
+                (limbfuse::people) says wears their IMUs.";
+    }
+    if imu_only_on_one_arm {
         out += " imu_only is measured on the arm with IMU samples only.";
     }
     for reason in reasons {
         out += &format!("\n{reason}");
+    }
+    if routed {
+        out += &format!(
+            "\n\npeople in view (the router's changes):\n{}",
+            describe_changes(&changes)
+        );
     }
     Ok(out)
 }
