@@ -10,7 +10,7 @@
 //! limbfuse eval broad --data DIR [--filter NAME|all] [--json]
 //! limbfuse eval keraal --data DIR [--json]
 //! limbfuse exercise --exercise FILE --session FILE [--method NAME] [--report-csv F] [--plot F] [--json]
-//! limbfuse record (--simulate [--seed N] [--reidentify-at S] [--passer-by START_S] [--two-users [SPACING_M]] | --imu-serial PATH[,PATH…] [--baud N] [--skeleton-udp ADDR]) [--seconds S] --out FILE
+//! limbfuse record (--simulate [--seed N] [--reidentify-at S [--reidentify-gap S]] [--passer-by START_S] [--two-users [SPACING_M]] | --imu-serial PATH[,PATH…] [--baud N] [--skeleton-udp ADDR]) [--seconds S] --out FILE
 //! limbfuse replay FILE [--speed X | --as-fast-as-possible] [--method NAME] [--export OUT.csv|OUT.bvh] [--rate HZ]
 //! limbfuse send FILE [--to ADDR] [--speed X]
 //! limbfuse import utd-mhad --skeleton FILE --inertial FILE --out FILE
@@ -95,6 +95,16 @@ enum Command {
             requires = "simulate"
         )]
         reidentify_at: Option<f64>,
+        /// Simulation: with --reidentify-at, the camera reports no frame of the user for this
+        /// long before it (the time it took to find them again), s.
+        #[arg(
+            long = "reidentify-gap",
+            value_name = "S",
+            default_value_t = 0.0,
+            allow_negative_numbers = true,
+            requires = "reidentify_at"
+        )]
+        reidentify_gap: f64,
         /// Simulation: someone without IMUs walks through the view, 1 m behind the user, for
         /// 10 s from this time, s.
         #[arg(
@@ -400,6 +410,7 @@ fn main() -> ExitCode {
             simulate,
             seed,
             reidentify_at,
+            reidentify_gap,
             passer_by,
             two_users,
             imu_serial,
@@ -412,6 +423,7 @@ fn main() -> ExitCode {
                 simulate: simulate.then_some(sessions::Simulation {
                     seed,
                     reidentify_at,
+                    reidentify_gap_s: reidentify_gap,
                     passer_by,
                     second_user_at: two_users,
                 }),

@@ -28,6 +28,8 @@ pub struct Simulation {
     pub seed: u64,
     /// From this time on, s, the camera gives the user a new body id.
     pub reidentify_at: Option<f64>,
+    /// How long before the re-identification the camera reports no frame of the user, s.
+    pub reidentify_gap_s: f64,
     /// Someone without IMUs walks through the view for 10 s from this time, s.
     pub passer_by: Option<f64>,
     /// A second user with IMUs this far to the first user's side, m.
@@ -96,8 +98,20 @@ impl Simulation {
                 .flatten()
                 .collect();
             let body_id = (1..).find(|id| !taken.contains(id)).unwrap_or(u32::MAX);
+            let gap = self.reidentify_gap_s;
+            if !(gap >= 0.0 && gap.is_finite()) {
+                return Err(format!(
+                    "--reidentify-gap must be a time in seconds, 0 or more, got {gap}"
+                ));
+            }
             source += &format!(", the user re-identified as body {body_id} at {at} s");
-            scene.reidentification = Some(Reidentification::at(at, body_id));
+            if gap > 0.0 {
+                source += &format!(" after {gap} s unseen");
+            }
+            scene.reidentification = Some(Reidentification {
+                gap_s: gap,
+                ..Reidentification::at(at, body_id)
+            });
         }
         Ok((config, source))
     }

@@ -185,6 +185,10 @@ fn scene_flags_are_checked() {
         (&["--reidentify-at", "-1"][..], "--reidentify-at"),
         (&["--passer-by", "nan"][..], "--passer-by"),
         (&["--two-users", "inf"][..], "--two-users"),
+        (
+            &["--reidentify-at", "4", "--reidentify-gap", "-1"][..],
+            "--reidentify-gap",
+        ),
     ] {
         let mut args = vec!["record", "--simulate", "--out", out];
         args.extend_from_slice(flags);

@@ -518,6 +518,33 @@ mod tests {
     }
 
     #[test]
+    #[should_panic(expected = "share a body id")]
+    fn a_scene_whose_people_share_a_body_id_is_refused() {
+        simulate(&SimConfig {
+            scene: Scene {
+                reidentification: Some(scene::Reidentification::at(10.0, 2)),
+                second_user: Some(scene::SecondUser::default()),
+                ..Scene::default()
+            },
+            ..SimConfig::default()
+        });
+    }
+
+    #[test]
+    fn the_body_id_follows_the_reidentification() {
+        let person = SimPerson {
+            role: Role::User,
+            protocol: None,
+            imu_set: Some(0),
+            body_ids: vec![(0.0, 1), (40.0, 2)],
+        };
+        assert_eq!(person.body_id_at(0.0), 1);
+        assert_eq!(person.body_id_at(39.99), 1);
+        assert_eq!(person.body_id_at(40.0), 2);
+        assert_eq!(person.body_id_at(100.0), 2);
+    }
+
+    #[test]
     fn events_are_in_time_order_and_rates_are_right() {
         let s = simulate(&SimConfig::default());
         assert!(

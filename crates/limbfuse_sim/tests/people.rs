@@ -254,3 +254,86 @@ fn two_users_are_each_tracked_within_a_tenth_of_their_figures_alone() {
         "{changes:?}"
     );
 }
+
+#[test]
+fn a_user_re_found_after_a_second_unseen_keeps_their_figures_and_imus() {
+    // The camera loses the user at 41 s and finds them again as body 2 at 42 s; the IMUs keep
+    // streaming meanwhile.
+    let plain = simulate(&seed(3));
+    let session = simulate(&SimConfig {
+        scene: limbfuse_sim::scene::Scene {
+            reidentification: Some(Reidentification {
+                gap_s: 1.0,
+                ..Reidentification::at(42.0, 2)
+            }),
+            ..Default::default()
+        },
+        ..seed(3)
+    });
+    let missing = plain.truth.len() - session.truth.len();
+    assert_eq!(missing, 30, "a second of frames unseen");
+    assert!(
+        frames(&session).all(|f| !(41.0..42.0).contains(&f.timestamp)),
+        "no frame in the gap"
+    );
+    let config = LimbFuseConfig::default();
+    for method in FusionMethod::ALL {
+        within_a_tenth(
+            "re-found after 1 s",
+            &evaluate(&session, method, &config),
+            &evaluate(&plain, method, &config),
+        );
+    }
+    let (changes, wearers) = routing(&session);
+    let bound = changes
+        .iter()
+        .find(|(_, c)| matches!(c, PeopleChange::Bound { body_id: 2, .. }))
+        .map(|(t, _)| *t);
+    assert!(
+        bound.is_some_and(|t| (42.0..43.0).contains(&t)),
+        "{changes:?}"
+    );
+    assert!(
+        wearers
+            .iter()
+            .filter(|(t, _)| *t >= 43.0)
+            .all(|(_, w)| w[0] == Some(2))
+    );
+}
+
+#[test]
+#[ignore = "limbfuse::people gives a lost wearer's IMUs to the passer-by in view (41.5-48.5 s): \
+            the rule `Auto` binds a free set to the nearest free body, even one seen beside the \
+            wearer, and motion matching does not take it back before the passer-by leaves"]
+fn a_user_re_found_after_a_second_while_a_passer_by_is_in_view_keeps_their_imus() {
+    // The camera loses the user at 41 s and re-finds them as body 4 at 42 s, while somebody
+    // walks past behind them (38-48 s).
+    let plain = simulate(&seed(3));
+    let session = simulate(&SimConfig {
+        scene: limbfuse_sim::scene::Scene {
+            reidentification: Some(Reidentification {
+                gap_s: 1.0,
+                ..Reidentification::at(42.0, 4)
+            }),
+            passer_by: Some(PasserBy {
+                start_s: 38.0,
+                ..PasserBy::default()
+            }),
+            ..Default::default()
+        },
+        ..seed(3)
+    });
+    let (changes, wearers) = routing(&session);
+    assert!(
+        wearers.iter().all(|(_, w)| w[0] != Some(3)),
+        "the passer-by took the IMUs: {changes:?}"
+    );
+    let config = LimbFuseConfig::default();
+    for method in FusionMethod::ALL {
+        within_a_tenth(
+            "re-found after 1 s, passer-by in view",
+            &evaluate(&session, method, &config),
+            &evaluate(&plain, method, &config),
+        );
+    }
+}
