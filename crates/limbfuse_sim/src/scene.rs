@@ -19,8 +19,9 @@
 //! the second user (set 1) when there is one, then the passer-by. Each has their own camera noise
 //! (the camera's state is per body, from its own stream) and their own IMUs, so a person's frames
 //! and samples are the very same whoever else is in the view: the first user's stream in a scene
-//! is bit for bit the stream of the same seed without one, and [`crate::SimSession::only`] cuts
-//! out any person's session alone. Two bodies seen at the same instant are two
+//! is bit for bit the stream of the same seed without one (but for the body ids a
+//! re-identification gives, and, with a second user who finishes later, the T-pose the first
+//! holds until then), and [`crate::SimSession::only`] cuts out any person's session alone. Two bodies seen at the same instant are two
 //! [`limbfuse::SkeletonFrame`]s with the same timestamp, in person order.
 //!
 //! Random streams of the seed ([`crate::rng::SimRng::stream`]): the first user's camera 0, IMUs
