@@ -3,8 +3,8 @@
 use bevy::prelude::Message;
 use bevy::reflect::Reflect;
 use limbfuse::Side;
-use limbfuse_io::source::SourceId;
 use limbfuse::fusion::CalibrationWait;
+use limbfuse_io::source::SourceId;
 
 /// A change in tracking the app may want to show (the paper asks for an alert to turn back to the
 /// camera, §4.1) or react to. Read with `MessageReader<TrackingAlert>`.
