@@ -15,7 +15,12 @@
 //!   re-identifying the wearer: the set moves to the new id at once with its tracker, so the
 //!   calibration carries over;
 //! - a set whose wearer is lost keeps its tracker (and keeps taking its IMUs' samples), and is
-//!   bound again by its rule when somebody comes into view.
+//!   bound again when somebody comes into view: never to somebody who was in view beside the
+//!   wearer (unless their motion matches the IMUs), under `Auto` to whoever appears nearest
+//!   where the wearer was.
+//!
+//! Time is the stream's: a body is lost once any event (an IMU sample too) is [`BODY_LOST_S`]
+//! past its last frame, or at [`People::advance_to`].
 //!
 //! A second person in view without IMUs is tracked by the camera alone, and takes a set over
 //! only on the motion evidence, never by walking past.
@@ -155,6 +160,9 @@ struct Wearing {
     challenger: Option<(u32, f64)>,
     /// The bin the take-over was last considered in.
     considered_bin: i64,
+    /// Where and until when the set's last wearer was seen, once they are lost: whoever was in
+    /// view beside them is somebody else.
+    left: Option<(f64, Vec3)>,
 }
 
 /// Every body in view, each with its tracker, and the IMU sets bound to their wearers.
@@ -218,6 +226,7 @@ impl People {
                     body: None,
                     challenger: None,
                     considered_bin: i64::MIN,
+                    left: None,
                 })
                 .collect(),
             device_set,
@@ -262,6 +271,14 @@ impl People {
             return;
         }
         self.now = self.now.max(sample.timestamp);
+        // A camera gone quiet loses its bodies on the IMUs' clock too.
+        if self
+            .bodies
+            .values()
+            .any(|b| self.now - b.last_seen > BODY_LOST_S)
+        {
+            self.drop_lost(self.now);
+        }
         let Some(&set) = self.device_set.get(&sample.device_id) else {
             self.unknown_devices += 1;
             return;
@@ -300,20 +317,20 @@ impl People {
             body.place = place;
         }
         body.bones.update(frame);
-        // Somebody alone in view wears a free set of rule `Auto` from their first frame on (so
-        // one player's tracker misses nothing); the other rules compare the people of an
-        // instant, and go first.
+        // Somebody alone in view wears a free set of rule `Auto` that never had a wearer from
+        // their first frame on (so one player's tracker misses nothing); the other rules compare
+        // the people of an instant, and go first, and a set whose wearer left looks for them.
         let only_auto_free = self
             .sets
             .iter()
             .all(|w| w.body.is_some() || w.set.wearer == WearerRule::Auto);
+        let just_appeared = self.bodies.get(&body_id).is_some_and(|b| b.first_seen == t);
         if self.bodies.len() == 1
+            && just_appeared
             && only_auto_free
-            && !self.is_worn(body_id)
-            && let Some(set) = self
-                .sets
-                .iter()
-                .position(|w| w.body.is_none() && w.set.wearer == WearerRule::Auto)
+            && let Some(set) = self.sets.iter().position(|w| {
+                w.body.is_none() && w.set.wearer == WearerRule::Auto && w.left.is_none()
+            })
         {
             self.wear(set, body_id, None);
         }
@@ -425,10 +442,11 @@ impl People {
     }
 
     fn remove_body(&mut self, body_id: u32) {
-        self.bodies.remove(&body_id);
+        let gone = self.bodies.remove(&body_id);
         for wearing in self.sets.iter_mut().filter(|w| w.body == Some(body_id)) {
             wearing.body = None;
             wearing.challenger = None;
+            wearing.left = gone.as_ref().map(|b| (b.last_seen, b.place));
         }
         self.changes.push(PeopleChange::Lost { body_id });
     }
@@ -472,19 +490,38 @@ impl People {
         }
     }
 
-    /// Binds every set nobody wears to a body in view by its rule.
+    /// Binds every set nobody wears to a body in view by its rule. A set whose wearer was lost
+    /// goes to nobody who was in view beside them (they were somebody else), unless that body's
+    /// motion matches the IMUs; under `Auto` it goes to whoever is nearest where the wearer was.
     fn bind_free_sets(&mut self) {
         for set in 0..self.sets.len() {
             if self.sets[set].body.is_some() {
                 continue;
             }
             let latest = self.instant.unwrap_or(self.now);
+            let rule = self.sets[set].set.wearer;
+            let left = self.sets[set]
+                .left
+                .filter(|_| !matches!(rule, WearerRule::Body(_)));
             let free = self.bodies.iter().filter(|&(&id, b)| {
-                !self.is_worn(id) && latest - b.last_seen <= REIDENTIFIED_AFTER_S
+                !self.is_worn(id)
+                    && latest - b.last_seen <= REIDENTIFIED_AFTER_S
+                    && left.is_none_or(|(seen, _)| {
+                        b.first_seen >= seen - motion_match::BIN_S
+                            || self
+                                .motion_match(set, id)
+                                .is_some_and(|r| r >= TAKE_OVER_CORRELATION)
+                    })
             });
-            let chosen = match self.sets[set].set.wearer {
+            // Auto: the nearest to the camera, or to where the lost wearer was.
+            let from = left.map_or(Vec3::ZERO, |(_, place)| place);
+            let chosen = match rule {
                 WearerRule::Auto => free
-                    .min_by(|a, b| a.1.place.length().total_cmp(&b.1.place.length()))
+                    .min_by(|a, b| {
+                        a.1.place
+                            .distance(from)
+                            .total_cmp(&b.1.place.distance(from))
+                    })
                     .map(|(&id, _)| id),
                 WearerRule::Body(wanted) => free.map(|(&id, _)| id).find(|&id| id == wanted),
                 WearerRule::Leftmost => free
@@ -587,6 +624,7 @@ impl People {
         let wearing = &mut self.sets[set];
         wearing.body = Some(body_id);
         wearing.challenger = None;
+        wearing.left = None;
         self.changes
             .push(PeopleChange::Bound { set, body_id, from });
     }
@@ -717,6 +755,27 @@ mod tests {
                 }
             ]
         );
+    }
+
+    #[test]
+    fn a_lost_wearers_imus_wait_for_them_not_for_whoever_stood_beside_them() {
+        let mut p = people();
+        play(&mut p, 0.0, 1.0, |t| vec![body(t, 1, 0.0, 2.0, 0.0)]);
+        play(&mut p, 1.0, 2.0, |t| {
+            vec![body(t, 1, 0.0, 2.0, 0.0), body(t, 5, 1.2, 2.5, 0.0)]
+        });
+        // The wearer is out of view for a second; the bystander stays.
+        play(&mut p, 3.0, 1.0, |t| vec![body(t, 5, 1.2, 2.5, 0.0)]);
+        assert!(
+            p.take_changes()
+                .contains(&PeopleChange::Lost { body_id: 1 })
+        );
+        assert_eq!(p.wearer(0), None, "the bystander is somebody else");
+        // The wearer is re-found under a new id.
+        play(&mut p, 4.0, 0.5, |t| {
+            vec![body(t, 5, 1.2, 2.5, 0.0), body(t, 6, 0.05, 2.0, 0.0)]
+        });
+        assert_eq!(p.wearer(0), Some(6));
     }
 
     #[test]

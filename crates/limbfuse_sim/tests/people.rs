@@ -302,9 +302,6 @@ fn a_user_re_found_after_a_second_unseen_keeps_their_figures_and_imus() {
 }
 
 #[test]
-#[ignore = "limbfuse::people gives a lost wearer's IMUs to the passer-by in view (41.5-48.5 s): \
-            the rule `Auto` binds a free set to the nearest free body, even one seen beside the \
-            wearer, and motion matching does not take it back before the passer-by leaves"]
 fn a_user_re_found_after_a_second_while_a_passer_by_is_in_view_keeps_their_imus() {
     // The camera loses the user at 41 s and re-finds them as body 4 at 42 s, while somebody
     // walks past behind them (38-48 s).

@@ -1,11 +1,12 @@
 //! Which body wears an IMU set: the body whose bones turn when the IMUs turn.
 //!
-//! Over bins of [`BIN_S`], the IMU side of the comparison is how far the set's sensors turned
-//! (∫|ω| dt, summed over the set's IMUs) and the camera side is how far the body's bones carrying
-//! those IMUs turned (the angle between the bone's direction at one bin boundary and the next).
-//! The two series are compared by their correlation over the last [`WINDOW_BINS`] bins, at lags
-//! of 0 to [`MAX_LAG_BINS`] bins (the camera is late by up to a quarter of a second), the best
-//! lag counting. The wearer's bones turn with the IMUs; anybody else's move independently of
+//! Over bins of [`BIN_S`], the IMU side of the comparison is how far each of the set's sensors
+//! turned (∫|ω| dt) and the camera side is how far the bone carrying it turned (the angle between
+//! the bone's direction at one bin boundary and the next). Each sensor's series is paired with
+//! its own bone's, and the pairs are compared by their pooled correlation (each segment's mean
+//! taken out on its own, so which arm moved counts, not only that an arm moved) over the last
+//! [`WINDOW_BINS`] bins, at lags of 0 to [`MAX_LAG_BINS`] bins (the camera is late by up to a
+//! quarter of a second), the best lag counting. The wearer's bones turn with the IMUs; anybody else's move independently of
 //! them. Roll about the bone moves the IMUs and not the bone, which only lowers the wearer's
 //! correlation a little.
 //!
@@ -20,17 +21,19 @@ use crate::event::{ImuPlacement, Segment};
 use crate::imu::ImuSample;
 use crate::skeleton::{JointId, Side, SkeletonFrame};
 
-/// Bin length, s.
-pub const BIN_S: f64 = 0.1;
-/// Bins compared: the last 12 s.
-pub const WINDOW_BINS: usize = 120;
-/// The largest camera lag tried, bins (0.3 s).
-pub const MAX_LAG_BINS: usize = 3;
+/// Bin length, s: long enough that a moving bone turns well beyond the camera's jitter within a
+/// bin (the jitter of a bone's direction does not grow with the bin, its turn does).
+pub const BIN_S: f64 = 0.25;
+/// Bins compared: the last 20 s.
+pub const WINDOW_BINS: usize = 80;
+/// The largest camera lag tried, bins (0.25 s).
+pub const MAX_LAG_BINS: usize = 1;
 /// Fewest bins both sides must share before a score is given (4 s).
-const MIN_BINS: usize = 40;
-/// The IMUs' turn per bin must vary by at least this much over the window (about 2°, several
-/// times what gyro noise and bias make of a still arm) for the score to be evidence.
-pub const MIN_SWING_STD_RAD: f32 = 0.035;
+const MIN_BINS: usize = 16;
+/// The IMUs' turn per bin must vary by at least this much over the window (0.35 rad/s over a
+/// bin: several times what gyro noise and bias make of a still arm) for the score to be
+/// evidence.
+pub const MIN_SWING_STD_RAD: f32 = 0.35 * BIN_S as f32;
 /// Longest gap between one IMU's samples that still counts as continuous, s.
 const MAX_SAMPLE_GAP_S: f64 = 0.05;
 
@@ -81,12 +84,12 @@ impl Series {
     }
 }
 
-/// How far an IMU set turned, bin by bin.
+/// How far each IMU of a set turned, bin by bin.
 #[derive(Debug, Clone)]
 pub struct ImuSwing {
     placements: Vec<ImuPlacement>,
     last_sample: Vec<Option<f64>>,
-    series: Series,
+    series: Vec<Series>,
 }
 
 impl ImuSwing {
@@ -95,7 +98,7 @@ impl ImuSwing {
         ImuSwing {
             placements: placements.to_vec(),
             last_sample: vec![None; placements.len()],
-            series: Series::default(),
+            series: vec![Series::default(); placements.len()],
         }
     }
 
@@ -116,14 +119,13 @@ impl ImuSwing {
             return;
         };
         if sample.gyro.is_finite() {
-            self.series
-                .add(bin_of(sample.timestamp), sample.gyro.length() * dt as f32);
+            self.series[i].add(bin_of(sample.timestamp), sample.gyro.length() * dt as f32);
         }
     }
 
     /// The bin of the newest sample.
     fn last_bin(&self) -> Option<i64> {
-        self.series.last_bin
+        self.series.iter().filter_map(|s| s.last_bin).max()
     }
 }
 
@@ -194,39 +196,34 @@ pub fn score(imus: &ImuSwing, bones: &BoneTurn) -> Option<f32> {
     let last = imus.last_bin()?;
     let mut best: Option<f32> = None;
     for lag in 0..=MAX_LAG_BINS as i64 {
-        // Camera bin b is compared with IMU bin b − lag; the newest camera bin is complete one
-        // bin behind the newest IMU bin.
-        let mut pairs = Vec::with_capacity(WINDOW_BINS);
-        for back in 1..=WINDOW_BINS as i64 {
-            let bin = last - back;
-            let g = imus.series.at(bin - lag);
-            let k: Option<f32> = imus
-                .placements
-                .iter()
-                .map(|p| {
-                    bones.segments[segment_index(p.side, p.segment)]
-                        .series
-                        .at(bin)
+        // Pooled over the segments: each segment's own means taken out, then one correlation.
+        let (mut n, mut sgg, mut skk, mut sgk) = (0usize, 0.0f32, 0.0f32, 0.0f32);
+        for (p, swing) in imus.placements.iter().zip(&imus.series) {
+            let turn = &bones.segments[segment_index(p.side, p.segment)].series;
+            // Camera bin b is compared with IMU bin b − lag; the newest camera bin is complete one
+            // bin behind the newest IMU bin.
+            let pairs: Vec<(f32, f32)> = (1..=WINDOW_BINS as i64)
+                .filter_map(|back| {
+                    let bin = last - back;
+                    Some((swing.at(bin - lag)?, turn.at(bin)?))
                 })
-                .sum();
-            if let (Some(g), Some(k)) = (g, k) {
-                pairs.push((g, k));
+                .collect();
+            if pairs.is_empty() {
+                continue;
             }
+            let m = pairs.len() as f32;
+            let (mg, mk) = pairs
+                .iter()
+                .fold((0.0, 0.0), |(a, b), (g, k)| (a + g / m, b + k / m));
+            for (g, k) in &pairs {
+                sgg += (g - mg) * (g - mg);
+                skk += (k - mk) * (k - mk);
+                sgk += (g - mg) * (k - mk);
+            }
+            n += pairs.len();
         }
-        if pairs.len() < MIN_BINS {
-            continue;
-        }
-        let n = pairs.len() as f32;
-        let (mg, mk) = pairs
-            .iter()
-            .fold((0.0, 0.0), |(a, b), (g, k)| (a + g / n, b + k / n));
-        let (mut sgg, mut skk, mut sgk) = (0.0f32, 0.0f32, 0.0f32);
-        for (g, k) in &pairs {
-            sgg += (g - mg) * (g - mg);
-            skk += (k - mk) * (k - mk);
-            sgk += (g - mg) * (k - mk);
-        }
-        if (sgg / n).sqrt() < MIN_SWING_STD_RAD || skk <= 0.0 {
+        let bins = n / imus.placements.len().max(1);
+        if bins < MIN_BINS || (sgg / n as f32).sqrt() < MIN_SWING_STD_RAD || skk <= 0.0 {
             continue;
         }
         let r = sgk / (sgg * skk).sqrt();
