@@ -21,9 +21,12 @@
 
 pub mod calibration;
 pub mod imu_channel;
+mod kinect_only;
 pub mod latency;
 pub mod position_kalman;
 pub mod shoulder;
+#[cfg(test)]
+mod synthetic;
 
 use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
@@ -43,6 +46,7 @@ use calibration::{
 };
 pub use imu_channel::OrientationFilterKind;
 use imu_channel::{ImuChannel, PendingHeading};
+use kinect_only::{KinectArm, bone_rotation};
 use latency::{CANDIDATES, LatencyEstimator};
 use position_kalman::JointKalman;
 use shoulder::ShoulderTracker;
@@ -343,19 +347,6 @@ pub struct ArmPose {
     pub forearm: Quat,
     /// Which sensors it rests on.
     pub source: PoseSource,
-}
-
-#[derive(Debug, Clone, Copy)]
-struct KinectArm {
-    /// The frame that saw it, s.
-    timestamp: f64,
-    shoulder: Vec3,
-    shoulder_state: TrackingState,
-    elbow: Vec3,
-    wrist: Vec3,
-    hand: Vec3,
-    elbow_state: TrackingState,
-    wrist_state: TrackingState,
 }
 
 #[derive(Debug, Clone)]
@@ -716,7 +707,7 @@ impl LimbTracker {
                 if joint.has_position() {
                     unfiltered_shoulders[side as usize] = Some((joint.position, joint.state));
                 }
-                unfiltered_arms[side as usize] = kinect_arm(&unfiltered, side);
+                unfiltered_arms[side as usize] = KinectArm::from_frame(&unfiltered, side);
             }
         }
         if self.stages.joint_filter {
@@ -740,14 +731,11 @@ impl LimbTracker {
                 Some(corrected) if !arm.has_both_imus() => corrected,
                 _ => &frame,
             };
-            let Some(k) = kinect_arm(source, arm.side) else {
+            let Some(k) = KinectArm::from_frame(source, arm.side) else {
                 continue;
             };
             arm.kinect = Some(k);
-            let all_tracked = k.elbow_state == TrackingState::Tracked
-                && k.wrist_state == TrackingState::Tracked
-                && k.shoulder_state == TrackingState::Tracked;
-            if orientation && reliable && all_tracked {
+            if orientation && reliable && k.all_tracked() {
                 arm.lengths.add(&k);
             }
             if orientation {
@@ -894,17 +882,10 @@ impl LimbTracker {
     /// The arm as Kinect last saw it, stamped with that frame's time (so an arm gone from view
     /// ages into `Predicted`).
     fn kinect_pose_at(&self, side: Side) -> Option<ArmPose> {
-        let k = self.arms[side as usize].kinect?;
-        Some(ArmPose {
-            timestamp: k.timestamp,
-            shoulder: k.shoulder,
-            elbow: k.elbow,
-            wrist: k.wrist,
-            hand: k.hand,
-            upper_arm: bone_rotation(k.elbow - k.shoulder),
-            forearm: bone_rotation(k.wrist - k.elbow),
-            source: PoseSource::Kinect,
-        })
+        self.arms[side as usize]
+            .kinect
+            .as_ref()
+            .map(KinectArm::pose)
     }
 
     /// The IMU chain: segment directions from the IMUs hung on a shoulder position. Stores the
@@ -1071,20 +1052,6 @@ impl LimbTracker {
         });
     }
 
-    /// Kinect's bone for a segment of the arm it saw, and whether both its ends were tracked.
-    fn kinect_bone(k: &KinectArm, segment: Segment) -> (Vec3, bool) {
-        match segment {
-            Segment::UpperArm => (
-                k.elbow - k.shoulder,
-                k.elbow_state == TrackingState::Tracked,
-            ),
-            Segment::Forearm => (
-                k.wrist - k.elbow,
-                k.elbow_state == TrackingState::Tracked && k.wrist_state == TrackingState::Tracked,
-            ),
-        }
-    }
-
     /// limbfuse's latency estimate ([`latency`]): each tracked bone of an arm seen in this frame,
     /// against its IMU's direction at every candidate latency.
     fn estimate_latency(&mut self, seen: &[Option<KinectArm>; 2], timestamp: f64, frame_dt: f64) {
@@ -1104,7 +1071,7 @@ impl LimbTracker {
             for segment in [Segment::UpperArm, Segment::Forearm] {
                 let trail = &mut self.arms[side as usize].trails[segment_index(segment)];
                 let bone = seen[side as usize].and_then(|k| {
-                    let (bone, tracked) = Self::kinect_bone(&k, segment);
+                    let (bone, tracked) = k.bone(segment);
                     bone.try_normalize().filter(|_| tracked)
                 });
                 let Some(bone) = bone else {
@@ -1170,7 +1137,7 @@ impl LimbTracker {
         let rate = (frame_dt / self.fusion.heading_tau_s).min(1.0) as f32;
         let axis_rate = (frame_dt / self.fusion.axis_tau_s).min(1.0) as f32;
         for segment in [Segment::UpperArm, Segment::Forearm] {
-            let (bone, tracked) = Self::kinect_bone(&k, segment);
+            let (bone, tracked) = k.bone(segment);
             if !tracked {
                 continue;
             }
@@ -1265,43 +1232,5 @@ impl ArmPose {
             (false, PoseSource::Fused) if kinect_reliable => (Provenance::Both, 0.95),
             (false, PoseSource::Fused) => (Provenance::Imu, 0.7),
         }
-    }
-}
-
-fn kinect_arm(frame: &SkeletonFrame, side: Side) -> Option<KinectArm> {
-    let shoulder = frame.joint(JointId::shoulder(side));
-    let elbow = frame.joint(JointId::elbow(side));
-    let wrist = frame.joint(JointId::wrist(side));
-    let hand = frame.joint(JointId::hand(side));
-    if !(shoulder.has_position() && elbow.has_position() && wrist.has_position()) {
-        return None;
-    }
-    Some(KinectArm {
-        timestamp: frame.timestamp,
-        shoulder: shoulder.position,
-        shoulder_state: shoulder.state,
-        elbow: elbow.position,
-        wrist: wrist.position,
-        hand: if hand.has_position() {
-            hand.position
-        } else {
-            wrist.position
-        },
-        elbow_state: elbow.state,
-        wrist_state: wrist.state,
-    })
-}
-
-/// A segment rotation from a bone vector alone (what Kinect can give): x along the bone, y as
-/// close to up as the bone allows (the segment's up in T-pose); no roll information.
-fn bone_rotation(bone: Vec3) -> Quat {
-    let Some(x) = bone.try_normalize() else {
-        return Quat::IDENTITY;
-    };
-    match (Vec3::Y - x * x.dot(Vec3::Y)).try_normalize() {
-        Some(y) if x.dot(Vec3::Y).abs() < 0.99 => {
-            Quat::from_mat3(&glam::Mat3::from_cols(x, y, x.cross(y)))
-        }
-        _ => Quat::from_rotation_arc(Vec3::X, x),
     }
 }
