@@ -21,6 +21,7 @@
 
 pub mod calibration;
 pub mod imu_channel;
+mod imu_only;
 mod kinect_only;
 pub mod latency;
 pub mod position_kalman;
@@ -46,6 +47,7 @@ use calibration::{
 };
 pub use imu_channel::OrientationFilterKind;
 use imu_channel::{ImuChannel, PendingHeading};
+use imu_only::ImuChain;
 use kinect_only::{KinectArm, bone_rotation};
 use latency::{CANDIDATES, LatencyEstimator};
 use position_kalman::JointKalman;
@@ -105,7 +107,7 @@ impl FusionMethod {
             temperature: false,
             gyro_bias: false,
             orientation: OrientationFilterKind::Madgwick,
-            back_end: BackEnd::Kinect,
+            back_end: BackEnd::KinectOnly,
         };
         match self {
             FusionMethod::KinectRaw => none,
@@ -119,11 +121,11 @@ impl FusionMethod {
                 depth: DepthStage::Inverted,
                 temperature: true,
                 gyro_bias: true,
-                back_end: BackEnd::Imu,
+                back_end: BackEnd::ImuOnly,
                 ..none
             },
             FusionMethod::Kalkbrenner => Stages {
-                back_end: BackEnd::PositionKalman,
+                back_end: BackEnd::Kalkbrenner,
                 ..none
             },
             FusionMethod::Compensated => Stages {
@@ -131,7 +133,7 @@ impl FusionMethod {
                 joint_filter: true,
                 gate: true,
                 temperature: true,
-                back_end: BackEnd::PositionKalman,
+                back_end: BackEnd::Kalkbrenner,
                 ..none
             },
             FusionMethod::Limbfuse => Stages {
@@ -142,7 +144,7 @@ impl FusionMethod {
                 // VQF estimates the bias itself, at rest and in motion.
                 gyro_bias: false,
                 orientation: OrientationFilterKind::Vqf,
-                back_end: BackEnd::Orientation,
+                back_end: BackEnd::Limbfuse,
             },
         }
     }
@@ -170,10 +172,10 @@ struct Stages {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum BackEnd {
-    Kinect,
-    Imu,
-    PositionKalman,
-    Orientation,
+    KinectOnly,
+    ImuOnly,
+    Kalkbrenner,
+    Limbfuse,
 }
 
 /// Parameters of calibration and fusion.
@@ -371,6 +373,19 @@ struct ArmState {
     pose: Option<ArmPose>,
     /// An IMU sample arrived at this time since `pose` was computed.
     chain_due: Option<f64>,
+    /// What the method's back end keeps of this arm.
+    fusion: ArmFusion,
+}
+
+/// One arm's state in the method's back end.
+#[derive(Debug, Clone)]
+enum ArmFusion {
+    /// The Kinect-only methods keep nothing beyond the arm Kinect last saw.
+    KinectOnly,
+    /// The IMU chain, once calibrated.
+    ImuOnly(Option<ImuChain>),
+    Kalkbrenner,
+    Limbfuse,
 }
 
 impl ArmState {
@@ -540,12 +555,18 @@ impl LimbTracker {
                 lengths: BoneLengths::default(),
                 pose: None,
                 chain_due: None,
+                fusion: match stages.back_end {
+                    BackEnd::KinectOnly => ArmFusion::KinectOnly,
+                    BackEnd::ImuOnly => ArmFusion::ImuOnly(None),
+                    BackEnd::Kalkbrenner => ArmFusion::Kalkbrenner,
+                    BackEnd::Limbfuse => ArmFusion::Limbfuse,
+                },
             }
         };
         let arms = [arm(Side::Left), arm(Side::Right)];
         let bare_arm = arms.iter().any(|a| !a.has_both_imus());
         let bare_arm_filter =
-            (stages.back_end == BackEnd::PositionKalman && !stages.joint_filter && bare_arm)
+            (stages.back_end == BackEnd::Kalkbrenner && !stages.joint_filter && bare_arm)
                 .then(|| SkeletonFilter::new(&config.joint_filter));
         LimbTracker {
             method,
@@ -654,10 +675,8 @@ impl LimbTracker {
             return;
         };
         self.imus[index].update(&sample);
-        if self.stages.back_end == BackEnd::Imu {
-            // Back after a gap, the IMU-only method has no camera to find the heading again
-            // with: it goes on with the restarted filter's.
-            self.imus[index].resumed = false;
+        if self.stages.back_end == BackEnd::ImuOnly {
+            imu_only::go_on_after_gap(&mut self.imus[index]);
         }
         let side = self.imus[index].placement.side;
         let arm = &self.arms[side as usize];
@@ -665,14 +684,14 @@ impl LimbTracker {
             return;
         }
         match self.stages.back_end {
-            BackEnd::Kinect => {}
-            BackEnd::PositionKalman if arm.has_both_imus() => {
+            BackEnd::KinectOnly => {}
+            BackEnd::Kalkbrenner if arm.has_both_imus() => {
                 self.predict_joints(side, sample.timestamp)
             }
-            BackEnd::PositionKalman => {}
+            BackEnd::Kalkbrenner => {}
             // The chain pose is computed when asked for ([`LimbTracker::arm`]) or at the next
             // frame, not on every sample: at 1 kHz most would never be read.
-            BackEnd::Imu | BackEnd::Orientation => {
+            BackEnd::ImuOnly | BackEnd::Limbfuse => {
                 self.arms[side as usize].chain_due = Some(sample.timestamp);
             }
         }
@@ -694,7 +713,7 @@ impl LimbTracker {
             DepthStage::Paper => self.depth.update(&frame),
             DepthStage::Inverted => self.depth.update_inverting(&frame),
         };
-        let orientation = self.stages.back_end == BackEnd::Orientation;
+        let orientation = self.stages.back_end == BackEnd::Limbfuse;
         // The shoulder track smooths for itself, and the latency is Kinect's own: both take the
         // joints before the joint filter's lag.
         let mut unfiltered_shoulders = [None; 2];
@@ -752,7 +771,7 @@ impl LimbTracker {
             if arm.calibration.is_none() {
                 // Kinect alone until calibrated; never under the IMU-only method, which has
                 // nothing of its own to show yet.
-                let pose = if self.stages.back_end == BackEnd::Imu {
+                let pose = if self.stages.back_end == BackEnd::ImuOnly {
                     None
                 } else {
                     self.kinect_pose_at(side).or(arm.pose)
@@ -762,17 +781,17 @@ impl LimbTracker {
             }
             let arm = &mut self.arms[side as usize];
             match self.stages.back_end {
-                BackEnd::Kinect => self.kinect_pose(side),
-                BackEnd::Imu if arm.has_both_imus() => self.chain_pose(side, frame.timestamp),
-                BackEnd::Imu => {
+                BackEnd::KinectOnly => self.kinect_pose(side),
+                BackEnd::ImuOnly if arm.has_both_imus() => self.chain_pose(side, frame.timestamp),
+                BackEnd::ImuOnly => {
                     arm.pose = None;
                     arm.chain_due = None;
                 }
-                BackEnd::PositionKalman if arm.has_both_imus() => {
+                BackEnd::Kalkbrenner if arm.has_both_imus() => {
                     self.correct_joints(side, frame.timestamp)
                 }
-                BackEnd::PositionKalman => self.kinect_pose(side),
-                BackEnd::Orientation => {
+                BackEnd::Kalkbrenner => self.kinect_pose(side),
+                BackEnd::Limbfuse => {
                     self.correct_heading(side, frame.timestamp, frame_dt);
                     self.chain_pose(side, frame.timestamp);
                 }
@@ -809,9 +828,9 @@ impl LimbTracker {
     fn uses_imus(&self, side: Side) -> bool {
         let arm = &self.arms[side as usize];
         match self.stages.back_end {
-            BackEnd::Kinect => false,
-            BackEnd::PositionKalman | BackEnd::Imu => arm.has_both_imus(),
-            BackEnd::Orientation => arm.channels.iter().any(Option::is_some),
+            BackEnd::KinectOnly => false,
+            BackEnd::Kalkbrenner | BackEnd::ImuOnly => arm.has_both_imus(),
+            BackEnd::Limbfuse => arm.channels.iter().any(Option::is_some),
         }
     }
 
@@ -825,7 +844,7 @@ impl LimbTracker {
         else {
             return;
         };
-        let orientation = self.stages.back_end == BackEnd::Orientation;
+        let orientation = self.stages.back_end == BackEnd::Limbfuse;
         let uses_imus = self.uses_imus(side);
         let arm = &mut self.arms[side as usize];
         if uses_imus {
@@ -852,8 +871,11 @@ impl LimbTracker {
             }
         }
         arm.calibration = Some(cal);
+        if let ArmFusion::ImuOnly(chain) = &mut arm.fusion {
+            *chain = Some(ImuChain::from_calibration(&cal));
+        }
         // Tracking has begun once an arm is tracked: under the IMU-only method, one with IMUs.
-        self.calibrated |= self.stages.back_end != BackEnd::Imu || uses_imus;
+        self.calibrated |= self.stages.back_end != BackEnd::ImuOnly || uses_imus;
         if let Some(k) = arm.kinect {
             let variance = self.fusion.kinect_sigma_m.powi(2);
             arm.elbow_kf = Some(JointKalman::new(k.elbow, variance));
@@ -898,14 +920,9 @@ impl LimbTracker {
         }
     }
 
-    /// [`LimbTracker::chain_pose`]'s pose, computed without storing it.
-    ///
-    /// Under the limbfuse method each segment takes its IMU's direction where that IMU is worn,
-    /// fresh and aligned, and Kinect's otherwise (an arm with an IMU on the forearm only, or one
-    /// just back after a gap); the shoulder is its track brought to `timestamp`.
+    /// [`LimbTracker::chain_pose`]'s pose, computed without storing it: each segment's rotation
+    /// from its IMU where that IMU is worn, fresh and aligned.
     fn chain_pose_at(&self, side: Side, timestamp: f64) -> Option<ArmPose> {
-        let imu_only = self.stages.back_end == BackEnd::Imu;
-        let kinect_fresh = self.kinect_fresh(timestamp);
         let imu_segment = |segment| {
             self.channel(side, segment)
                 .filter(|c| c.is_fresh(timestamp))
@@ -915,17 +932,32 @@ impl LimbTracker {
             imu_segment(Segment::UpperArm),
             imu_segment(Segment::Forearm),
         );
+        match &self.arms[side as usize].fusion {
+            ArmFusion::ImuOnly(chain) => chain.as_ref()?.pose(upper, fore, timestamp),
+            ArmFusion::Limbfuse => self.limbfuse_pose_at(side, upper, fore, timestamp),
+            ArmFusion::KinectOnly | ArmFusion::Kalkbrenner => None,
+        }
+    }
+
+    /// Under the limbfuse method each segment takes its IMU's direction where that IMU is worn,
+    /// fresh and aligned, and Kinect's otherwise (an arm with an IMU on the forearm only, or one
+    /// just back after a gap); the shoulder is its track brought to `timestamp`.
+    fn limbfuse_pose_at(
+        &self,
+        side: Side,
+        upper: Option<Quat>,
+        fore: Option<Quat>,
+        timestamp: f64,
+    ) -> Option<ArmPose> {
+        let kinect_fresh = self.kinect_fresh(timestamp);
         let arm = &self.arms[side as usize];
         let cal = arm.calibration?;
         let (upper, fore) = match (upper, fore, arm.kinect) {
             (Some(u), Some(f), _) => (u, f),
             (None, None, _) | (_, _, None) => {
-                // No IMU to go on: Kinect, while it is there (never for the IMU-only method).
-                return (!imu_only && kinect_fresh)
-                    .then(|| self.kinect_pose_at(side))
-                    .flatten();
+                // No IMU to go on: Kinect, while it is there.
+                return kinect_fresh.then(|| self.kinect_pose_at(side)).flatten();
             }
-            _ if imu_only => return None,
             // One segment from Kinect: only while Kinect is there; otherwise the last pose is
             // held (and ages into `Predicted`).
             _ if !kinect_fresh => return None,
@@ -934,40 +966,28 @@ impl LimbTracker {
                 f.unwrap_or_else(|| bone_rotation(k.wrist - k.elbow)),
             ),
         };
-        let shoulder = if imu_only {
-            cal.shoulder
-        } else {
-            // A still trunk is best seen through the joint filter; a moving one by the track.
-            let moving = arm.shoulder.moving_probability();
-            match (
-                arm.settled_shoulder.at(timestamp),
-                arm.shoulder.at(timestamp),
-            ) {
-                (Some(settled), Some(tracked)) => settled.lerp(tracked, moving),
-                (settled, tracked) => tracked.or(settled).unwrap_or(cal.shoulder),
-            }
+        // A still trunk is best seen through the joint filter; a moving one by the track.
+        let moving = arm.shoulder.moving_probability();
+        let shoulder = match (
+            arm.settled_shoulder.at(timestamp),
+            arm.shoulder.at(timestamp),
+        ) {
+            (Some(settled), Some(tracked)) => settled.lerp(tracked, moving),
+            (settled, tracked) => tracked.or(settled).unwrap_or(cal.shoulder),
         };
-        let (upper_m, fore_m) = if imu_only {
-            (cal.upper_arm_m, cal.forearm_m)
-        } else {
-            arm.lengths.get((cal.upper_arm_m, cal.forearm_m))
-        };
-        let elbow = shoulder + upper * Vec3::X * upper_m;
-        let wrist = elbow + fore * Vec3::X * fore_m;
-        Some(ArmPose {
+        let (upper_m, fore_m) = arm.lengths.get((cal.upper_arm_m, cal.forearm_m));
+        Some(ArmPose::chain(
             timestamp,
             shoulder,
-            elbow,
-            wrist,
-            hand: wrist + fore * Vec3::X * cal.hand_m,
-            upper_arm: upper,
-            forearm: fore,
-            source: if imu_only || !kinect_fresh {
-                PoseSource::Imu
-            } else {
+            upper,
+            fore,
+            [upper_m, fore_m, cal.hand_m],
+            if kinect_fresh {
                 PoseSource::Fused
+            } else {
+                PoseSource::Imu
             },
-        })
+        ))
     }
 
     /// Whether a skeleton frame arrived recently at session time `now`.
@@ -1219,6 +1239,31 @@ fn reflect_hidden_shoulder(frame: &mut SkeletonFrame) {
 }
 
 impl ArmPose {
+    /// The segments `upper_arm` and `forearm` (segment frames to camera space) hung one after the
+    /// other on `shoulder`, with the bone lengths `lengths` (upper arm, forearm, hand), m.
+    fn chain(
+        timestamp: f64,
+        shoulder: Vec3,
+        upper_arm: Quat,
+        forearm: Quat,
+        lengths: [f32; 3],
+        source: PoseSource,
+    ) -> ArmPose {
+        let [upper_arm_m, forearm_m, hand_m] = lengths;
+        let elbow = shoulder + upper_arm * Vec3::X * upper_arm_m;
+        let wrist = elbow + forearm * Vec3::X * forearm_m;
+        ArmPose {
+            timestamp,
+            shoulder,
+            elbow,
+            wrist,
+            hand: wrist + forearm * Vec3::X * hand_m,
+            upper_arm,
+            forearm,
+            source,
+        }
+    }
+
     /// Where its joints come from and how far to trust them (0 to 1), at session time `now`,
     /// given whether the camera is reliable (the facing gate).
     pub fn provenance(&self, kinect_reliable: bool, now: f64) -> (Provenance, f32) {

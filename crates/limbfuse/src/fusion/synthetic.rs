@@ -92,6 +92,12 @@ pub fn lowered(side: Side, deg: f32) -> Quat {
     Quat::from_rotation_z(sign * deg.to_radians()) * t_pose_segment(side)
 }
 
+/// 0 before `start`, 1 after `end`, a smooth ramp between.
+pub fn ramp(t: f64, start: f64, end: f64) -> f32 {
+    let x = ((t - start) / (end - start)).clamp(0.0, 1.0);
+    (x * x * (3.0 - 2.0 * x)) as f32
+}
+
 /// Each device's strap roll about the bone, rad: calibration must find it.
 fn strap_roll(device_id: u32) -> f32 {
     0.4 + 0.9 * device_id as f32
