@@ -22,6 +22,7 @@
 pub mod calibration;
 pub mod imu_channel;
 mod imu_only;
+mod kalkbrenner;
 mod kinect_only;
 pub mod latency;
 pub mod position_kalman;
@@ -48,9 +49,9 @@ use calibration::{
 pub use imu_channel::OrientationFilterKind;
 use imu_channel::{ImuChannel, PendingHeading};
 use imu_only::ImuChain;
+use kalkbrenner::KalkbrennerArm;
 use kinect_only::{KinectArm, bone_rotation};
 use latency::{CANDIDATES, LatencyEstimator};
-use position_kalman::JointKalman;
 use shoulder::ShoulderTracker;
 
 /// The fusion methods limbfuse can run; see the module docs for what each does.
@@ -360,9 +361,6 @@ struct ArmState {
     calibration: Option<ArmCalibration>,
     /// Indices into the tracker's IMU channels of the one on the upper arm and on the forearm.
     channels: [Option<usize>; 2],
-    elbow_kf: Option<JointKalman>,
-    wrist_kf: Option<JointKalman>,
-    last_directions: Option<(Vec3, Vec3, f64)>,
     shoulder: ShoulderTracker,
     /// The shoulder after the joint filter, tracked lightly: what a still trunk is best seen by.
     settled_shoulder: ShoulderTracker,
@@ -384,7 +382,8 @@ enum ArmFusion {
     KinectOnly,
     /// The IMU chain, once calibrated.
     ImuOnly(Option<ImuChain>),
-    Kalkbrenner,
+    /// The joints' Kalman filters, once calibrated (an arm with both IMUs).
+    Kalkbrenner(Option<KalkbrennerArm>),
     Limbfuse,
 }
 
@@ -540,9 +539,6 @@ impl LimbTracker {
                 calibrator: ArmCalibrator::new(side),
                 calibration: None,
                 channels: [find(Segment::UpperArm), find(Segment::Forearm)],
-                elbow_kf: None,
-                wrist_kf: None,
-                last_directions: None,
                 shoulder: ShoulderTracker::new(
                     config.fusion.shoulder_still_accel_m_s2,
                     config.fusion.shoulder_moving_accel_m_s2,
@@ -558,7 +554,7 @@ impl LimbTracker {
                 fusion: match stages.back_end {
                     BackEnd::KinectOnly => ArmFusion::KinectOnly,
                     BackEnd::ImuOnly => ArmFusion::ImuOnly(None),
-                    BackEnd::Kalkbrenner => ArmFusion::Kalkbrenner,
+                    BackEnd::Kalkbrenner => ArmFusion::Kalkbrenner(None),
                     BackEnd::Limbfuse => ArmFusion::Limbfuse,
                 },
             }
@@ -871,16 +867,15 @@ impl LimbTracker {
             }
         }
         arm.calibration = Some(cal);
-        if let ArmFusion::ImuOnly(chain) = &mut arm.fusion {
-            *chain = Some(ImuChain::from_calibration(&cal));
+        match &mut arm.fusion {
+            ArmFusion::ImuOnly(chain) => *chain = Some(ImuChain::from_calibration(&cal)),
+            ArmFusion::Kalkbrenner(kalman) if uses_imus => {
+                *kalman = arm.kinect.map(|k| KalkbrennerArm::new(&k, &self.fusion));
+            }
+            _ => {}
         }
         // Tracking has begun once an arm is tracked: under the IMU-only method, one with IMUs.
         self.calibrated |= self.stages.back_end != BackEnd::ImuOnly || uses_imus;
-        if let Some(k) = arm.kinect {
-            let variance = self.fusion.kinect_sigma_m.powi(2);
-            arm.elbow_kf = Some(JointKalman::new(k.elbow, variance));
-            arm.wrist_kf = Some(JointKalman::new(k.wrist, variance));
-        }
     }
 
     /// The channel on one segment of an arm, if one is placed there.
@@ -935,7 +930,7 @@ impl LimbTracker {
         match &self.arms[side as usize].fusion {
             ArmFusion::ImuOnly(chain) => chain.as_ref()?.pose(upper, fore, timestamp),
             ArmFusion::Limbfuse => self.limbfuse_pose_at(side, upper, fore, timestamp),
-            ArmFusion::KinectOnly | ArmFusion::Kalkbrenner => None,
+            ArmFusion::KinectOnly | ArmFusion::Kalkbrenner(_) => None,
         }
     }
 
@@ -995,81 +990,37 @@ impl LimbTracker {
         self.last_frame_t.is_some_and(|t| now - t <= KINECT_STALE_S)
     }
 
-    /// Kalkbrenner's prediction: move the joints as the IMU chain moves.
+    /// Kalkbrenner's prediction, at each IMU sample: the joints move as the IMU chain moves.
     fn predict_joints(&mut self, side: Side, timestamp: f64) {
-        let Some((upper, fore)) = self.segments(side) else {
+        let Some(segments) = self.segments(side) else {
             return;
         };
         let q = self.fusion.process_noise_m2_per_s;
         let arm = &mut self.arms[side as usize];
-        let Some(cal) = arm.calibration else { return };
-        let (u, f) = (upper * Vec3::X, fore * Vec3::X);
-        if let Some((u0, f0, t0)) = arm.last_directions {
-            let dt = (timestamp - t0) as f32;
-            let d_elbow = (u - u0) * cal.upper_arm_m;
-            let d_wrist = d_elbow + (f - f0) * cal.forearm_m;
-            if let Some(kf) = arm.elbow_kf.as_mut() {
-                kf.predict(d_elbow, q, dt);
-            }
-            if let Some(kf) = arm.wrist_kf.as_mut() {
-                kf.predict(d_wrist, q, dt);
-            }
-        }
-        arm.last_directions = Some((u, f, timestamp));
-        Self::kalman_pose(arm, upper, fore, timestamp);
-    }
-
-    /// Kalkbrenner's correction: Kinect as the measurement, then back onto the bone lengths.
-    fn correct_joints(&mut self, side: Side, timestamp: f64) {
-        let sigma2 = self.fusion.kinect_sigma_m.powi(2);
-        let mut weight = 1.0;
-        if self.stages.gate && !self.decision.is_reliable() {
-            weight *= self.fusion.turned_away_weight;
-        }
-        let inferred = self.fusion.inferred_weight;
-        let segments = self.segments(side);
-        let arm = &mut self.arms[side as usize];
-        let (Some(k), Some(cal)) = (arm.kinect, arm.calibration) else {
-            return;
-        };
-        let r = |state: TrackingState| match state {
-            TrackingState::Tracked => Some(sigma2 / weight),
-            TrackingState::Inferred => Some(sigma2 / (weight * inferred)),
-            TrackingState::NotTracked => None,
-        };
-        if let (Some(kf), Some(r)) = (arm.elbow_kf.as_mut(), r(k.elbow_state)) {
-            kf.update(k.elbow, r);
-        }
-        if let (Some(kf), Some(r)) = (arm.wrist_kf.as_mut(), r(k.wrist_state)) {
-            kf.update(k.wrist, r);
-        }
-        // Bone lengths stay those of the calibration.
-        if let (Some(e), Some(w)) = (arm.elbow_kf.as_mut(), arm.wrist_kf.as_mut()) {
-            e.position =
-                k.shoulder + (e.position - k.shoulder).normalize_or_zero() * cal.upper_arm_m;
-            w.position = e.position + (w.position - e.position).normalize_or_zero() * cal.forearm_m;
-        }
-        if let Some((upper, fore)) = segments {
-            Self::kalman_pose(arm, upper, fore, timestamp);
-        }
-    }
-
-    fn kalman_pose(arm: &mut ArmState, upper: Quat, fore: Quat, timestamp: f64) {
-        let (Some(k), Some(cal), Some(e), Some(w)) =
-            (arm.kinect, arm.calibration, arm.elbow_kf, arm.wrist_kf)
+        let (Some(cal), Some(k), ArmFusion::Kalkbrenner(Some(kalman))) =
+            (arm.calibration, arm.kinect, &mut arm.fusion)
         else {
             return;
         };
-        arm.pose = Some(ArmPose {
-            timestamp,
-            shoulder: k.shoulder,
-            elbow: e.position,
-            wrist: w.position,
-            hand: w.position + fore * Vec3::X * cal.hand_m,
-            upper_arm: upper,
-            forearm: fore,
-            source: PoseSource::Fused,
-        });
+        arm.pose = Some(kalman.predict(&cal, &k, segments, q, timestamp));
+    }
+
+    /// Kalkbrenner's correction, at each frame: Kinect as the measurement, down-weighted under
+    /// the paper's method while the user is turned away.
+    fn correct_joints(&mut self, side: Side, timestamp: f64) {
+        let turned_away = self.stages.gate && !self.decision.is_reliable();
+        let config = self.fusion;
+        let segments = self.segments(side);
+        let arm = &mut self.arms[side as usize];
+        let (Some(cal), Some(k), ArmFusion::Kalkbrenner(Some(kalman))) =
+            (arm.calibration, arm.kinect, &mut arm.fusion)
+        else {
+            return;
+        };
+        let variance = |state| kalkbrenner::measurement_variance(&config, state, turned_away);
+        if let Some(pose) = kalman.correct(&cal, &k, variance, segments, timestamp) {
+            arm.pose = Some(pose);
+        }
     }
 
     /// limbfuse's latency estimate ([`latency`]): each tracked bone of an arm seen in this frame,

@@ -98,6 +98,15 @@ pub fn ramp(t: f64, start: f64, end: f64) -> f32 {
     (x * x * (3.0 - 2.0 * x)) as f32
 }
 
+/// A number in [−1, 1) fixed by `seed` (SplitMix64).
+fn uniform(seed: u64) -> f32 {
+    let mut z = seed.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^= z >> 31;
+    ((z >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+}
+
 /// Each device's strap roll about the bone, rad: calibration must find it.
 fn strap_roll(device_id: u32) -> f32 {
     0.4 + 0.9 * device_id as f32
@@ -107,6 +116,13 @@ fn strap_roll(device_id: u32) -> f32 {
 pub struct Synthetic<M> {
     pub motion: M,
     pub kinect_latency_s: f64,
+    /// The user's rotation away from the camera (about the vertical through the shoulder
+    /// centre), degrees: the angle α of the paper's eq. 1. It turns the frames only: an IMU's
+    /// readings do not change when the whole body turns about the vertical.
+    pub facing_deg: f32,
+    /// Standard deviation of each arm joint's position in a frame, m, per axis (uniform noise,
+    /// the same for a given frame and joint on every run).
+    pub kinect_noise_m: f32,
     pub kinect_hz: f64,
     pub imu_hz: f64,
     pub placements: Vec<ImuPlacement>,
@@ -118,6 +134,8 @@ impl<M: Fn(f64) -> [ArmTruth; 2]> Synthetic<M> {
         Synthetic {
             motion,
             kinect_latency_s: 0.06,
+            facing_deg: 0.0,
+            kinect_noise_m: 0.0,
             kinect_hz: 30.0,
             imu_hz: 100.0,
             placements: ImuPlacement::both_arms(),
@@ -127,15 +145,26 @@ impl<M: Fn(f64) -> [ArmTruth; 2]> Synthetic<M> {
     /// The frame the camera stamps `t`: the body as it was a latency before, every joint tracked.
     pub fn frame(&self, t: f64) -> SkeletonFrame {
         let arms = (self.motion)(t - self.kinect_latency_s);
+        let centre = (shoulder(Side::Left) + shoulder(Side::Right)) * 0.5;
+        let turn = Quat::from_rotation_y(self.facing_deg.to_radians());
+        let seen = |p: Vec3| centre + turn * (p - centre);
         let mut frame = SkeletonFrame::empty(t, 1);
         for side in [Side::Left, Side::Right] {
-            let [s, e, w, h] = arms[side as usize].joints(side);
-            *frame.joint_mut(JointId::shoulder(side)) = Joint::tracked(s);
-            *frame.joint_mut(JointId::elbow(side)) = Joint::tracked(e);
-            *frame.joint_mut(JointId::wrist(side)) = Joint::tracked(w);
-            *frame.joint_mut(JointId::hand(side)) = Joint::tracked(h);
+            let joints = arms[side as usize].joints(side);
+            let ids = [
+                JointId::shoulder(side),
+                JointId::elbow(side),
+                JointId::wrist(side),
+                JointId::hand(side),
+            ];
+            for (id, p) in ids.into_iter().zip(joints) {
+                let noise = Vec3::from_array(std::array::from_fn(|axis| {
+                    let seed = (t * 1e4).round() as u64 * 64 + id as u64 * 3 + axis as u64;
+                    uniform(seed) * 3f32.sqrt() * self.kinect_noise_m
+                }));
+                *frame.joint_mut(id) = Joint::tracked(seen(p) + noise);
+            }
         }
-        let centre = (shoulder(Side::Left) + shoulder(Side::Right)) * 0.5;
         *frame.joint_mut(JointId::ShoulderCenter) = Joint::tracked(centre);
         *frame.joint_mut(JointId::Head) = Joint::tracked(centre + Vec3::Y * 0.2);
         *frame.joint_mut(JointId::Spine) = Joint::tracked(centre - Vec3::Y * 0.3);
