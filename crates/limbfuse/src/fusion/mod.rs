@@ -25,6 +25,7 @@ mod imu_only;
 mod kalkbrenner;
 mod kinect_only;
 pub mod latency;
+mod limbfuse;
 pub mod position_kalman;
 pub mod shoulder;
 #[cfg(test)]
@@ -40,19 +41,16 @@ use crate::facing::{FacingDecision, FacingGate};
 use crate::imu::ImuSample;
 use crate::input::{InputGuard, RejectionCounts};
 use crate::joint_filter::SkeletonFilter;
-use crate::skeleton::{JointId, Side, SkeletonFrame, TrackingState};
+use crate::skeleton::{JointId, Side, SkeletonFrame};
 
 pub use calibration::CalibrationWait;
-use calibration::{
-    ArmCalibration, ArmCalibrator, CalibrationStep, align_imu, align_with_heading, signed_yaw,
-};
+use calibration::{ArmCalibration, ArmCalibrator, CalibrationStep, align_imu};
 pub use imu_channel::OrientationFilterKind;
 use imu_channel::{ImuChannel, PendingHeading};
 use imu_only::ImuChain;
 use kalkbrenner::KalkbrennerArm;
-use kinect_only::{KinectArm, bone_rotation};
-use latency::{CANDIDATES, LatencyEstimator};
-use shoulder::ShoulderTracker;
+use kinect_only::KinectArm;
+use limbfuse::{KinectLatency, LimbfuseArm, reflect_hidden_shoulder};
 
 /// The fusion methods limbfuse can run; see the module docs for what each does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
@@ -361,13 +359,6 @@ struct ArmState {
     calibration: Option<ArmCalibration>,
     /// Indices into the tracker's IMU channels of the one on the upper arm and on the forearm.
     channels: [Option<usize>; 2],
-    shoulder: ShoulderTracker,
-    /// The shoulder after the joint filter, tracked lightly: what a still trunk is best seen by.
-    settled_shoulder: ShoulderTracker,
-    /// Kinect's recent directions of the upper arm and the forearm (unfiltered), for the
-    /// latency estimate.
-    trails: [BoneTrail; 2],
-    lengths: BoneLengths,
     pose: Option<ArmPose>,
     /// An IMU sample arrived at this time since `pose` was computed.
     chain_due: Option<f64>,
@@ -384,65 +375,14 @@ enum ArmFusion {
     ImuOnly(Option<ImuChain>),
     /// The joints' Kalman filters, once calibrated (an arm with both IMUs).
     Kalkbrenner(Option<KalkbrennerArm>),
-    Limbfuse,
+    /// The shoulder's tracks and the bone lengths, from the first frame on.
+    Limbfuse(LimbfuseArm),
 }
 
 impl ArmState {
     /// Whether both segments wear an IMU (what the position Kalman and the IMU chain need).
     fn has_both_imus(&self) -> bool {
         self.channels.iter().all(Option::is_some)
-    }
-}
-
-/// The last few directions Kinect gave one bone, with their times.
-#[derive(Debug, Clone, Copy, Default)]
-struct BoneTrail {
-    entries: [(f64, Vec3); BoneTrail::LEN],
-    len: usize,
-    next: usize,
-}
-
-impl BoneTrail {
-    /// Frames kept: the span compared is `LEN − 1` frames (0.1 s at 30 Hz).
-    const LEN: usize = 4;
-    /// A span longer than this, s, has missing frames in it and is not compared.
-    const MAX_SPAN_S: f64 = 0.15;
-
-    /// Adds a direction; returns the one `LEN − 1` frames before it, once there is one.
-    fn push(&mut self, t: f64, direction: Vec3) -> Option<(f64, Vec3)> {
-        self.entries[self.next] = (t, direction);
-        self.next = (self.next + 1) % Self::LEN;
-        self.len = (self.len + 1).min(Self::LEN);
-        // `next` now points at the oldest entry.
-        (self.len == Self::LEN).then(|| self.entries[self.next])
-    }
-}
-
-/// Running means of an arm's bone lengths over every reliable frame since calibration began.
-#[derive(Debug, Clone, Copy, Default)]
-struct BoneLengths {
-    upper_arm_sum: f64,
-    forearm_sum: f64,
-    frames: u32,
-}
-
-impl BoneLengths {
-    fn add(&mut self, k: &KinectArm) {
-        self.upper_arm_sum += f64::from(k.shoulder.distance(k.elbow));
-        self.forearm_sum += f64::from(k.elbow.distance(k.wrist));
-        self.frames += 1;
-    }
-
-    /// The means, or `fallback` before any frame.
-    fn get(&self, fallback: (f32, f32)) -> (f32, f32) {
-        if self.frames == 0 {
-            return fallback;
-        }
-        let n = f64::from(self.frames);
-        (
-            (self.upper_arm_sum / n) as f32,
-            (self.forearm_sum / n) as f32,
-        )
     }
 }
 
@@ -480,10 +420,8 @@ pub struct LimbTracker {
     decision: FacingDecision,
     imus: Vec<ImuChannel>,
     calibrated: bool,
-    latency: LatencyEstimator,
-    /// Which frame of three the latency estimate is next evaluated on, and the time since.
-    latency_phase: u8,
-    latency_dt: f64,
+    /// Kinect's latency, as the limbfuse method estimates it.
+    latency: Option<KinectLatency>,
     last_frame_t: Option<f64>,
     arms: [ArmState; 2],
     /// The paper's Kinect corrections for arms without IMUs, where the method's own Kinect
@@ -491,21 +429,6 @@ pub struct LimbTracker {
     bare_arm_filter: Option<SkeletonFilter>,
     last_frame: Option<SkeletonFrame>,
     unknown_devices: u64,
-}
-
-/// Acceleration noise of the settled shoulder's track, m/s²: large, so that it smooths little
-/// more (the joint filter has smoothed it already) and only carries it over the latency.
-const SETTLED_SHOULDER_ACCEL_M_S2: f32 = 10.0;
-
-/// The position noise of a Kinect shoulder at depth `z`, m per axis (jitter and wander of a
-/// Kinect v1 shoulder, growing with distance); an inferred shoulder counts three times that.
-fn shoulder_sigma_m(z: f32, state: TrackingState) -> f32 {
-    let sigma = 0.007 * (z / 2.0).max(0.5);
-    if state == TrackingState::Tracked {
-        sigma
-    } else {
-        3.0 * sigma
-    }
 }
 
 impl LimbTracker {
@@ -539,23 +462,13 @@ impl LimbTracker {
                 calibrator: ArmCalibrator::new(side),
                 calibration: None,
                 channels: [find(Segment::UpperArm), find(Segment::Forearm)],
-                shoulder: ShoulderTracker::new(
-                    config.fusion.shoulder_still_accel_m_s2,
-                    config.fusion.shoulder_moving_accel_m_s2,
-                ),
-                settled_shoulder: ShoulderTracker::new(
-                    SETTLED_SHOULDER_ACCEL_M_S2,
-                    SETTLED_SHOULDER_ACCEL_M_S2,
-                ),
-                trails: [BoneTrail::default(); 2],
-                lengths: BoneLengths::default(),
                 pose: None,
                 chain_due: None,
                 fusion: match stages.back_end {
                     BackEnd::KinectOnly => ArmFusion::KinectOnly,
                     BackEnd::ImuOnly => ArmFusion::ImuOnly(None),
                     BackEnd::Kalkbrenner => ArmFusion::Kalkbrenner(None),
-                    BackEnd::Limbfuse => ArmFusion::Limbfuse,
+                    BackEnd::Limbfuse => ArmFusion::Limbfuse(LimbfuseArm::new(&config.fusion)),
                 },
             }
         };
@@ -575,9 +488,8 @@ impl LimbTracker {
             decision: FacingDecision::default(),
             imus,
             calibrated: false,
-            latency: LatencyEstimator::new(config.fusion.kinect_latency_s),
-            latency_phase: 0,
-            latency_dt: 0.0,
+            latency: (stages.back_end == BackEnd::Limbfuse)
+                .then(|| KinectLatency::new(config.fusion.kinect_latency_s)),
             last_frame_t: None,
             arms,
             bare_arm_filter,
@@ -608,8 +520,9 @@ impl LimbTracker {
     /// and under the other methods, which do not estimate it.
     pub fn kinect_latency_estimate_s(&self) -> Option<f64> {
         self.latency
-            .is_estimated()
-            .then(|| self.latency.estimate_s())
+            .as_ref()
+            .filter(|latency| latency.is_estimated())
+            .map(KinectLatency::estimate_s)
     }
 
     /// The latest pose of one arm, once Kinect has seen it: as of the newest sample taken.
@@ -709,53 +622,40 @@ impl LimbTracker {
             DepthStage::Paper => self.depth.update(&frame),
             DepthStage::Inverted => self.depth.update_inverting(&frame),
         };
-        let orientation = self.stages.back_end == BackEnd::Limbfuse;
+        let limbfuse = self.stages.back_end == BackEnd::Limbfuse;
         // The shoulder track smooths for itself, and the latency is Kinect's own: both take the
         // joints before the joint filter's lag.
-        let mut unfiltered_shoulders = [None; 2];
-        let mut unfiltered_arms = [None; 2];
-        if orientation {
+        let unfiltered = limbfuse.then(|| {
             let mut unfiltered = frame.clone();
             reflect_hidden_shoulder(&mut unfiltered);
-            for side in [Side::Left, Side::Right] {
-                let joint = unfiltered.joint(JointId::shoulder(side));
-                if joint.has_position() {
-                    unfiltered_shoulders[side as usize] = Some((joint.position, joint.state));
-                }
-                unfiltered_arms[side as usize] = KinectArm::from_frame(&unfiltered, side);
-            }
-        }
+            unfiltered
+        });
         if self.stages.joint_filter {
             frame = self.filter.update(&frame);
         }
         self.decision = self.gate.update(&frame);
-        if orientation {
+        if limbfuse {
             reflect_hidden_shoulder(&mut frame);
         }
         let frame_dt = self.last_frame_t.map_or(0.0, |t| frame.timestamp - t);
         self.last_frame_t = Some(frame.timestamp);
 
         let reliable = self.decision.is_reliable();
-        let seen_at = frame.timestamp - self.latency.estimate_s();
         for arm in self.arms.iter_mut() {
-            if let Some((position, state)) = unfiltered_shoulders[arm.side as usize] {
-                let sigma = shoulder_sigma_m(position.z, state);
-                arm.shoulder.update(seen_at, position, sigma);
-            }
             let source = match &bare_arm_frame {
                 Some(corrected) if !arm.has_both_imus() => corrected,
                 _ => &frame,
             };
-            let Some(k) = KinectArm::from_frame(source, arm.side) else {
-                continue;
-            };
-            arm.kinect = Some(k);
-            if orientation && reliable && k.all_tracked() {
-                arm.lengths.add(&k);
+            let seen = KinectArm::from_frame(source, arm.side);
+            if let (ArmFusion::Limbfuse(limbfuse), Some(latency), Some(unfiltered)) =
+                (&mut arm.fusion, &self.latency, &unfiltered)
+            {
+                let seen_at = frame.timestamp - latency.estimate_s();
+                let shoulder = unfiltered.joint(JointId::shoulder(arm.side));
+                limbfuse.see(shoulder, seen.as_ref(), reliable, seen_at);
             }
-            if orientation {
-                let sigma = shoulder_sigma_m(k.shoulder.z, k.shoulder_state);
-                arm.settled_shoulder.update(seen_at, k.shoulder, sigma);
+            if seen.is_some() {
+                arm.kinect = seen;
             }
         }
 
@@ -793,12 +693,14 @@ impl LimbTracker {
                 }
             }
         }
-        if orientation && reliable {
-            self.estimate_latency(&unfiltered_arms, frame.timestamp, frame_dt);
-        } else {
-            // A trail must span consecutive reliable frames.
-            for arm in self.arms.iter_mut() {
-                arm.trails = [BoneTrail::default(); 2];
+        if let Some(latency) = self.latency.as_mut() {
+            match &unfiltered {
+                Some(unfiltered) if reliable => {
+                    let (arms, imus) = (&self.arms, &self.imus);
+                    let channel = |side, segment| channel_on(&arms[side as usize], imus, segment);
+                    latency.update(unfiltered, channel, frame_dt);
+                }
+                _ => latency.forget_trails(),
             }
         }
         self.last_frame = Some(frame);
@@ -840,7 +742,7 @@ impl LimbTracker {
         else {
             return;
         };
-        let orientation = self.stages.back_end == BackEnd::Limbfuse;
+        let limbfuse = self.stages.back_end == BackEnd::Limbfuse;
         let uses_imus = self.uses_imus(side);
         let arm = &mut self.arms[side as usize];
         if uses_imus {
@@ -858,7 +760,7 @@ impl LimbTracker {
                 // A bone near vertical shows no heading: under ours the segment follows Kinect
                 // until the arm is lifted (see `correct_heading`). The other methods have no
                 // heading correction: they keep the guess.
-                let pending = orientation && !aligned.heading_known;
+                let pending = limbfuse && !aligned.heading_known;
                 channel.pending_heading = pending.then_some(PendingHeading {
                     outward: cal.outward,
                     sensor_to_earth,
@@ -880,8 +782,7 @@ impl LimbTracker {
 
     /// The channel on one segment of an arm, if one is placed there.
     fn channel(&self, side: Side, segment: Segment) -> Option<&ImuChannel> {
-        let index = self.arms[side as usize].channels[segment_index(segment)]?;
-        self.imus.get(index)
+        channel_on(&self.arms[side as usize], &self.imus, segment)
     }
 
     /// Both segments' orientations now, once aligned.
@@ -927,62 +828,18 @@ impl LimbTracker {
             imu_segment(Segment::UpperArm),
             imu_segment(Segment::Forearm),
         );
-        match &self.arms[side as usize].fusion {
+        let arm = &self.arms[side as usize];
+        match &arm.fusion {
             ArmFusion::ImuOnly(chain) => chain.as_ref()?.pose(upper, fore, timestamp),
-            ArmFusion::Limbfuse => self.limbfuse_pose_at(side, upper, fore, timestamp),
+            ArmFusion::Limbfuse(limbfuse) => limbfuse.pose(
+                arm.calibration.as_ref()?,
+                arm.kinect.as_ref(),
+                (upper, fore),
+                self.kinect_fresh(timestamp),
+                timestamp,
+            ),
             ArmFusion::KinectOnly | ArmFusion::Kalkbrenner(_) => None,
         }
-    }
-
-    /// Under the limbfuse method each segment takes its IMU's direction where that IMU is worn,
-    /// fresh and aligned, and Kinect's otherwise (an arm with an IMU on the forearm only, or one
-    /// just back after a gap); the shoulder is its track brought to `timestamp`.
-    fn limbfuse_pose_at(
-        &self,
-        side: Side,
-        upper: Option<Quat>,
-        fore: Option<Quat>,
-        timestamp: f64,
-    ) -> Option<ArmPose> {
-        let kinect_fresh = self.kinect_fresh(timestamp);
-        let arm = &self.arms[side as usize];
-        let cal = arm.calibration?;
-        let (upper, fore) = match (upper, fore, arm.kinect) {
-            (Some(u), Some(f), _) => (u, f),
-            (None, None, _) | (_, _, None) => {
-                // No IMU to go on: Kinect, while it is there.
-                return kinect_fresh.then(|| self.kinect_pose_at(side)).flatten();
-            }
-            // One segment from Kinect: only while Kinect is there; otherwise the last pose is
-            // held (and ages into `Predicted`).
-            _ if !kinect_fresh => return None,
-            (u, f, Some(k)) => (
-                u.unwrap_or_else(|| bone_rotation(k.elbow - k.shoulder)),
-                f.unwrap_or_else(|| bone_rotation(k.wrist - k.elbow)),
-            ),
-        };
-        // A still trunk is best seen through the joint filter; a moving one by the track.
-        let moving = arm.shoulder.moving_probability();
-        let shoulder = match (
-            arm.settled_shoulder.at(timestamp),
-            arm.shoulder.at(timestamp),
-        ) {
-            (Some(settled), Some(tracked)) => settled.lerp(tracked, moving),
-            (settled, tracked) => tracked.or(settled).unwrap_or(cal.shoulder),
-        };
-        let (upper_m, fore_m) = arm.lengths.get((cal.upper_arm_m, cal.forearm_m));
-        Some(ArmPose::chain(
-            timestamp,
-            shoulder,
-            upper,
-            fore,
-            [upper_m, fore_m, cal.hand_m],
-            if kinect_fresh {
-                PoseSource::Fused
-            } else {
-                PoseSource::Imu
-            },
-        ))
     }
 
     /// Whether a skeleton frame arrived recently at session time `now`.
@@ -1023,88 +880,16 @@ impl LimbTracker {
         }
     }
 
-    /// limbfuse's latency estimate ([`latency`]): each tracked bone of an arm seen in this frame,
-    /// against its IMU's direction at every candidate latency.
-    fn estimate_latency(&mut self, seen: &[Option<KinectArm>; 2], timestamp: f64, frame_dt: f64) {
-        if frame_dt <= 0.0 {
-            return;
-        }
-        // The latency changes slowly and its evidence piles up over tens of seconds: every third
-        // frame is enough, at a third of the cost.
-        self.latency_dt += frame_dt;
-        self.latency_phase = (self.latency_phase + 1) % 3;
-        let evaluate = self.latency_phase == 0;
-        let mut errors = [0.0f32; CANDIDATES];
-        let mut motion = 0.0f32;
-        let believed =
-            ((self.latency.estimate_s() / latency::STEP_S).round() as usize).min(CANDIDATES - 1);
-        for side in [Side::Left, Side::Right] {
-            for segment in [Segment::UpperArm, Segment::Forearm] {
-                let trail = &mut self.arms[side as usize].trails[segment_index(segment)];
-                let bone = seen[side as usize].and_then(|k| {
-                    let (bone, tracked) = k.bone(segment);
-                    bone.try_normalize().filter(|_| tracked)
-                });
-                let Some(bone) = bone else {
-                    *trail = BoneTrail::default();
-                    continue;
-                };
-                let before = trail.push(timestamp, bone);
-                // A gap in the frames would compare a long turn with the IMU's short history.
-                let Some((then, bone_then)) =
-                    before.filter(|(then, _)| evaluate && timestamp - then < BoneTrail::MAX_SPAN_S)
-                else {
-                    continue;
-                };
-                let channel = self.channel(side, segment);
-                let Some(channel) = channel.filter(|c| c.is_fresh(timestamp)) else {
-                    continue;
-                };
-                // How the bone turned over the trail's span, as Kinect saw it and as the IMU
-                // did, shifted by each candidate latency: constant offsets cancel.
-                let turned = bone - bone_then;
-                let imu_turned = |i: usize| {
-                    let lag = LatencyEstimator::candidate_s(i);
-                    Some(
-                        channel.bone_direction_at(timestamp - lag)?
-                            - channel.bone_direction_at(then - lag)?,
-                    )
-                };
-                // Weighted by how far the bone turned (a still bone says nothing), as the IMU saw
-                // it at the latency believed now: the same instant Kinect shows.
-                let Some(moved) = imu_turned(believed).map(Vec3::length_squared) else {
-                    continue;
-                };
-                for (i, error) in errors.iter_mut().enumerate() {
-                    if let Some(d) = imu_turned(i) {
-                        *error += moved * (d - turned).length_squared();
-                    }
-                }
-                motion += moved;
-            }
-        }
-        if !evaluate {
-            return;
-        }
-        if motion > 0.0 {
-            for error in errors.iter_mut() {
-                *error /= motion;
-            }
-            self.latency.add(&errors, motion, self.latency_dt);
-        }
-        self.latency_dt = 0.0;
-    }
-
-    /// limbfuse's heading correction: where Kinect is reliable, turn each IMU's heading toward
-    /// the bone direction Kinect saw, compared with the IMU's at the same (delayed) instant.
+    /// limbfuse's heading correction, while Kinect is reliable: each IMU's heading turned toward
+    /// the bone Kinect saw, compared with the IMU's at the same (delayed) instant.
     fn correct_heading(&mut self, side: Side, timestamp: f64, frame_dt: f64) {
         if !self.decision.is_reliable() || frame_dt <= 0.0 {
             return;
         }
-        let Some(k) = self.arms[side as usize].kinect else {
+        let (Some(k), Some(latency)) = (self.arms[side as usize].kinect, &self.latency) else {
             return;
         };
-        let seen_at = timestamp - self.latency.estimate_s();
+        let seen_at = timestamp - latency.estimate_s();
         let rate = (frame_dt / self.fusion.heading_tau_s).min(1.0) as f32;
         let axis_rate = (frame_dt / self.fusion.axis_tau_s).min(1.0) as f32;
         for segment in [Segment::UpperArm, Segment::Forearm] {
@@ -1115,53 +900,18 @@ impl LimbTracker {
             let Some(index) = self.arms[side as usize].channels[segment_index(segment)] else {
                 continue;
             };
-            let channel = &mut self.imus[index];
-            let Some(imu_bone) = channel.bone_direction_at(seen_at) else {
-                continue;
-            };
-            let Some(seen) = bone.try_normalize() else {
-                continue;
-            };
-            let (from, to) = (
-                Vec3::new(imu_bone.x, 0.0, imu_bone.z),
-                Vec3::new(seen.x, 0.0, seen.z),
-            );
-            // Heading is only observable from a bone that is far from vertical.
-            let weight = from.length() * to.length();
-            // A heading never found (calibrated hanging) waits for a clearly lifted arm.
-            let needed = if channel.pending_heading.is_some() {
-                0.5
-            } else {
-                0.1
-            };
-            if weight < needed {
-                continue;
-            }
-            if channel.resumed {
-                // Back after a gap, or never known: take Kinect's heading at once, then refine
-                // as usual.
-                if let Some(alignment) = channel.alignment.as_mut() {
-                    alignment.turn_heading(signed_yaw(from, to));
-                    let heading = alignment.heading_rad();
-                    if let Some(pending) = channel.pending_heading.take() {
-                        // The segment frame of the calibration, rebuilt with the heading now known.
-                        channel.set_alignment(Some(align_with_heading(
-                            heading,
-                            pending.outward,
-                            pending.sensor_to_earth,
-                        )));
-                    }
-                }
-                channel.resumed = false;
-                continue;
-            }
-            let error = signed_yaw(from, to).clamp(-0.35, 0.35);
-            if let Some(alignment) = channel.alignment.as_mut() {
-                alignment.turn_heading(error * weight * rate);
-            }
-            channel.refine_axis(seen, seen_at, axis_rate);
+            limbfuse::correct_heading(&mut self.imus[index], bone, seen_at, rate, axis_rate);
         }
     }
+}
+
+/// The channel worn on `segment` of `arm`, if one is placed there.
+fn channel_on<'a>(
+    arm: &ArmState,
+    imus: &'a [ImuChannel],
+    segment: Segment,
+) -> Option<&'a ImuChannel> {
+    imus.get(arm.channels[segment_index(segment)]?)
 }
 
 /// 0 for the upper arm, 1 for the forearm.
@@ -1169,23 +919,6 @@ fn segment_index(segment: Segment) -> usize {
     match segment {
         Segment::UpperArm => 0,
         Segment::Forearm => 1,
-    }
-}
-
-/// A shoulder Kinect only infers (the far one, when the user turns away) is rebuilt as the mirror
-/// of the tracked one about the tracked shoulder centre, which Kinect places midway between them.
-fn reflect_hidden_shoulder(frame: &mut SkeletonFrame) {
-    let centre = *frame.joint(JointId::ShoulderCenter);
-    if centre.state != TrackingState::Tracked {
-        return;
-    }
-    for (hidden, seen) in [(Side::Left, Side::Right), (Side::Right, Side::Left)] {
-        let other = *frame.joint(JointId::shoulder(seen));
-        let joint = frame.joint_mut(JointId::shoulder(hidden));
-        if joint.state != TrackingState::Tracked && other.state == TrackingState::Tracked {
-            joint.position = centre.position * 2.0 - other.position;
-            joint.state = TrackingState::Inferred;
-        }
     }
 }
 
