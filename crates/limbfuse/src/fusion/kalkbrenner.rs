@@ -139,7 +139,7 @@ mod tests {
     use super::*;
     use crate::config::LimbFuseConfig;
     use crate::fusion::synthetic::{self, ArmTruth, Synthetic};
-    use crate::fusion::{ArmFusion, FusionMethod, LimbTracker};
+    use crate::fusion::{ArmBackEnd, FusionMethod, LimbTracker};
     use crate::skeleton::{Joint, JointId, Side, SkeletonFrame};
     use crate::{ImuPlacement, SensorEvent};
 
@@ -250,7 +250,7 @@ mod tests {
                 continue;
             };
             let seen = tracker.arms[0].kinect.unwrap().elbow;
-            let ArmFusion::Kalkbrenner(Some(arm)) = &mut tracker.arms[0].fusion else {
+            let ArmBackEnd::Kalkbrenner(Some(arm)) = &mut tracker.arms[0].back_end else {
                 continue;
             };
             if frame.timestamp >= 3.0 {

@@ -19,6 +19,9 @@
 //! shoulder positions, and each IMU's heading and strap roll. None reads a simulator's truth. An
 //! arm without IMUs follows the camera under every method that uses it.
 
+// The stages every method shares, then one module per back end, each owning its per-arm state:
+// `kinect_only` (kinect_raw, kinect_corrected), `imu_only`, `kalkbrenner` (kalkbrenner,
+// compensated) and `limbfuse`.
 pub mod calibration;
 pub mod imu_channel;
 mod imu_only;
@@ -149,6 +152,7 @@ impl FusionMethod {
     }
 }
 
+/// How a method corrects Kinect's depth [§4.1].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum DepthStage {
     Off,
@@ -158,22 +162,35 @@ enum DepthStage {
     Inverted,
 }
 
+/// The stages a method runs: its Kinect path, its IMU path and the back end that fuses them (the
+/// module docs' table).
 #[derive(Debug, Clone, Copy)]
 struct Stages {
     depth: DepthStage,
+    /// Kinect's joint filter [§4.1].
     joint_filter: bool,
+    /// Whether the facing gate [§4.1] lowers Kinect's weight in the position back end (the
+    /// paper's method; the limbfuse back end reads the gate on its own).
     gate: bool,
+    /// The accelerometer's temperature gain (eq. 4).
     temperature: bool,
+    /// The gyroscope's bias removed at rest [§3].
     gyro_bias: bool,
+    /// The orientation filter [§4.2].
     orientation: OrientationFilterKind,
     back_end: BackEnd,
 }
 
+/// What fuses the two paths; each back end is a module of its own.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum BackEnd {
+    /// The camera's arm (`kinect_only`).
     KinectOnly,
+    /// The IMU chain on the calibrated shoulder (`imu_only`).
     ImuOnly,
+    /// Kalman filters on the joints' positions (`kalkbrenner`).
     Kalkbrenner,
+    /// Orientation-based, ours (`limbfuse`).
     Limbfuse,
 }
 
@@ -350,6 +367,49 @@ pub struct ArmPose {
     pub source: PoseSource,
 }
 
+impl ArmPose {
+    /// The segments `upper_arm` and `forearm` (segment frames to camera space) hung one after the
+    /// other on `shoulder`, with the bone lengths `lengths` (upper arm, forearm, hand), m.
+    fn chain(
+        timestamp: f64,
+        shoulder: Vec3,
+        upper_arm: Quat,
+        forearm: Quat,
+        lengths: [f32; 3],
+        source: PoseSource,
+    ) -> ArmPose {
+        let [upper_arm_m, forearm_m, hand_m] = lengths;
+        let elbow = shoulder + upper_arm * Vec3::X * upper_arm_m;
+        let wrist = elbow + forearm * Vec3::X * forearm_m;
+        ArmPose {
+            timestamp,
+            shoulder,
+            elbow,
+            wrist,
+            hand: wrist + forearm * Vec3::X * hand_m,
+            upper_arm,
+            forearm,
+            source,
+        }
+    }
+
+    /// Where its joints come from and how far to trust them (0 to 1), at session time `now`,
+    /// given whether the camera is reliable (the facing gate).
+    pub fn provenance(&self, kinect_reliable: bool, now: f64) -> (Provenance, f32) {
+        let stale = now - self.timestamp > STALE_S;
+        match (stale, self.source) {
+            (true, _) => (Provenance::Predicted, 0.3),
+            (false, PoseSource::Kinect) => {
+                (Provenance::Kinect, if kinect_reliable { 0.8 } else { 0.4 })
+            }
+            (false, PoseSource::Imu) => (Provenance::Imu, 0.6),
+            (false, PoseSource::Fused) if kinect_reliable => (Provenance::Both, 0.95),
+            (false, PoseSource::Fused) => (Provenance::Imu, 0.7),
+        }
+    }
+}
+
+/// What the tracker keeps of one arm, whatever the method, and its back end's own state.
 #[derive(Debug, Clone)]
 struct ArmState {
     side: Side,
@@ -359,16 +419,17 @@ struct ArmState {
     calibration: Option<ArmCalibration>,
     /// Indices into the tracker's IMU channels of the one on the upper arm and on the forearm.
     channels: [Option<usize>; 2],
+    /// The latest pose, as of the last frame or sample that moved it.
     pose: Option<ArmPose>,
     /// An IMU sample arrived at this time since `pose` was computed.
     chain_due: Option<f64>,
     /// What the method's back end keeps of this arm.
-    fusion: ArmFusion,
+    back_end: ArmBackEnd,
 }
 
 /// One arm's state in the method's back end.
 #[derive(Debug, Clone)]
-enum ArmFusion {
+enum ArmBackEnd {
     /// The Kinect-only methods keep nothing beyond the arm Kinect last saw.
     KinectOnly,
     /// The IMU chain, once calibrated.
@@ -412,22 +473,28 @@ impl ArmState {
 pub struct LimbTracker {
     method: FusionMethod,
     stages: Stages,
-    fusion: FusionConfig,
+    config: FusionConfig,
     guard: InputGuard,
+    // The Kinect path.
     depth: DepthCorrection,
-    filter: SkeletonFilter,
+    joint_filter: SkeletonFilter,
     gate: FacingGate,
+    /// The facing gate's decision on the latest frame.
     decision: FacingDecision,
+    /// The IMU path, one channel per placement.
     imus: Vec<ImuChannel>,
+    /// At least one arm is calibrated.
     calibrated: bool,
     /// Kinect's latency, as the limbfuse method estimates it.
     latency: Option<KinectLatency>,
     last_frame_t: Option<f64>,
     arms: [ArmState; 2],
     /// The paper's Kinect corrections for arms without IMUs, where the method's own Kinect
-    /// path has none.
+    /// path has none (Kalkbrenner's).
     bare_arm_filter: Option<SkeletonFilter>,
+    /// The latest frame after the Kinect path.
     last_frame: Option<SkeletonFrame>,
+    /// IMU samples from devices no placement names.
     unknown_devices: u64,
 }
 
@@ -464,11 +531,11 @@ impl LimbTracker {
                 channels: [find(Segment::UpperArm), find(Segment::Forearm)],
                 pose: None,
                 chain_due: None,
-                fusion: match stages.back_end {
-                    BackEnd::KinectOnly => ArmFusion::KinectOnly,
-                    BackEnd::ImuOnly => ArmFusion::ImuOnly(None),
-                    BackEnd::Kalkbrenner => ArmFusion::Kalkbrenner(None),
-                    BackEnd::Limbfuse => ArmFusion::Limbfuse(LimbfuseArm::new(&config.fusion)),
+                back_end: match stages.back_end {
+                    BackEnd::KinectOnly => ArmBackEnd::KinectOnly,
+                    BackEnd::ImuOnly => ArmBackEnd::ImuOnly(None),
+                    BackEnd::Kalkbrenner => ArmBackEnd::Kalkbrenner(None),
+                    BackEnd::Limbfuse => ArmBackEnd::Limbfuse(LimbfuseArm::new(&config.fusion)),
                 },
             }
         };
@@ -480,10 +547,10 @@ impl LimbTracker {
         LimbTracker {
             method,
             stages,
-            fusion: config.fusion,
+            config: config.fusion,
             guard: InputGuard::default(),
             depth: config.depth.clone(),
-            filter: SkeletonFilter::new(&config.joint_filter),
+            joint_filter: SkeletonFilter::new(&config.joint_filter),
             gate: FacingGate::new(config.facing),
             decision: FacingDecision::default(),
             imus,
@@ -611,7 +678,7 @@ impl LimbTracker {
         let Ok(frame) = self.guard.check_skeleton(frame.clone()) else {
             return;
         };
-        // An arm without IMUs under a method whose own Kinect path is raw (Kalkbrenner) follows
+        // The Kinect path [§4.1]. An arm without IMUs under a method whose own Kinect path is raw (Kalkbrenner) follows
         // the camera corrected, as it would with no fusion at all.
         let bare_arm_frame = self
             .bare_arm_filter
@@ -631,7 +698,7 @@ impl LimbTracker {
             unfiltered
         });
         if self.stages.joint_filter {
-            frame = self.filter.update(&frame);
+            frame = self.joint_filter.update(&frame);
         }
         self.decision = self.gate.update(&frame);
         if limbfuse {
@@ -640,6 +707,7 @@ impl LimbTracker {
         let frame_dt = self.last_frame_t.map_or(0.0, |t| frame.timestamp - t);
         self.last_frame_t = Some(frame.timestamp);
 
+        // Each arm as this frame shows it.
         let reliable = self.decision.is_reliable();
         for arm in self.arms.iter_mut() {
             let source = match &bare_arm_frame {
@@ -647,8 +715,8 @@ impl LimbTracker {
                 _ => &frame,
             };
             let seen = KinectArm::from_frame(source, arm.side);
-            if let (ArmFusion::Limbfuse(limbfuse), Some(latency), Some(unfiltered)) =
-                (&mut arm.fusion, &self.latency, &unfiltered)
+            if let (ArmBackEnd::Limbfuse(limbfuse), Some(latency), Some(unfiltered)) =
+                (&mut arm.back_end, &self.latency, &unfiltered)
             {
                 let seen_at = frame.timestamp - latency.estimate_s();
                 let shoulder = unfiltered.joint(JointId::shoulder(arm.side));
@@ -659,6 +727,7 @@ impl LimbTracker {
             }
         }
 
+        // Each arm calibrated, or on with its calibration, through the method's back end.
         for side in [Side::Left, Side::Right] {
             if self.arms[side as usize].calibration.is_none() {
                 self.calibrate_arm(side, &frame);
@@ -670,15 +739,15 @@ impl LimbTracker {
                 let pose = if self.stages.back_end == BackEnd::ImuOnly {
                     None
                 } else {
-                    self.kinect_pose_at(side).or(arm.pose)
+                    arm.kinect.map(|k| k.pose()).or(arm.pose)
                 };
                 self.arms[side as usize].pose = pose;
                 continue;
             }
             let arm = &mut self.arms[side as usize];
             match self.stages.back_end {
-                BackEnd::KinectOnly => self.kinect_pose(side),
-                BackEnd::ImuOnly if arm.has_both_imus() => self.chain_pose(side, frame.timestamp),
+                BackEnd::KinectOnly => self.follow_kinect(side),
+                BackEnd::ImuOnly if arm.has_both_imus() => self.follow_chain(side, frame.timestamp),
                 BackEnd::ImuOnly => {
                     arm.pose = None;
                     arm.chain_due = None;
@@ -686,13 +755,14 @@ impl LimbTracker {
                 BackEnd::Kalkbrenner if arm.has_both_imus() => {
                     self.correct_joints(side, frame.timestamp)
                 }
-                BackEnd::Kalkbrenner => self.kinect_pose(side),
+                BackEnd::Kalkbrenner => self.follow_kinect(side),
                 BackEnd::Limbfuse => {
                     self.correct_heading(side, frame.timestamp, frame_dt);
-                    self.chain_pose(side, frame.timestamp);
+                    self.follow_chain(side, frame.timestamp);
                 }
             }
         }
+        // The limbfuse method's latency estimate, from the bones as Kinect saw them.
         if let Some(latency) = self.latency.as_mut() {
             match &unfiltered {
                 Some(unfiltered) if reliable => {
@@ -738,7 +808,7 @@ impl LimbTracker {
         let arm = &mut self.arms[side as usize];
         let CalibrationStep::Done(cal) =
             arm.calibrator
-                .update(frame, moving, self.fusion.calibration_s)
+                .update(frame, moving, self.config.calibration_s)
         else {
             return;
         };
@@ -769,10 +839,10 @@ impl LimbTracker {
             }
         }
         arm.calibration = Some(cal);
-        match &mut arm.fusion {
-            ArmFusion::ImuOnly(chain) => *chain = Some(ImuChain::from_calibration(&cal)),
-            ArmFusion::Kalkbrenner(kalman) if uses_imus => {
-                *kalman = arm.kinect.map(|k| KalkbrennerArm::new(&k, &self.fusion));
+        match &mut arm.back_end {
+            ArmBackEnd::ImuOnly(chain) => *chain = Some(ImuChain::from_calibration(&cal)),
+            ArmBackEnd::Kalkbrenner(kalman) if uses_imus => {
+                *kalman = arm.kinect.map(|k| KalkbrennerArm::new(&k, &self.config));
             }
             _ => {}
         }
@@ -785,30 +855,35 @@ impl LimbTracker {
         channel_on(&self.arms[side as usize], &self.imus, segment)
     }
 
-    /// Both segments' orientations now, once aligned.
-    fn segments(&self, side: Side) -> Option<(Quat, Quat)> {
+    /// Both segments' rotations (segment frame to camera space) from their IMUs now, once
+    /// aligned, however old their last samples.
+    fn imu_segments(&self, side: Side) -> Option<(Quat, Quat)> {
         let get = |segment| self.channel(side, segment)?.segment_orientation();
         Some((get(Segment::UpperArm)?, get(Segment::Forearm)?))
     }
 
-    fn kinect_pose(&mut self, side: Side) {
-        if let Some(pose) = self.kinect_pose_at(side) {
-            self.arms[side as usize].pose = Some(pose);
+    /// Each segment's rotation from its IMU, where that IMU is worn, aligned and fresh at
+    /// `timestamp` ([`ImuChannel::is_fresh`]).
+    fn fresh_imu_segments(&self, side: Side, timestamp: f64) -> (Option<Quat>, Option<Quat>) {
+        let get = |segment| {
+            self.channel(side, segment)
+                .filter(|c| c.is_fresh(timestamp))
+                .and_then(ImuChannel::segment_orientation)
+        };
+        (get(Segment::UpperArm), get(Segment::Forearm))
+    }
+
+    /// The Kinect-only pose: the arm as Kinect last saw it, where it has.
+    fn follow_kinect(&mut self, side: Side) {
+        let arm = &mut self.arms[side as usize];
+        if let Some(k) = arm.kinect {
+            arm.pose = Some(k.pose());
         }
     }
 
-    /// The arm as Kinect last saw it, stamped with that frame's time (so an arm gone from view
-    /// ages into `Predicted`).
-    fn kinect_pose_at(&self, side: Side) -> Option<ArmPose> {
-        self.arms[side as usize]
-            .kinect
-            .as_ref()
-            .map(KinectArm::pose)
-    }
-
-    /// The IMU chain: segment directions from the IMUs hung on a shoulder position. Stores the
-    /// pose (or Kinect's, with the IMUs gone quiet); leaves the last one where there is neither.
-    fn chain_pose(&mut self, side: Side, timestamp: f64) {
+    /// The IMU chain's pose ([`LimbTracker::chain_pose_at`]), stored; where there is none, the
+    /// last pose is left (and ages into `Predicted`).
+    fn follow_chain(&mut self, side: Side, timestamp: f64) {
         let arm = &mut self.arms[side as usize];
         arm.chain_due = None;
         if let Some(pose) = self.chain_pose_at(side, timestamp) {
@@ -816,29 +891,21 @@ impl LimbTracker {
         }
     }
 
-    /// [`LimbTracker::chain_pose`]'s pose, computed without storing it: each segment's rotation
-    /// from its IMU where that IMU is worn, fresh and aligned.
+    /// The pose of the chain-based back ends (IMU-only, limbfuse) at `timestamp`, from the
+    /// segments' rotations of the IMUs that are fresh then.
     fn chain_pose_at(&self, side: Side, timestamp: f64) -> Option<ArmPose> {
-        let imu_segment = |segment| {
-            self.channel(side, segment)
-                .filter(|c| c.is_fresh(timestamp))
-                .and_then(ImuChannel::segment_orientation)
-        };
-        let (upper, fore) = (
-            imu_segment(Segment::UpperArm),
-            imu_segment(Segment::Forearm),
-        );
+        let segments = self.fresh_imu_segments(side, timestamp);
         let arm = &self.arms[side as usize];
-        match &arm.fusion {
-            ArmFusion::ImuOnly(chain) => chain.as_ref()?.pose(upper, fore, timestamp),
-            ArmFusion::Limbfuse(limbfuse) => limbfuse.pose(
+        match &arm.back_end {
+            ArmBackEnd::ImuOnly(chain) => chain.as_ref()?.pose(segments.0, segments.1, timestamp),
+            ArmBackEnd::Limbfuse(limbfuse) => limbfuse.pose(
                 arm.calibration.as_ref()?,
                 arm.kinect.as_ref(),
-                (upper, fore),
+                segments,
                 self.kinect_fresh(timestamp),
                 timestamp,
             ),
-            ArmFusion::KinectOnly | ArmFusion::Kalkbrenner(_) => None,
+            ArmBackEnd::KinectOnly | ArmBackEnd::Kalkbrenner(_) => None,
         }
     }
 
@@ -849,13 +916,13 @@ impl LimbTracker {
 
     /// Kalkbrenner's prediction, at each IMU sample: the joints move as the IMU chain moves.
     fn predict_joints(&mut self, side: Side, timestamp: f64) {
-        let Some(segments) = self.segments(side) else {
+        let Some(segments) = self.imu_segments(side) else {
             return;
         };
-        let q = self.fusion.process_noise_m2_per_s;
+        let q = self.config.process_noise_m2_per_s;
         let arm = &mut self.arms[side as usize];
-        let (Some(cal), Some(k), ArmFusion::Kalkbrenner(Some(kalman))) =
-            (arm.calibration, arm.kinect, &mut arm.fusion)
+        let (Some(cal), Some(k), ArmBackEnd::Kalkbrenner(Some(kalman))) =
+            (arm.calibration, arm.kinect, &mut arm.back_end)
         else {
             return;
         };
@@ -866,11 +933,11 @@ impl LimbTracker {
     /// the paper's method while the user is turned away.
     fn correct_joints(&mut self, side: Side, timestamp: f64) {
         let turned_away = self.stages.gate && !self.decision.is_reliable();
-        let config = self.fusion;
-        let segments = self.segments(side);
+        let config = self.config;
+        let segments = self.imu_segments(side);
         let arm = &mut self.arms[side as usize];
-        let (Some(cal), Some(k), ArmFusion::Kalkbrenner(Some(kalman))) =
-            (arm.calibration, arm.kinect, &mut arm.fusion)
+        let (Some(cal), Some(k), ArmBackEnd::Kalkbrenner(Some(kalman))) =
+            (arm.calibration, arm.kinect, &mut arm.back_end)
         else {
             return;
         };
@@ -890,8 +957,8 @@ impl LimbTracker {
             return;
         };
         let seen_at = timestamp - latency.estimate_s();
-        let rate = (frame_dt / self.fusion.heading_tau_s).min(1.0) as f32;
-        let axis_rate = (frame_dt / self.fusion.axis_tau_s).min(1.0) as f32;
+        let rate = (frame_dt / self.config.heading_tau_s).min(1.0) as f32;
+        let axis_rate = (frame_dt / self.config.axis_tau_s).min(1.0) as f32;
         for segment in [Segment::UpperArm, Segment::Forearm] {
             let (bone, tracked) = k.bone(segment);
             if !tracked {
@@ -919,47 +986,5 @@ fn segment_index(segment: Segment) -> usize {
     match segment {
         Segment::UpperArm => 0,
         Segment::Forearm => 1,
-    }
-}
-
-impl ArmPose {
-    /// The segments `upper_arm` and `forearm` (segment frames to camera space) hung one after the
-    /// other on `shoulder`, with the bone lengths `lengths` (upper arm, forearm, hand), m.
-    fn chain(
-        timestamp: f64,
-        shoulder: Vec3,
-        upper_arm: Quat,
-        forearm: Quat,
-        lengths: [f32; 3],
-        source: PoseSource,
-    ) -> ArmPose {
-        let [upper_arm_m, forearm_m, hand_m] = lengths;
-        let elbow = shoulder + upper_arm * Vec3::X * upper_arm_m;
-        let wrist = elbow + forearm * Vec3::X * forearm_m;
-        ArmPose {
-            timestamp,
-            shoulder,
-            elbow,
-            wrist,
-            hand: wrist + forearm * Vec3::X * hand_m,
-            upper_arm,
-            forearm,
-            source,
-        }
-    }
-
-    /// Where its joints come from and how far to trust them (0 to 1), at session time `now`,
-    /// given whether the camera is reliable (the facing gate).
-    pub fn provenance(&self, kinect_reliable: bool, now: f64) -> (Provenance, f32) {
-        let stale = now - self.timestamp > STALE_S;
-        match (stale, self.source) {
-            (true, _) => (Provenance::Predicted, 0.3),
-            (false, PoseSource::Kinect) => {
-                (Provenance::Kinect, if kinect_reliable { 0.8 } else { 0.4 })
-            }
-            (false, PoseSource::Imu) => (Provenance::Imu, 0.6),
-            (false, PoseSource::Fused) if kinect_reliable => (Provenance::Both, 0.95),
-            (false, PoseSource::Fused) => (Provenance::Imu, 0.7),
-        }
     }
 }
