@@ -264,6 +264,47 @@ mod tests {
     }
 
     #[test]
+    fn an_arm_without_imus_follows_the_camera_corrected() {
+        // The left arm wears both IMUs, the right none; the user stands 3.5 m away, where eq. 3
+        // moves depth by 8 cm.
+        let away = Vec3::new(0.0, 0.0, 1.5);
+        let mut events = Synthetic::new(synthetic::still).events(4.0);
+        for event in events.iter_mut() {
+            match event {
+                SensorEvent::Skeleton(frame) => {
+                    frame.joints.iter_mut().for_each(|j| j.position += away)
+                }
+                SensorEvent::Imu(_) => {}
+            }
+        }
+        events.retain(|e| !matches!(e, SensorEvent::Imu(s) if s.device_id >= 2));
+        let placements = &ImuPlacement::both_arms()[..2];
+        for method in [FusionMethod::Kalkbrenner, FusionMethod::Compensated] {
+            let mut tracker = LimbTracker::new(method, &LimbFuseConfig::default(), placements);
+            events.iter().for_each(|e| tracker.process(e));
+            let right = tracker.arm(Side::Right).unwrap();
+            assert_eq!(right.source, PoseSource::Kinect);
+            let raw = synthetic::shoulder(Side::Right).z + away.z;
+            let corrected = crate::depth::DepthCorrection::default().corrected_depth(raw.into());
+            assert!(
+                (right.shoulder.z - corrected as f32).abs() < 1e-4,
+                "{}",
+                right.shoulder.z
+            );
+            assert_eq!(tracker.arm(Side::Left).unwrap().source, PoseSource::Fused);
+        }
+        // Kalkbrenner's own Kinect path stays raw: only the bare arm is corrected.
+        let mut tracker = LimbTracker::new(
+            FusionMethod::Kalkbrenner,
+            &LimbFuseConfig::default(),
+            placements,
+        );
+        events.iter().for_each(|e| tracker.process(e));
+        let frame = tracker.corrected_frame().unwrap();
+        assert_eq!(frame.joint(JointId::ShoulderRight).position.z, 3.5);
+    }
+
+    #[test]
     fn the_position_filter_converges_to_a_still_arm() {
         let errors = recovery(FusionMethod::Kalkbrenner, 0.0);
         assert!((errors[0] - 0.1).abs() < 0.01, "{}", errors[0]);

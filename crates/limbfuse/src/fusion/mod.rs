@@ -988,3 +988,186 @@ fn segment_index(segment: Segment) -> usize {
         Segment::Forearm => 1,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fusion::synthetic::{self, Synthetic};
+
+    #[test]
+    fn every_method_is_found_by_its_name() {
+        for method in FusionMethod::ALL {
+            assert_eq!(FusionMethod::from_name(method.name()), Some(method));
+        }
+        assert_eq!(FusionMethod::from_name("kalman"), None);
+        assert_eq!(FusionMethod::default(), FusionMethod::Limbfuse);
+    }
+
+    #[test]
+    fn the_papers_method_is_kalkbrenners_with_its_corrections() {
+        let kalkbrenner = FusionMethod::Kalkbrenner.stages();
+        let compensated = FusionMethod::Compensated.stages();
+        // Kalkbrenner as the paper re-implemented it: raw Kinect, Madgwick, position fusion.
+        assert_eq!(kalkbrenner.depth, DepthStage::Off);
+        assert!(!kalkbrenner.joint_filter && !kalkbrenner.gate && !kalkbrenner.temperature);
+        assert_eq!(kalkbrenner.orientation, OrientationFilterKind::Madgwick);
+        // §4.3: "adding IMU temperature and Kinect distance corrections as well as decreasing
+        // importance of Kinect measurements if user was considerably rotated to the camera".
+        assert_eq!(compensated.depth, DepthStage::Paper);
+        assert!(compensated.joint_filter && compensated.gate && compensated.temperature);
+        assert_eq!(compensated.orientation, OrientationFilterKind::Madgwick);
+        assert_eq!(compensated.back_end, kalkbrenner.back_end);
+        // The camera-only rows differ in their Kinect path alone.
+        let raw = FusionMethod::KinectRaw.stages();
+        let corrected = FusionMethod::KinectCorrected.stages();
+        assert_eq!(
+            (raw.back_end, corrected.back_end),
+            (BackEnd::KinectOnly, BackEnd::KinectOnly)
+        );
+        assert_eq!(
+            (raw.depth, corrected.depth),
+            (DepthStage::Off, DepthStage::Paper)
+        );
+        // Ours: VQF, which removes the gyroscope's bias itself.
+        let ours = FusionMethod::Limbfuse.stages();
+        assert_eq!(ours.orientation, OrientationFilterKind::Vqf);
+        assert!(!ours.gyro_bias && FusionMethod::ImuOnly.stages().gyro_bias);
+    }
+
+    #[test]
+    fn the_default_config_is_valid_and_a_bad_parameter_is_named() {
+        assert_eq!(FusionConfig::default().invalid_parameter(), None);
+        let bad = |change: fn(&mut FusionConfig)| {
+            let mut config = FusionConfig::default();
+            change(&mut config);
+            config.invalid_parameter().map(|(field, _)| field)
+        };
+        assert_eq!(bad(|c| c.calibration_s = f64::NAN), Some("calibration_s"));
+        assert_eq!(bad(|c| c.kinect_sigma_m = 0.0), Some("kinect_sigma_m"));
+        assert_eq!(bad(|c| c.inferred_weight = 1.5), Some("inferred_weight"));
+        assert_eq!(
+            bad(|c| c.turned_away_weight = 0.0),
+            Some("turned_away_weight")
+        );
+        assert_eq!(bad(|c| c.kinect_latency_s = 0.3), Some("kinect_latency_s"));
+        assert_eq!(bad(|c| c.axis_tau_s = -1.0), Some("axis_tau_s"));
+        assert_eq!(
+            bad(|c| c.shoulder_moving_accel_m_s2 = 0.1),
+            Some("shoulder_moving_accel_m_s2")
+        );
+    }
+
+    #[test]
+    fn provenance_says_what_a_pose_rests_on_and_ages_it() {
+        let pose = |source| ArmPose {
+            timestamp: 10.0,
+            shoulder: Vec3::ZERO,
+            elbow: Vec3::ZERO,
+            wrist: Vec3::ZERO,
+            hand: Vec3::ZERO,
+            upper_arm: Quat::IDENTITY,
+            forearm: Quat::IDENTITY,
+            source,
+        };
+        let fused = pose(PoseSource::Fused);
+        assert_eq!(fused.provenance(true, 10.1), (Provenance::Both, 0.95));
+        assert_eq!(fused.provenance(false, 10.1), (Provenance::Imu, 0.7));
+        assert_eq!(
+            fused.provenance(true, 10.0 + STALE_S + 0.01).0,
+            Provenance::Predicted
+        );
+        assert_eq!(
+            pose(PoseSource::Kinect).provenance(false, 10.1),
+            (Provenance::Kinect, 0.4)
+        );
+        assert_eq!(
+            pose(PoseSource::Imu).provenance(true, 10.1),
+            (Provenance::Imu, 0.6)
+        );
+    }
+
+    fn tracker(method: FusionMethod, placements: &[ImuPlacement]) -> LimbTracker {
+        LimbTracker::new(method, &LimbFuseConfig::default(), placements)
+    }
+
+    #[test]
+    fn until_calibrated_an_arm_follows_kinect_but_under_imu_only() {
+        let events = Synthetic::new(synthetic::still).events(1.0);
+        for method in FusionMethod::ALL {
+            let mut tracker = tracker(method, &ImuPlacement::both_arms());
+            events.iter().for_each(|e| tracker.process(e));
+            assert!(!tracker.is_calibrated());
+            let seen = KinectArm::from_frame(tracker.corrected_frame().unwrap(), Side::Left);
+            let expected = (method != FusionMethod::ImuOnly).then(|| seen.unwrap().pose());
+            assert_eq!(tracker.arm(Side::Left), expected, "{}", method.name());
+        }
+    }
+
+    #[test]
+    fn without_imus_only_the_imu_only_method_never_begins() {
+        let events = Synthetic::new(synthetic::still).events(4.0);
+        for method in FusionMethod::ALL {
+            let mut tracker = tracker(method, &[]);
+            events.iter().for_each(|e| tracker.process(e));
+            let imu_only = method == FusionMethod::ImuOnly;
+            assert_eq!(tracker.is_calibrated(), !imu_only, "{}", method.name());
+            assert_eq!(tracker.calibration_wait(Side::Left), None);
+            assert_eq!(tracker.arm(Side::Left).is_none(), imu_only);
+            assert_eq!(
+                tracker.unknown_device_samples(),
+                4 * 401,
+                "every sample unplaced"
+            );
+        }
+    }
+
+    #[test]
+    fn between_frames_the_chain_is_brought_to_the_newest_sample_when_asked() {
+        let events = Synthetic::new(synthetic::still).events(4.0);
+        for method in [FusionMethod::ImuOnly, FusionMethod::Limbfuse] {
+            let mut tracker = tracker(method, &ImuPlacement::both_arms());
+            let mut last_frame_t = 0.0;
+            for event in &events {
+                tracker.process(event);
+                let t = event.timestamp();
+                if let SensorEvent::Skeleton(_) = event {
+                    last_frame_t = t;
+                }
+                // The right arm's own samples, and the frames, bring it forward.
+                let right_arm = !matches!(event, SensorEvent::Imu(s) if s.device_id < 2);
+                if t > 3.0 && right_arm {
+                    let pose = tracker.arm(Side::Right).unwrap();
+                    assert_eq!(pose.timestamp, t, "{}", method.name());
+                    // Stored as of the last frame; the samples since are evaluated on demand.
+                    let stored = tracker.arms[1].pose.unwrap();
+                    assert_eq!(stored.timestamp, last_frame_t);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn bad_samples_are_counted_not_taken() {
+        let mut tracker = tracker(FusionMethod::Limbfuse, &ImuPlacement::both_arms());
+        let sample = ImuSample {
+            timestamp: 1.0,
+            device_id: 0,
+            accel: Vec3::new(0.0, 0.0, 9.81),
+            gyro: Vec3::ZERO,
+            temperature_c: None,
+        };
+        tracker.on_imu(&sample);
+        tracker.on_imu(&sample);
+        tracker.on_imu(&ImuSample {
+            accel: Vec3::NAN,
+            timestamp: 2.0,
+            ..sample
+        });
+        assert_eq!(tracker.imus()[0].samples, 1);
+        let rejections = tracker.rejections();
+        assert_eq!(
+            (rejections.timestamp_not_increasing, rejections.non_finite),
+            (1, 1)
+        );
+    }
+}
