@@ -3,7 +3,8 @@
 //!
 //! Each IMU's channel runs the paper's stages: the accelerometer corrected for temperature
 //! (eq. 4), the gyroscope's bias removed at rest [§3], the orientation from Madgwick's filter
-//! [§4.2]; calibration then aligns it to its segment. The chain of segments hangs on the shoulder
+//! [§4.2]; calibration then aligns it to its segment, the one use this method makes of Kinect
+//! (its depth through the inverted error model). The chain of segments hangs on the shoulder
 //! where calibration found it, with the calibrated bone lengths. It shows what the IMUs know by
 //! themselves: each segment's full rotation, roll about the bone included, which Kinect lacks; but
 //! no position, so a trunk that moves is not followed, and a heading that no camera corrects: a

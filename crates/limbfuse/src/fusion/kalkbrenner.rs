@@ -316,6 +316,40 @@ mod tests {
     }
 
     #[test]
+    fn on_a_still_arm_the_filter_smooths_kinects_noise() {
+        // Kinect's joints jitter by 1.5 cm per axis; the IMUs say the arm is still.
+        let mut session = Synthetic::new(synthetic::still);
+        session.kinect_noise_m = 0.015;
+        let truth = ArmTruth::t_pose(Side::Left).joints(Side::Left);
+        let mut tracker = LimbTracker::new(
+            FusionMethod::Kalkbrenner,
+            &LimbFuseConfig::default(),
+            &ImuPlacement::both_arms(),
+        );
+        let (mut fused, mut seen, mut frames) = (0.0, 0.0, 0);
+        for event in session.events(10.0) {
+            tracker.process(&event);
+            let SensorEvent::Skeleton(frame) = event else {
+                continue;
+            };
+            if frame.timestamp > 4.0 {
+                let pose = tracker.arm(Side::Left).unwrap();
+                assert_eq!(pose.source, PoseSource::Fused);
+                fused += pose.wrist.distance_squared(truth[2]);
+                seen += frame
+                    .joint(JointId::WristLeft)
+                    .position
+                    .distance_squared(truth[2]);
+                frames += 1;
+            }
+        }
+        let rms = |sum: f32| (sum / frames as f32).sqrt();
+        let (fused, seen) = (rms(fused), rms(seen));
+        // Not by the filter's full gain: the bones hang on Kinect's shoulder, as noisy.
+        assert!(fused < 0.8 * seen, "fused {fused} m, Kinect {seen} m");
+    }
+
+    #[test]
     fn turned_away_the_papers_method_barely_listens_to_kinect() {
         // Turned 70°, past the paper's 50°: the facing gate says the camera is unreliable.
         let kalkbrenner = recovery(FusionMethod::Kalkbrenner, 70.0);
