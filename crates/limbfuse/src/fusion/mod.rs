@@ -19,11 +19,20 @@
 //! shoulder positions, and each IMU's heading and strap roll. None reads a simulator's truth. An
 //! arm without IMUs follows the camera under every method that uses it.
 
+// The stages every method shares, then one module per back end, each owning its per-arm state:
+// `kinect_only` (kinect_raw, kinect_corrected), `imu_only`, `kalkbrenner` (kalkbrenner,
+// compensated) and `limbfuse`.
 pub mod calibration;
 pub mod imu_channel;
+mod imu_only;
+mod kalkbrenner;
+mod kinect_only;
 pub mod latency;
+mod limbfuse;
 pub mod position_kalman;
 pub mod shoulder;
+#[cfg(test)]
+mod synthetic;
 
 use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
@@ -35,17 +44,16 @@ use crate::facing::{FacingDecision, FacingGate};
 use crate::imu::ImuSample;
 use crate::input::{InputGuard, RejectionCounts};
 use crate::joint_filter::SkeletonFilter;
-use crate::skeleton::{JointId, Side, SkeletonFrame, TrackingState};
+use crate::skeleton::{JointId, Side, SkeletonFrame};
 
 pub use calibration::CalibrationWait;
-use calibration::{
-    ArmCalibration, ArmCalibrator, CalibrationStep, align_imu, align_with_heading, signed_yaw,
-};
+use calibration::{ArmCalibration, ArmCalibrator, CalibrationStep, align_imu};
 pub use imu_channel::OrientationFilterKind;
 use imu_channel::{ImuChannel, PendingHeading};
-use latency::{CANDIDATES, LatencyEstimator};
-use position_kalman::JointKalman;
-use shoulder::ShoulderTracker;
+use imu_only::ImuChain;
+use kalkbrenner::KalkbrennerArm;
+use kinect_only::KinectArm;
+use limbfuse::{KinectLatency, LimbfuseArm, reflect_hidden_shoulder};
 
 /// The fusion methods limbfuse can run; see the module docs for what each does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
@@ -102,7 +110,7 @@ impl FusionMethod {
             temperature: false,
             gyro_bias: false,
             orientation: OrientationFilterKind::Madgwick,
-            back_end: BackEnd::Kinect,
+            back_end: BackEnd::KinectOnly,
         };
         match self {
             FusionMethod::KinectRaw => none,
@@ -116,11 +124,11 @@ impl FusionMethod {
                 depth: DepthStage::Inverted,
                 temperature: true,
                 gyro_bias: true,
-                back_end: BackEnd::Imu,
+                back_end: BackEnd::ImuOnly,
                 ..none
             },
             FusionMethod::Kalkbrenner => Stages {
-                back_end: BackEnd::PositionKalman,
+                back_end: BackEnd::Kalkbrenner,
                 ..none
             },
             FusionMethod::Compensated => Stages {
@@ -128,7 +136,7 @@ impl FusionMethod {
                 joint_filter: true,
                 gate: true,
                 temperature: true,
-                back_end: BackEnd::PositionKalman,
+                back_end: BackEnd::Kalkbrenner,
                 ..none
             },
             FusionMethod::Limbfuse => Stages {
@@ -139,12 +147,13 @@ impl FusionMethod {
                 // VQF estimates the bias itself, at rest and in motion.
                 gyro_bias: false,
                 orientation: OrientationFilterKind::Vqf,
-                back_end: BackEnd::Orientation,
+                back_end: BackEnd::Limbfuse,
             },
         }
     }
 }
 
+/// How a method corrects Kinect's depth [§4.1].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum DepthStage {
     Off,
@@ -154,23 +163,36 @@ enum DepthStage {
     Inverted,
 }
 
+/// The stages a method runs: its Kinect path, its IMU path and the back end that fuses them (the
+/// module docs' table).
 #[derive(Debug, Clone, Copy)]
 struct Stages {
     depth: DepthStage,
+    /// Kinect's joint filter [§4.1].
     joint_filter: bool,
+    /// Whether the facing gate [§4.1] lowers Kinect's weight in the position back end (the
+    /// paper's method; the limbfuse back end reads the gate on its own).
     gate: bool,
+    /// The accelerometer's temperature gain (eq. 4).
     temperature: bool,
+    /// The gyroscope's bias removed at rest [§3].
     gyro_bias: bool,
+    /// The orientation filter [§4.2].
     orientation: OrientationFilterKind,
     back_end: BackEnd,
 }
 
+/// What fuses the two paths; each back end is a module of its own.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum BackEnd {
-    Kinect,
-    Imu,
-    PositionKalman,
-    Orientation,
+    /// The camera's arm (`kinect_only`).
+    KinectOnly,
+    /// The IMU chain on the calibrated shoulder (`imu_only`).
+    ImuOnly,
+    /// Kalman filters on the joints' positions (`kalkbrenner`).
+    Kalkbrenner,
+    /// Orientation-based, ours (`limbfuse`).
+    Limbfuse,
 }
 
 /// Parameters of calibration and fusion.
@@ -349,19 +371,49 @@ pub struct ArmPose {
     pub source: PoseSource,
 }
 
-#[derive(Debug, Clone, Copy)]
-struct KinectArm {
-    /// The frame that saw it, s.
-    timestamp: f64,
-    shoulder: Vec3,
-    shoulder_state: TrackingState,
-    elbow: Vec3,
-    wrist: Vec3,
-    hand: Vec3,
-    elbow_state: TrackingState,
-    wrist_state: TrackingState,
+impl ArmPose {
+    /// The segments `upper_arm` and `forearm` (segment frames to camera space) hung one after the
+    /// other on `shoulder`, with the bone lengths `lengths` (upper arm, forearm, hand), m.
+    fn chain(
+        timestamp: f64,
+        shoulder: Vec3,
+        upper_arm: Quat,
+        forearm: Quat,
+        lengths: [f32; 3],
+        source: PoseSource,
+    ) -> ArmPose {
+        let [upper_arm_m, forearm_m, hand_m] = lengths;
+        let elbow = shoulder + upper_arm * Vec3::X * upper_arm_m;
+        let wrist = elbow + forearm * Vec3::X * forearm_m;
+        ArmPose {
+            timestamp,
+            shoulder,
+            elbow,
+            wrist,
+            hand: wrist + forearm * Vec3::X * hand_m,
+            upper_arm,
+            forearm,
+            source,
+        }
+    }
+
+    /// Where its joints come from and how far to trust them (0 to 1), at session time `now`,
+    /// given whether the camera is reliable (the facing gate).
+    pub fn provenance(&self, kinect_reliable: bool, now: f64) -> (Provenance, f32) {
+        let stale = now - self.timestamp > STALE_S;
+        match (stale, self.source) {
+            (true, _) => (Provenance::Predicted, 0.3),
+            (false, PoseSource::Kinect) => {
+                (Provenance::Kinect, if kinect_reliable { 0.8 } else { 0.4 })
+            }
+            (false, PoseSource::Imu) => (Provenance::Imu, 0.6),
+            (false, PoseSource::Fused) if kinect_reliable => (Provenance::Both, 0.95),
+            (false, PoseSource::Fused) => (Provenance::Imu, 0.7),
+        }
+    }
 }
 
+/// What the tracker keeps of one arm, whatever the method, and its back end's own state.
 #[derive(Debug, Clone)]
 struct ArmState {
     side: Side,
@@ -371,77 +423,31 @@ struct ArmState {
     calibration: Option<ArmCalibration>,
     /// Indices into the tracker's IMU channels of the one on the upper arm and on the forearm.
     channels: [Option<usize>; 2],
-    elbow_kf: Option<JointKalman>,
-    wrist_kf: Option<JointKalman>,
-    last_directions: Option<(Vec3, Vec3, f64)>,
-    shoulder: ShoulderTracker,
-    /// The shoulder after the joint filter, tracked lightly: what a still trunk is best seen by.
-    settled_shoulder: ShoulderTracker,
-    /// Kinect's recent directions of the upper arm and the forearm (unfiltered), for the
-    /// latency estimate.
-    trails: [BoneTrail; 2],
-    lengths: BoneLengths,
+    /// The latest pose, as of the last frame or sample that moved it.
     pose: Option<ArmPose>,
     /// An IMU sample arrived at this time since `pose` was computed.
     chain_due: Option<f64>,
+    /// What the method's back end keeps of this arm.
+    back_end: ArmBackEnd,
+}
+
+/// One arm's state in the method's back end.
+#[derive(Debug, Clone)]
+enum ArmBackEnd {
+    /// The Kinect-only methods keep nothing beyond the arm Kinect last saw.
+    KinectOnly,
+    /// The IMU chain, once calibrated.
+    ImuOnly(Option<ImuChain>),
+    /// The joints' Kalman filters, once calibrated (an arm with both IMUs).
+    Kalkbrenner(Option<KalkbrennerArm>),
+    /// The shoulder's tracks and the bone lengths, from the first frame on.
+    Limbfuse(LimbfuseArm),
 }
 
 impl ArmState {
     /// Whether both segments wear an IMU (what the position Kalman and the IMU chain need).
     fn has_both_imus(&self) -> bool {
         self.channels.iter().all(Option::is_some)
-    }
-}
-
-/// The last few directions Kinect gave one bone, with their times.
-#[derive(Debug, Clone, Copy, Default)]
-struct BoneTrail {
-    entries: [(f64, Vec3); BoneTrail::LEN],
-    len: usize,
-    next: usize,
-}
-
-impl BoneTrail {
-    /// Frames kept: the span compared is `LEN − 1` frames (0.1 s at 30 Hz).
-    const LEN: usize = 4;
-    /// A span longer than this, s, has missing frames in it and is not compared.
-    const MAX_SPAN_S: f64 = 0.15;
-
-    /// Adds a direction; returns the one `LEN − 1` frames before it, once there is one.
-    fn push(&mut self, t: f64, direction: Vec3) -> Option<(f64, Vec3)> {
-        self.entries[self.next] = (t, direction);
-        self.next = (self.next + 1) % Self::LEN;
-        self.len = (self.len + 1).min(Self::LEN);
-        // `next` now points at the oldest entry.
-        (self.len == Self::LEN).then(|| self.entries[self.next])
-    }
-}
-
-/// Running means of an arm's bone lengths over every reliable frame since calibration began.
-#[derive(Debug, Clone, Copy, Default)]
-struct BoneLengths {
-    upper_arm_sum: f64,
-    forearm_sum: f64,
-    frames: u32,
-}
-
-impl BoneLengths {
-    fn add(&mut self, k: &KinectArm) {
-        self.upper_arm_sum += f64::from(k.shoulder.distance(k.elbow));
-        self.forearm_sum += f64::from(k.elbow.distance(k.wrist));
-        self.frames += 1;
-    }
-
-    /// The means, or `fallback` before any frame.
-    fn get(&self, fallback: (f32, f32)) -> (f32, f32) {
-        if self.frames == 0 {
-            return fallback;
-        }
-        let n = f64::from(self.frames);
-        (
-            (self.upper_arm_sum / n) as f32,
-            (self.forearm_sum / n) as f32,
-        )
     }
 }
 
@@ -471,40 +477,29 @@ impl BoneLengths {
 pub struct LimbTracker {
     method: FusionMethod,
     stages: Stages,
-    fusion: FusionConfig,
+    config: FusionConfig,
     guard: InputGuard,
+    // The Kinect path.
     depth: DepthCorrection,
-    filter: SkeletonFilter,
+    joint_filter: SkeletonFilter,
     gate: FacingGate,
+    /// The facing gate's decision on the latest frame.
     decision: FacingDecision,
+    /// The IMU path, one channel per placement.
     imus: Vec<ImuChannel>,
+    /// At least one arm is calibrated.
     calibrated: bool,
-    latency: LatencyEstimator,
-    /// Which frame of three the latency estimate is next evaluated on, and the time since.
-    latency_phase: u8,
-    latency_dt: f64,
+    /// Kinect's latency, as the limbfuse method estimates it.
+    latency: Option<KinectLatency>,
     last_frame_t: Option<f64>,
     arms: [ArmState; 2],
     /// The paper's Kinect corrections for arms without IMUs, where the method's own Kinect
-    /// path has none.
+    /// path has none (Kalkbrenner's).
     bare_arm_filter: Option<SkeletonFilter>,
+    /// The latest frame after the Kinect path.
     last_frame: Option<SkeletonFrame>,
+    /// IMU samples from devices no placement names.
     unknown_devices: u64,
-}
-
-/// Acceleration noise of the settled shoulder's track, m/s²: large, so that it smooths little
-/// more (the joint filter has smoothed it already) and only carries it over the latency.
-const SETTLED_SHOULDER_ACCEL_M_S2: f32 = 10.0;
-
-/// The position noise of a Kinect shoulder at depth `z`, m per axis (jitter and wander of a
-/// Kinect v1 shoulder, growing with distance); an inferred shoulder counts three times that.
-fn shoulder_sigma_m(z: f32, state: TrackingState) -> f32 {
-    let sigma = 0.007 * (z / 2.0).max(0.5);
-    if state == TrackingState::Tracked {
-        sigma
-    } else {
-        3.0 * sigma
-    }
 }
 
 impl LimbTracker {
@@ -538,42 +533,34 @@ impl LimbTracker {
                 calibrator: ArmCalibrator::new(side),
                 calibration: None,
                 channels: [find(Segment::UpperArm), find(Segment::Forearm)],
-                elbow_kf: None,
-                wrist_kf: None,
-                last_directions: None,
-                shoulder: ShoulderTracker::new(
-                    config.fusion.shoulder_still_accel_m_s2,
-                    config.fusion.shoulder_moving_accel_m_s2,
-                ),
-                settled_shoulder: ShoulderTracker::new(
-                    SETTLED_SHOULDER_ACCEL_M_S2,
-                    SETTLED_SHOULDER_ACCEL_M_S2,
-                ),
-                trails: [BoneTrail::default(); 2],
-                lengths: BoneLengths::default(),
                 pose: None,
                 chain_due: None,
+                back_end: match stages.back_end {
+                    BackEnd::KinectOnly => ArmBackEnd::KinectOnly,
+                    BackEnd::ImuOnly => ArmBackEnd::ImuOnly(None),
+                    BackEnd::Kalkbrenner => ArmBackEnd::Kalkbrenner(None),
+                    BackEnd::Limbfuse => ArmBackEnd::Limbfuse(LimbfuseArm::new(&config.fusion)),
+                },
             }
         };
         let arms = [arm(Side::Left), arm(Side::Right)];
         let bare_arm = arms.iter().any(|a| !a.has_both_imus());
         let bare_arm_filter =
-            (stages.back_end == BackEnd::PositionKalman && !stages.joint_filter && bare_arm)
+            (stages.back_end == BackEnd::Kalkbrenner && !stages.joint_filter && bare_arm)
                 .then(|| SkeletonFilter::new(&config.joint_filter));
         LimbTracker {
             method,
             stages,
-            fusion: config.fusion,
+            config: config.fusion,
             guard: InputGuard::default(),
             depth: config.depth.clone(),
-            filter: SkeletonFilter::new(&config.joint_filter),
+            joint_filter: SkeletonFilter::new(&config.joint_filter),
             gate: FacingGate::new(config.facing),
             decision: FacingDecision::default(),
             imus,
             calibrated: false,
-            latency: LatencyEstimator::new(config.fusion.kinect_latency_s),
-            latency_phase: 0,
-            latency_dt: 0.0,
+            latency: (stages.back_end == BackEnd::Limbfuse)
+                .then(|| KinectLatency::new(config.fusion.kinect_latency_s)),
             last_frame_t: None,
             arms,
             bare_arm_filter,
@@ -604,8 +591,9 @@ impl LimbTracker {
     /// and under the other methods, which do not estimate it.
     pub fn kinect_latency_estimate_s(&self) -> Option<f64> {
         self.latency
-            .is_estimated()
-            .then(|| self.latency.estimate_s())
+            .as_ref()
+            .filter(|latency| latency.is_estimated())
+            .map(KinectLatency::estimate_s)
     }
 
     /// The latest pose of one arm, once Kinect has seen it: as of the newest sample taken.
@@ -667,10 +655,8 @@ impl LimbTracker {
             return;
         };
         self.imus[index].update(&sample);
-        if self.stages.back_end == BackEnd::Imu {
-            // Back after a gap, the IMU-only method has no camera to find the heading again
-            // with: it goes on with the restarted filter's.
-            self.imus[index].resumed = false;
+        if self.stages.back_end == BackEnd::ImuOnly {
+            imu_only::go_on_after_gap(&mut self.imus[index]);
         }
         let side = self.imus[index].placement.side;
         let arm = &self.arms[side as usize];
@@ -678,14 +664,14 @@ impl LimbTracker {
             return;
         }
         match self.stages.back_end {
-            BackEnd::Kinect => {}
-            BackEnd::PositionKalman if arm.has_both_imus() => {
+            BackEnd::KinectOnly => {}
+            BackEnd::Kalkbrenner if arm.has_both_imus() => {
                 self.predict_joints(side, sample.timestamp)
             }
-            BackEnd::PositionKalman => {}
+            BackEnd::Kalkbrenner => {}
             // The chain pose is computed when asked for ([`LimbTracker::arm`]) or at the next
             // frame, not on every sample: at 1 kHz most would never be read.
-            BackEnd::Imu | BackEnd::Orientation => {
+            BackEnd::ImuOnly | BackEnd::Limbfuse => {
                 self.arms[side as usize].chain_due = Some(sample.timestamp);
             }
         }
@@ -696,7 +682,7 @@ impl LimbTracker {
         let Ok(frame) = self.guard.check_skeleton(frame.clone()) else {
             return;
         };
-        // An arm without IMUs under a method whose own Kinect path is raw (Kalkbrenner) follows
+        // The Kinect path [§4.1]. An arm without IMUs under a method whose own Kinect path is raw (Kalkbrenner) follows
         // the camera corrected, as it would with no fusion at all.
         let bare_arm_frame = self
             .bare_arm_filter
@@ -707,59 +693,45 @@ impl LimbTracker {
             DepthStage::Paper => self.depth.update(&frame),
             DepthStage::Inverted => self.depth.update_inverting(&frame),
         };
-        let orientation = self.stages.back_end == BackEnd::Orientation;
+        let limbfuse = self.stages.back_end == BackEnd::Limbfuse;
         // The shoulder track smooths for itself, and the latency is Kinect's own: both take the
         // joints before the joint filter's lag.
-        let mut unfiltered_shoulders = [None; 2];
-        let mut unfiltered_arms = [None; 2];
-        if orientation {
+        let unfiltered = limbfuse.then(|| {
             let mut unfiltered = frame.clone();
             reflect_hidden_shoulder(&mut unfiltered);
-            for side in [Side::Left, Side::Right] {
-                let joint = unfiltered.joint(JointId::shoulder(side));
-                if joint.has_position() {
-                    unfiltered_shoulders[side as usize] = Some((joint.position, joint.state));
-                }
-                unfiltered_arms[side as usize] = kinect_arm(&unfiltered, side);
-            }
-        }
+            unfiltered
+        });
         if self.stages.joint_filter {
-            frame = self.filter.update(&frame);
+            frame = self.joint_filter.update(&frame);
         }
         self.decision = self.gate.update(&frame);
-        if orientation {
+        if limbfuse {
             reflect_hidden_shoulder(&mut frame);
         }
         let frame_dt = self.last_frame_t.map_or(0.0, |t| frame.timestamp - t);
         self.last_frame_t = Some(frame.timestamp);
 
+        // Each arm as this frame shows it.
         let reliable = self.decision.is_reliable();
-        let seen_at = frame.timestamp - self.latency.estimate_s();
         for arm in self.arms.iter_mut() {
-            if let Some((position, state)) = unfiltered_shoulders[arm.side as usize] {
-                let sigma = shoulder_sigma_m(position.z, state);
-                arm.shoulder.update(seen_at, position, sigma);
-            }
             let source = match &bare_arm_frame {
                 Some(corrected) if !arm.has_both_imus() => corrected,
                 _ => &frame,
             };
-            let Some(k) = kinect_arm(source, arm.side) else {
-                continue;
-            };
-            arm.kinect = Some(k);
-            let all_tracked = k.elbow_state == TrackingState::Tracked
-                && k.wrist_state == TrackingState::Tracked
-                && k.shoulder_state == TrackingState::Tracked;
-            if orientation && reliable && all_tracked {
-                arm.lengths.add(&k);
+            let seen = KinectArm::from_frame(source, arm.side);
+            if let (ArmBackEnd::Limbfuse(limbfuse), Some(latency), Some(unfiltered)) =
+                (&mut arm.back_end, &self.latency, &unfiltered)
+            {
+                let seen_at = frame.timestamp - latency.estimate_s();
+                let shoulder = unfiltered.joint(JointId::shoulder(arm.side));
+                limbfuse.see(shoulder, seen.as_ref(), reliable, seen_at);
             }
-            if orientation {
-                let sigma = shoulder_sigma_m(k.shoulder.z, k.shoulder_state);
-                arm.settled_shoulder.update(seen_at, k.shoulder, sigma);
+            if seen.is_some() {
+                arm.kinect = seen;
             }
         }
 
+        // Each arm calibrated, or on with its calibration, through the method's back end.
         for side in [Side::Left, Side::Right] {
             if self.arms[side as usize].calibration.is_none() {
                 self.calibrate_arm(side, &frame);
@@ -768,38 +740,41 @@ impl LimbTracker {
             if arm.calibration.is_none() {
                 // Kinect alone until calibrated; never under the IMU-only method, which has
                 // nothing of its own to show yet.
-                let pose = if self.stages.back_end == BackEnd::Imu {
+                let pose = if self.stages.back_end == BackEnd::ImuOnly {
                     None
                 } else {
-                    self.kinect_pose_at(side).or(arm.pose)
+                    arm.kinect.map(|k| k.pose()).or(arm.pose)
                 };
                 self.arms[side as usize].pose = pose;
                 continue;
             }
             let arm = &mut self.arms[side as usize];
             match self.stages.back_end {
-                BackEnd::Kinect => self.kinect_pose(side),
-                BackEnd::Imu if arm.has_both_imus() => self.chain_pose(side, frame.timestamp),
-                BackEnd::Imu => {
+                BackEnd::KinectOnly => self.follow_kinect(side),
+                BackEnd::ImuOnly if arm.has_both_imus() => self.follow_chain(side, frame.timestamp),
+                BackEnd::ImuOnly => {
                     arm.pose = None;
                     arm.chain_due = None;
                 }
-                BackEnd::PositionKalman if arm.has_both_imus() => {
+                BackEnd::Kalkbrenner if arm.has_both_imus() => {
                     self.correct_joints(side, frame.timestamp)
                 }
-                BackEnd::PositionKalman => self.kinect_pose(side),
-                BackEnd::Orientation => {
+                BackEnd::Kalkbrenner => self.follow_kinect(side),
+                BackEnd::Limbfuse => {
                     self.correct_heading(side, frame.timestamp, frame_dt);
-                    self.chain_pose(side, frame.timestamp);
+                    self.follow_chain(side, frame.timestamp);
                 }
             }
         }
-        if orientation && reliable {
-            self.estimate_latency(&unfiltered_arms, frame.timestamp, frame_dt);
-        } else {
-            // A trail must span consecutive reliable frames.
-            for arm in self.arms.iter_mut() {
-                arm.trails = [BoneTrail::default(); 2];
+        // The limbfuse method's latency estimate, from the bones as Kinect saw them.
+        if let Some(latency) = self.latency.as_mut() {
+            match &unfiltered {
+                Some(unfiltered) if reliable => {
+                    let (arms, imus) = (&self.arms, &self.imus);
+                    let channel = |side, segment| channel_on(&arms[side as usize], imus, segment);
+                    latency.update(unfiltered, channel, frame_dt);
+                }
+                _ => latency.forget_trails(),
             }
         }
         self.last_frame = Some(frame);
@@ -825,9 +800,9 @@ impl LimbTracker {
     fn uses_imus(&self, side: Side) -> bool {
         let arm = &self.arms[side as usize];
         match self.stages.back_end {
-            BackEnd::Kinect => false,
-            BackEnd::PositionKalman | BackEnd::Imu => arm.has_both_imus(),
-            BackEnd::Orientation => arm.channels.iter().any(Option::is_some),
+            BackEnd::KinectOnly => false,
+            BackEnd::Kalkbrenner | BackEnd::ImuOnly => arm.has_both_imus(),
+            BackEnd::Limbfuse => arm.channels.iter().any(Option::is_some),
         }
     }
 
@@ -837,11 +812,11 @@ impl LimbTracker {
         let arm = &mut self.arms[side as usize];
         let CalibrationStep::Done(cal) =
             arm.calibrator
-                .update(frame, moving, self.fusion.calibration_s)
+                .update(frame, moving, self.config.calibration_s)
         else {
             return;
         };
-        let orientation = self.stages.back_end == BackEnd::Orientation;
+        let limbfuse = self.stages.back_end == BackEnd::Limbfuse;
         let uses_imus = self.uses_imus(side);
         let arm = &mut self.arms[side as usize];
         if uses_imus {
@@ -859,7 +834,7 @@ impl LimbTracker {
                 // A bone near vertical shows no heading: under ours the segment follows Kinect
                 // until the arm is lifted (see `correct_heading`). The other methods have no
                 // heading correction: they keep the guess.
-                let pending = orientation && !aligned.heading_known;
+                let pending = limbfuse && !aligned.heading_known;
                 channel.pending_heading = pending.then_some(PendingHeading {
                     outward: cal.outward,
                     sensor_to_earth,
@@ -868,52 +843,51 @@ impl LimbTracker {
             }
         }
         arm.calibration = Some(cal);
-        // Tracking has begun once an arm is tracked: under the IMU-only method, one with IMUs.
-        self.calibrated |= self.stages.back_end != BackEnd::Imu || uses_imus;
-        if let Some(k) = arm.kinect {
-            let variance = self.fusion.kinect_sigma_m.powi(2);
-            arm.elbow_kf = Some(JointKalman::new(k.elbow, variance));
-            arm.wrist_kf = Some(JointKalman::new(k.wrist, variance));
+        match &mut arm.back_end {
+            ArmBackEnd::ImuOnly(chain) => *chain = Some(ImuChain::from_calibration(&cal)),
+            ArmBackEnd::Kalkbrenner(kalman) if uses_imus => {
+                *kalman = arm.kinect.map(|k| KalkbrennerArm::new(&k, &self.config));
+            }
+            _ => {}
         }
+        // Tracking has begun once an arm is tracked: under the IMU-only method, one with IMUs.
+        self.calibrated |= self.stages.back_end != BackEnd::ImuOnly || uses_imus;
     }
 
     /// The channel on one segment of an arm, if one is placed there.
     fn channel(&self, side: Side, segment: Segment) -> Option<&ImuChannel> {
-        let index = self.arms[side as usize].channels[segment_index(segment)]?;
-        self.imus.get(index)
+        channel_on(&self.arms[side as usize], &self.imus, segment)
     }
 
-    /// Both segments' orientations now, once aligned.
-    fn segments(&self, side: Side) -> Option<(Quat, Quat)> {
+    /// Both segments' rotations (segment frame to camera space) from their IMUs now, once
+    /// aligned, however old their last samples.
+    fn imu_segments(&self, side: Side) -> Option<(Quat, Quat)> {
         let get = |segment| self.channel(side, segment)?.segment_orientation();
         Some((get(Segment::UpperArm)?, get(Segment::Forearm)?))
     }
 
-    fn kinect_pose(&mut self, side: Side) {
-        if let Some(pose) = self.kinect_pose_at(side) {
-            self.arms[side as usize].pose = Some(pose);
+    /// Each segment's rotation from its IMU, where that IMU is worn, aligned and fresh at
+    /// `timestamp` ([`ImuChannel::is_fresh`]).
+    fn fresh_imu_segments(&self, side: Side, timestamp: f64) -> (Option<Quat>, Option<Quat>) {
+        let get = |segment| {
+            self.channel(side, segment)
+                .filter(|c| c.is_fresh(timestamp))
+                .and_then(ImuChannel::segment_orientation)
+        };
+        (get(Segment::UpperArm), get(Segment::Forearm))
+    }
+
+    /// The Kinect-only pose: the arm as Kinect last saw it, where it has.
+    fn follow_kinect(&mut self, side: Side) {
+        let arm = &mut self.arms[side as usize];
+        if let Some(k) = arm.kinect {
+            arm.pose = Some(k.pose());
         }
     }
 
-    /// The arm as Kinect last saw it, stamped with that frame's time (so an arm gone from view
-    /// ages into `Predicted`).
-    fn kinect_pose_at(&self, side: Side) -> Option<ArmPose> {
-        let k = self.arms[side as usize].kinect?;
-        Some(ArmPose {
-            timestamp: k.timestamp,
-            shoulder: k.shoulder,
-            elbow: k.elbow,
-            wrist: k.wrist,
-            hand: k.hand,
-            upper_arm: bone_rotation(k.elbow - k.shoulder),
-            forearm: bone_rotation(k.wrist - k.elbow),
-            source: PoseSource::Kinect,
-        })
-    }
-
-    /// The IMU chain: segment directions from the IMUs hung on a shoulder position. Stores the
-    /// pose (or Kinect's, with the IMUs gone quiet); leaves the last one where there is neither.
-    fn chain_pose(&mut self, side: Side, timestamp: f64) {
+    /// The IMU chain's pose ([`LimbTracker::chain_pose_at`]), stored; where there is none, the
+    /// last pose is left (and ages into `Predicted`).
+    fn follow_chain(&mut self, side: Side, timestamp: f64) {
         let arm = &mut self.arms[side as usize];
         arm.chain_due = None;
         if let Some(pose) = self.chain_pose_at(side, timestamp) {
@@ -921,76 +895,22 @@ impl LimbTracker {
         }
     }
 
-    /// [`LimbTracker::chain_pose`]'s pose, computed without storing it.
-    ///
-    /// Under the limbfuse method each segment takes its IMU's direction where that IMU is worn,
-    /// fresh and aligned, and Kinect's otherwise (an arm with an IMU on the forearm only, or one
-    /// just back after a gap); the shoulder is its track brought to `timestamp`.
+    /// The pose of the chain-based back ends (IMU-only, limbfuse) at `timestamp`, from the
+    /// segments' rotations of the IMUs that are fresh then.
     fn chain_pose_at(&self, side: Side, timestamp: f64) -> Option<ArmPose> {
-        let imu_only = self.stages.back_end == BackEnd::Imu;
-        let kinect_fresh = self.kinect_fresh(timestamp);
-        let imu_segment = |segment| {
-            self.channel(side, segment)
-                .filter(|c| c.is_fresh(timestamp))
-                .and_then(ImuChannel::segment_orientation)
-        };
-        let (upper, fore) = (
-            imu_segment(Segment::UpperArm),
-            imu_segment(Segment::Forearm),
-        );
+        let segments = self.fresh_imu_segments(side, timestamp);
         let arm = &self.arms[side as usize];
-        let cal = arm.calibration?;
-        let (upper, fore) = match (upper, fore, arm.kinect) {
-            (Some(u), Some(f), _) => (u, f),
-            (None, None, _) | (_, _, None) => {
-                // No IMU to go on: Kinect, while it is there (never for the IMU-only method).
-                return (!imu_only && kinect_fresh)
-                    .then(|| self.kinect_pose_at(side))
-                    .flatten();
-            }
-            _ if imu_only => return None,
-            // One segment from Kinect: only while Kinect is there; otherwise the last pose is
-            // held (and ages into `Predicted`).
-            _ if !kinect_fresh => return None,
-            (u, f, Some(k)) => (
-                u.unwrap_or_else(|| bone_rotation(k.elbow - k.shoulder)),
-                f.unwrap_or_else(|| bone_rotation(k.wrist - k.elbow)),
+        match &arm.back_end {
+            ArmBackEnd::ImuOnly(chain) => chain.as_ref()?.pose(segments.0, segments.1, timestamp),
+            ArmBackEnd::Limbfuse(limbfuse) => limbfuse.pose(
+                arm.calibration.as_ref()?,
+                arm.kinect.as_ref(),
+                segments,
+                self.kinect_fresh(timestamp),
+                timestamp,
             ),
-        };
-        let shoulder = if imu_only {
-            cal.shoulder
-        } else {
-            // A still trunk is best seen through the joint filter; a moving one by the track.
-            let moving = arm.shoulder.moving_probability();
-            match (
-                arm.settled_shoulder.at(timestamp),
-                arm.shoulder.at(timestamp),
-            ) {
-                (Some(settled), Some(tracked)) => settled.lerp(tracked, moving),
-                (settled, tracked) => tracked.or(settled).unwrap_or(cal.shoulder),
-            }
-        };
-        let (upper_m, fore_m) = if imu_only {
-            (cal.upper_arm_m, cal.forearm_m)
-        } else {
-            arm.lengths.get((cal.upper_arm_m, cal.forearm_m))
-        };
-        let elbow = shoulder + upper * Vec3::X * upper_m;
-        let wrist = elbow + fore * Vec3::X * fore_m;
-        Some(ArmPose {
-            timestamp,
-            shoulder,
-            elbow,
-            wrist,
-            hand: wrist + fore * Vec3::X * cal.hand_m,
-            upper_arm: upper,
-            forearm: fore,
-            source: if imu_only || !kinect_fresh {
-                PoseSource::Imu
-            } else {
-                PoseSource::Fused
-            },
-        })
+            ArmBackEnd::KinectOnly | ArmBackEnd::Kalkbrenner(_) => None,
+        }
     }
 
     /// Whether a skeleton frame arrived recently at session time `now`.
@@ -998,236 +918,71 @@ impl LimbTracker {
         self.last_frame_t.is_some_and(|t| now - t <= KINECT_STALE_S)
     }
 
-    /// Kalkbrenner's prediction: move the joints as the IMU chain moves.
+    /// Kalkbrenner's prediction, at each IMU sample: the joints move as the IMU chain moves.
     fn predict_joints(&mut self, side: Side, timestamp: f64) {
-        let Some((upper, fore)) = self.segments(side) else {
+        let Some(segments) = self.imu_segments(side) else {
             return;
         };
-        let q = self.fusion.process_noise_m2_per_s;
+        let q = self.config.process_noise_m2_per_s;
         let arm = &mut self.arms[side as usize];
-        let Some(cal) = arm.calibration else { return };
-        let (u, f) = (upper * Vec3::X, fore * Vec3::X);
-        if let Some((u0, f0, t0)) = arm.last_directions {
-            let dt = (timestamp - t0) as f32;
-            let d_elbow = (u - u0) * cal.upper_arm_m;
-            let d_wrist = d_elbow + (f - f0) * cal.forearm_m;
-            if let Some(kf) = arm.elbow_kf.as_mut() {
-                kf.predict(d_elbow, q, dt);
-            }
-            if let Some(kf) = arm.wrist_kf.as_mut() {
-                kf.predict(d_wrist, q, dt);
-            }
-        }
-        arm.last_directions = Some((u, f, timestamp));
-        Self::kalman_pose(arm, upper, fore, timestamp);
-    }
-
-    /// Kalkbrenner's correction: Kinect as the measurement, then back onto the bone lengths.
-    fn correct_joints(&mut self, side: Side, timestamp: f64) {
-        let sigma2 = self.fusion.kinect_sigma_m.powi(2);
-        let mut weight = 1.0;
-        if self.stages.gate && !self.decision.is_reliable() {
-            weight *= self.fusion.turned_away_weight;
-        }
-        let inferred = self.fusion.inferred_weight;
-        let segments = self.segments(side);
-        let arm = &mut self.arms[side as usize];
-        let (Some(k), Some(cal)) = (arm.kinect, arm.calibration) else {
-            return;
-        };
-        let r = |state: TrackingState| match state {
-            TrackingState::Tracked => Some(sigma2 / weight),
-            TrackingState::Inferred => Some(sigma2 / (weight * inferred)),
-            TrackingState::NotTracked => None,
-        };
-        if let (Some(kf), Some(r)) = (arm.elbow_kf.as_mut(), r(k.elbow_state)) {
-            kf.update(k.elbow, r);
-        }
-        if let (Some(kf), Some(r)) = (arm.wrist_kf.as_mut(), r(k.wrist_state)) {
-            kf.update(k.wrist, r);
-        }
-        // Bone lengths stay those of the calibration.
-        if let (Some(e), Some(w)) = (arm.elbow_kf.as_mut(), arm.wrist_kf.as_mut()) {
-            e.position =
-                k.shoulder + (e.position - k.shoulder).normalize_or_zero() * cal.upper_arm_m;
-            w.position = e.position + (w.position - e.position).normalize_or_zero() * cal.forearm_m;
-        }
-        if let Some((upper, fore)) = segments {
-            Self::kalman_pose(arm, upper, fore, timestamp);
-        }
-    }
-
-    fn kalman_pose(arm: &mut ArmState, upper: Quat, fore: Quat, timestamp: f64) {
-        let (Some(k), Some(cal), Some(e), Some(w)) =
-            (arm.kinect, arm.calibration, arm.elbow_kf, arm.wrist_kf)
+        let (Some(cal), Some(k), ArmBackEnd::Kalkbrenner(Some(kalman))) =
+            (arm.calibration, arm.kinect, &mut arm.back_end)
         else {
             return;
         };
-        arm.pose = Some(ArmPose {
-            timestamp,
-            shoulder: k.shoulder,
-            elbow: e.position,
-            wrist: w.position,
-            hand: w.position + fore * Vec3::X * cal.hand_m,
-            upper_arm: upper,
-            forearm: fore,
-            source: PoseSource::Fused,
-        });
+        arm.pose = Some(kalman.predict(&cal, &k, segments, q, timestamp));
     }
 
-    /// Kinect's bone for a segment of the arm it saw, and whether both its ends were tracked.
-    fn kinect_bone(k: &KinectArm, segment: Segment) -> (Vec3, bool) {
-        match segment {
-            Segment::UpperArm => (
-                k.elbow - k.shoulder,
-                k.elbow_state == TrackingState::Tracked,
-            ),
-            Segment::Forearm => (
-                k.wrist - k.elbow,
-                k.elbow_state == TrackingState::Tracked && k.wrist_state == TrackingState::Tracked,
-            ),
-        }
-    }
-
-    /// limbfuse's latency estimate ([`latency`]): each tracked bone of an arm seen in this frame,
-    /// against its IMU's direction at every candidate latency.
-    fn estimate_latency(&mut self, seen: &[Option<KinectArm>; 2], timestamp: f64, frame_dt: f64) {
-        if frame_dt <= 0.0 {
+    /// Kalkbrenner's correction, at each frame: Kinect as the measurement, down-weighted under
+    /// the paper's method while the user is turned away.
+    fn correct_joints(&mut self, side: Side, timestamp: f64) {
+        let turned_away = self.stages.gate && !self.decision.is_reliable();
+        let config = self.config;
+        let segments = self.imu_segments(side);
+        let arm = &mut self.arms[side as usize];
+        let (Some(cal), Some(k), ArmBackEnd::Kalkbrenner(Some(kalman))) =
+            (arm.calibration, arm.kinect, &mut arm.back_end)
+        else {
             return;
+        };
+        let variance = |state| kalkbrenner::measurement_variance(&config, state, turned_away);
+        if let Some(pose) = kalman.correct(&cal, &k, variance, segments, timestamp) {
+            arm.pose = Some(pose);
         }
-        // The latency changes slowly and its evidence piles up over tens of seconds: every third
-        // frame is enough, at a third of the cost.
-        self.latency_dt += frame_dt;
-        self.latency_phase = (self.latency_phase + 1) % 3;
-        let evaluate = self.latency_phase == 0;
-        let mut errors = [0.0f32; CANDIDATES];
-        let mut motion = 0.0f32;
-        let believed =
-            ((self.latency.estimate_s() / latency::STEP_S).round() as usize).min(CANDIDATES - 1);
-        for side in [Side::Left, Side::Right] {
-            for segment in [Segment::UpperArm, Segment::Forearm] {
-                let trail = &mut self.arms[side as usize].trails[segment_index(segment)];
-                let bone = seen[side as usize].and_then(|k| {
-                    let (bone, tracked) = Self::kinect_bone(&k, segment);
-                    bone.try_normalize().filter(|_| tracked)
-                });
-                let Some(bone) = bone else {
-                    *trail = BoneTrail::default();
-                    continue;
-                };
-                let before = trail.push(timestamp, bone);
-                // A gap in the frames would compare a long turn with the IMU's short history.
-                let Some((then, bone_then)) =
-                    before.filter(|(then, _)| evaluate && timestamp - then < BoneTrail::MAX_SPAN_S)
-                else {
-                    continue;
-                };
-                let channel = self.channel(side, segment);
-                let Some(channel) = channel.filter(|c| c.is_fresh(timestamp)) else {
-                    continue;
-                };
-                // How the bone turned over the trail's span, as Kinect saw it and as the IMU
-                // did, shifted by each candidate latency: constant offsets cancel.
-                let turned = bone - bone_then;
-                let imu_turned = |i: usize| {
-                    let lag = LatencyEstimator::candidate_s(i);
-                    Some(
-                        channel.bone_direction_at(timestamp - lag)?
-                            - channel.bone_direction_at(then - lag)?,
-                    )
-                };
-                // Weighted by how far the bone turned (a still bone says nothing), as the IMU saw
-                // it at the latency believed now: the same instant Kinect shows.
-                let Some(moved) = imu_turned(believed).map(Vec3::length_squared) else {
-                    continue;
-                };
-                for (i, error) in errors.iter_mut().enumerate() {
-                    if let Some(d) = imu_turned(i) {
-                        *error += moved * (d - turned).length_squared();
-                    }
-                }
-                motion += moved;
-            }
-        }
-        if !evaluate {
-            return;
-        }
-        if motion > 0.0 {
-            for error in errors.iter_mut() {
-                *error /= motion;
-            }
-            self.latency.add(&errors, motion, self.latency_dt);
-        }
-        self.latency_dt = 0.0;
     }
 
-    /// limbfuse's heading correction: where Kinect is reliable, turn each IMU's heading toward
-    /// the bone direction Kinect saw, compared with the IMU's at the same (delayed) instant.
+    /// limbfuse's heading correction, while Kinect is reliable: each IMU's heading turned toward
+    /// the bone Kinect saw, compared with the IMU's at the same (delayed) instant.
     fn correct_heading(&mut self, side: Side, timestamp: f64, frame_dt: f64) {
         if !self.decision.is_reliable() || frame_dt <= 0.0 {
             return;
         }
-        let Some(k) = self.arms[side as usize].kinect else {
+        let (Some(k), Some(latency)) = (self.arms[side as usize].kinect, &self.latency) else {
             return;
         };
-        let seen_at = timestamp - self.latency.estimate_s();
-        let rate = (frame_dt / self.fusion.heading_tau_s).min(1.0) as f32;
-        let axis_rate = (frame_dt / self.fusion.axis_tau_s).min(1.0) as f32;
+        let seen_at = timestamp - latency.estimate_s();
+        let rate = (frame_dt / self.config.heading_tau_s).min(1.0) as f32;
+        let axis_rate = (frame_dt / self.config.axis_tau_s).min(1.0) as f32;
         for segment in [Segment::UpperArm, Segment::Forearm] {
-            let (bone, tracked) = Self::kinect_bone(&k, segment);
+            let (bone, tracked) = k.bone(segment);
             if !tracked {
                 continue;
             }
             let Some(index) = self.arms[side as usize].channels[segment_index(segment)] else {
                 continue;
             };
-            let channel = &mut self.imus[index];
-            let Some(imu_bone) = channel.bone_direction_at(seen_at) else {
-                continue;
-            };
-            let Some(seen) = bone.try_normalize() else {
-                continue;
-            };
-            let (from, to) = (
-                Vec3::new(imu_bone.x, 0.0, imu_bone.z),
-                Vec3::new(seen.x, 0.0, seen.z),
-            );
-            // Heading is only observable from a bone that is far from vertical.
-            let weight = from.length() * to.length();
-            // A heading never found (calibrated hanging) waits for a clearly lifted arm.
-            let needed = if channel.pending_heading.is_some() {
-                0.5
-            } else {
-                0.1
-            };
-            if weight < needed {
-                continue;
-            }
-            if channel.resumed {
-                // Back after a gap, or never known: take Kinect's heading at once, then refine
-                // as usual.
-                if let Some(alignment) = channel.alignment.as_mut() {
-                    alignment.turn_heading(signed_yaw(from, to));
-                    let heading = alignment.heading_rad();
-                    if let Some(pending) = channel.pending_heading.take() {
-                        // The segment frame of the calibration, rebuilt with the heading now known.
-                        channel.set_alignment(Some(align_with_heading(
-                            heading,
-                            pending.outward,
-                            pending.sensor_to_earth,
-                        )));
-                    }
-                }
-                channel.resumed = false;
-                continue;
-            }
-            let error = signed_yaw(from, to).clamp(-0.35, 0.35);
-            if let Some(alignment) = channel.alignment.as_mut() {
-                alignment.turn_heading(error * weight * rate);
-            }
-            channel.refine_axis(seen, seen_at, axis_rate);
+            limbfuse::correct_heading(&mut self.imus[index], bone, seen_at, rate, axis_rate);
         }
     }
+}
+
+/// The channel worn on `segment` of `arm`, if one is placed there.
+fn channel_on<'a>(
+    arm: &ArmState,
+    imus: &'a [ImuChannel],
+    segment: Segment,
+) -> Option<&'a ImuChannel> {
+    imus.get(arm.channels[segment_index(segment)]?)
 }
 
 /// 0 for the upper arm, 1 for the forearm.
@@ -1238,74 +993,185 @@ fn segment_index(segment: Segment) -> usize {
     }
 }
 
-/// A shoulder Kinect only infers (the far one, when the user turns away) is rebuilt as the mirror
-/// of the tracked one about the tracked shoulder centre, which Kinect places midway between them.
-fn reflect_hidden_shoulder(frame: &mut SkeletonFrame) {
-    let centre = *frame.joint(JointId::ShoulderCenter);
-    if centre.state != TrackingState::Tracked {
-        return;
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fusion::synthetic::{self, Synthetic};
+
+    #[test]
+    fn every_method_is_found_by_its_name() {
+        for method in FusionMethod::ALL {
+            assert_eq!(FusionMethod::from_name(method.name()), Some(method));
+        }
+        assert_eq!(FusionMethod::from_name("kalman"), None);
+        assert_eq!(FusionMethod::default(), FusionMethod::Limbfuse);
     }
-    for (hidden, seen) in [(Side::Left, Side::Right), (Side::Right, Side::Left)] {
-        let other = *frame.joint(JointId::shoulder(seen));
-        let joint = frame.joint_mut(JointId::shoulder(hidden));
-        if joint.state != TrackingState::Tracked && other.state == TrackingState::Tracked {
-            joint.position = centre.position * 2.0 - other.position;
-            joint.state = TrackingState::Inferred;
+
+    #[test]
+    fn the_papers_method_is_kalkbrenners_with_its_corrections() {
+        let kalkbrenner = FusionMethod::Kalkbrenner.stages();
+        let compensated = FusionMethod::Compensated.stages();
+        // Kalkbrenner as the paper re-implemented it: raw Kinect, Madgwick, position fusion.
+        assert_eq!(kalkbrenner.depth, DepthStage::Off);
+        assert!(!kalkbrenner.joint_filter && !kalkbrenner.gate && !kalkbrenner.temperature);
+        assert_eq!(kalkbrenner.orientation, OrientationFilterKind::Madgwick);
+        // §4.3: "adding IMU temperature and Kinect distance corrections as well as decreasing
+        // importance of Kinect measurements if user was considerably rotated to the camera".
+        assert_eq!(compensated.depth, DepthStage::Paper);
+        assert!(compensated.joint_filter && compensated.gate && compensated.temperature);
+        assert_eq!(compensated.orientation, OrientationFilterKind::Madgwick);
+        assert_eq!(compensated.back_end, kalkbrenner.back_end);
+        // The camera-only rows differ in their Kinect path alone.
+        let raw = FusionMethod::KinectRaw.stages();
+        let corrected = FusionMethod::KinectCorrected.stages();
+        assert_eq!(
+            (raw.back_end, corrected.back_end),
+            (BackEnd::KinectOnly, BackEnd::KinectOnly)
+        );
+        assert_eq!(
+            (raw.depth, corrected.depth),
+            (DepthStage::Off, DepthStage::Paper)
+        );
+        // Ours: VQF, which removes the gyroscope's bias itself.
+        let ours = FusionMethod::Limbfuse.stages();
+        assert_eq!(ours.orientation, OrientationFilterKind::Vqf);
+        assert!(!ours.gyro_bias && FusionMethod::ImuOnly.stages().gyro_bias);
+    }
+
+    #[test]
+    fn the_default_config_is_valid_and_a_bad_parameter_is_named() {
+        assert_eq!(FusionConfig::default().invalid_parameter(), None);
+        let bad = |change: fn(&mut FusionConfig)| {
+            let mut config = FusionConfig::default();
+            change(&mut config);
+            config.invalid_parameter().map(|(field, _)| field)
+        };
+        assert_eq!(bad(|c| c.calibration_s = f64::NAN), Some("calibration_s"));
+        assert_eq!(bad(|c| c.kinect_sigma_m = 0.0), Some("kinect_sigma_m"));
+        assert_eq!(bad(|c| c.inferred_weight = 1.5), Some("inferred_weight"));
+        assert_eq!(
+            bad(|c| c.turned_away_weight = 0.0),
+            Some("turned_away_weight")
+        );
+        assert_eq!(bad(|c| c.kinect_latency_s = 0.3), Some("kinect_latency_s"));
+        assert_eq!(bad(|c| c.axis_tau_s = -1.0), Some("axis_tau_s"));
+        assert_eq!(
+            bad(|c| c.shoulder_moving_accel_m_s2 = 0.1),
+            Some("shoulder_moving_accel_m_s2")
+        );
+    }
+
+    #[test]
+    fn provenance_says_what_a_pose_rests_on_and_ages_it() {
+        let pose = |source| ArmPose {
+            timestamp: 10.0,
+            shoulder: Vec3::ZERO,
+            elbow: Vec3::ZERO,
+            wrist: Vec3::ZERO,
+            hand: Vec3::ZERO,
+            upper_arm: Quat::IDENTITY,
+            forearm: Quat::IDENTITY,
+            source,
+        };
+        let fused = pose(PoseSource::Fused);
+        assert_eq!(fused.provenance(true, 10.1), (Provenance::Both, 0.95));
+        assert_eq!(fused.provenance(false, 10.1), (Provenance::Imu, 0.7));
+        assert_eq!(
+            fused.provenance(true, 10.0 + STALE_S + 0.01).0,
+            Provenance::Predicted
+        );
+        assert_eq!(
+            pose(PoseSource::Kinect).provenance(false, 10.1),
+            (Provenance::Kinect, 0.4)
+        );
+        assert_eq!(
+            pose(PoseSource::Imu).provenance(true, 10.1),
+            (Provenance::Imu, 0.6)
+        );
+    }
+
+    fn tracker(method: FusionMethod, placements: &[ImuPlacement]) -> LimbTracker {
+        LimbTracker::new(method, &LimbFuseConfig::default(), placements)
+    }
+
+    #[test]
+    fn until_calibrated_an_arm_follows_kinect_but_under_imu_only() {
+        let events = Synthetic::new(synthetic::still).events(1.0);
+        for method in FusionMethod::ALL {
+            let mut tracker = tracker(method, &ImuPlacement::both_arms());
+            events.iter().for_each(|e| tracker.process(e));
+            assert!(!tracker.is_calibrated());
+            let seen = KinectArm::from_frame(tracker.corrected_frame().unwrap(), Side::Left);
+            let expected = (method != FusionMethod::ImuOnly).then(|| seen.unwrap().pose());
+            assert_eq!(tracker.arm(Side::Left), expected, "{}", method.name());
         }
     }
-}
 
-impl ArmPose {
-    /// Where its joints come from and how far to trust them (0 to 1), at session time `now`,
-    /// given whether the camera is reliable (the facing gate).
-    pub fn provenance(&self, kinect_reliable: bool, now: f64) -> (Provenance, f32) {
-        let stale = now - self.timestamp > STALE_S;
-        match (stale, self.source) {
-            (true, _) => (Provenance::Predicted, 0.3),
-            (false, PoseSource::Kinect) => {
-                (Provenance::Kinect, if kinect_reliable { 0.8 } else { 0.4 })
+    #[test]
+    fn without_imus_only_the_imu_only_method_never_begins() {
+        let events = Synthetic::new(synthetic::still).events(4.0);
+        for method in FusionMethod::ALL {
+            let mut tracker = tracker(method, &[]);
+            events.iter().for_each(|e| tracker.process(e));
+            let imu_only = method == FusionMethod::ImuOnly;
+            assert_eq!(tracker.is_calibrated(), !imu_only, "{}", method.name());
+            assert_eq!(tracker.calibration_wait(Side::Left), None);
+            assert_eq!(tracker.arm(Side::Left).is_none(), imu_only);
+            assert_eq!(
+                tracker.unknown_device_samples(),
+                4 * 401,
+                "every sample unplaced"
+            );
+        }
+    }
+
+    #[test]
+    fn between_frames_the_chain_is_brought_to_the_newest_sample_when_asked() {
+        let events = Synthetic::new(synthetic::still).events(4.0);
+        for method in [FusionMethod::ImuOnly, FusionMethod::Limbfuse] {
+            let mut tracker = tracker(method, &ImuPlacement::both_arms());
+            let mut last_frame_t = 0.0;
+            for event in &events {
+                tracker.process(event);
+                let t = event.timestamp();
+                if let SensorEvent::Skeleton(_) = event {
+                    last_frame_t = t;
+                }
+                // The right arm's own samples, and the frames, bring it forward.
+                let right_arm = !matches!(event, SensorEvent::Imu(s) if s.device_id < 2);
+                if t > 3.0 && right_arm {
+                    let pose = tracker.arm(Side::Right).unwrap();
+                    assert_eq!(pose.timestamp, t, "{}", method.name());
+                    // Stored as of the last frame; the samples since are evaluated on demand.
+                    let stored = tracker.arms[1].pose.unwrap();
+                    assert_eq!(stored.timestamp, last_frame_t);
+                }
             }
-            (false, PoseSource::Imu) => (Provenance::Imu, 0.6),
-            (false, PoseSource::Fused) if kinect_reliable => (Provenance::Both, 0.95),
-            (false, PoseSource::Fused) => (Provenance::Imu, 0.7),
         }
     }
-}
 
-fn kinect_arm(frame: &SkeletonFrame, side: Side) -> Option<KinectArm> {
-    let shoulder = frame.joint(JointId::shoulder(side));
-    let elbow = frame.joint(JointId::elbow(side));
-    let wrist = frame.joint(JointId::wrist(side));
-    let hand = frame.joint(JointId::hand(side));
-    if !(shoulder.has_position() && elbow.has_position() && wrist.has_position()) {
-        return None;
-    }
-    Some(KinectArm {
-        timestamp: frame.timestamp,
-        shoulder: shoulder.position,
-        shoulder_state: shoulder.state,
-        elbow: elbow.position,
-        wrist: wrist.position,
-        hand: if hand.has_position() {
-            hand.position
-        } else {
-            wrist.position
-        },
-        elbow_state: elbow.state,
-        wrist_state: wrist.state,
-    })
-}
-
-/// A segment rotation from a bone vector alone (what Kinect can give): x along the bone, y as
-/// close to up as the bone allows (the segment's up in T-pose); no roll information.
-fn bone_rotation(bone: Vec3) -> Quat {
-    let Some(x) = bone.try_normalize() else {
-        return Quat::IDENTITY;
-    };
-    match (Vec3::Y - x * x.dot(Vec3::Y)).try_normalize() {
-        Some(y) if x.dot(Vec3::Y).abs() < 0.99 => {
-            Quat::from_mat3(&glam::Mat3::from_cols(x, y, x.cross(y)))
-        }
-        _ => Quat::from_rotation_arc(Vec3::X, x),
+    #[test]
+    fn bad_samples_are_counted_not_taken() {
+        let mut tracker = tracker(FusionMethod::Limbfuse, &ImuPlacement::both_arms());
+        let sample = ImuSample {
+            timestamp: 1.0,
+            device_id: 0,
+            accel: Vec3::new(0.0, 0.0, 9.81),
+            gyro: Vec3::ZERO,
+            temperature_c: None,
+        };
+        tracker.on_imu(&sample);
+        tracker.on_imu(&sample);
+        tracker.on_imu(&ImuSample {
+            accel: Vec3::NAN,
+            timestamp: 2.0,
+            ..sample
+        });
+        assert_eq!(tracker.imus()[0].samples, 1);
+        let rejections = tracker.rejections();
+        assert_eq!(
+            (rejections.timestamp_not_increasing, rejections.non_finite),
+            (1, 1)
+        );
     }
 }
