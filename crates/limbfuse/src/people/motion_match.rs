@@ -10,7 +10,7 @@
 //! them. Roll about the bone moves the IMUs and not the bone, which only lowers the wearer's
 //! correlation a little.
 //!
-//! Without motion there is no evidence: [`MotionMatch::score`] is `None` until the IMUs have
+//! Without motion there is no evidence: [`score`] is `None` until the IMUs have
 //! moved enough over the window ([`MIN_SWING_STD_RAD`]).
 
 use std::collections::VecDeque;
