@@ -34,6 +34,7 @@
 use std::collections::BTreeSet;
 
 use bevy::prelude::{Deref, DerefMut, Local, MessageWriter, Res, ResMut, Resource, error};
+use limbfuse::people::ImuSet;
 use limbfuse::{ImuPlacement, SensorEvent};
 use limbfuse_sim::{SimConfig, SimSession, simulate};
 
@@ -171,7 +172,8 @@ impl SampleSource for SimulatorSource {
     fn poll(&mut self, until: f64, out: &mut Vec<SensorEvent>) {
         self.script.poll(until, out);
         while self.looping && self.script.state() == SourceState::Ended {
-            self.offset_s += self.session.protocol.duration_s;
+            // The whole session: with a second user it outlasts the first user's protocol.
+            self.offset_s += self.session.duration_s;
             self.config.seed = self.config.seed.wrapping_add(1);
             self.session = simulate(&self.config);
             self.script = shifted_script(&self.session, self.offset_s);
@@ -185,6 +187,16 @@ impl SampleSource for SimulatorSource {
 
     fn placements(&self) -> Option<Vec<ImuPlacement>> {
         Some(self.session.placements.clone())
+    }
+
+    fn imu_sets(&self) -> Option<Vec<ImuSet>> {
+        Some(
+            self.session
+                .imu_sets
+                .iter()
+                .map(|set| ImuSet::new(set.clone()))
+                .collect(),
+        )
     }
 }
 

@@ -108,8 +108,9 @@ pub struct LimbFuseTrackingPlugin {
     pub simulator_by_default: bool,
     /// Sources to add at build.
     pub sources: Mutex<Vec<Box<dyn SampleSource>>>,
-    /// The IMU sets and their wearers; `None`: one set, of what the first source declares (or
-    /// [`ImuPlacement::both_arms`]), worn by [`WearerRule::Auto`](limbfuse::people::WearerRule).
+    /// The IMU sets and their wearers; `None`: what the first source declares that knows
+    /// ([`SampleSource::imu_sets`]), else one set of [`ImuPlacement::both_arms`] worn by
+    /// [`WearerRule::Auto`](limbfuse::people::WearerRule).
     pub imu_sets: Option<Vec<ImuSet>>,
     /// The schedule the stages run in.
     pub schedule: bevy::ecs::intern::Interned<dyn bevy::ecs::schedule::ScheduleLabel>,
@@ -128,14 +129,11 @@ impl Plugin for LimbFuseTrackingPlugin {
         {
             added.push(Box::new(SimulatorSource::seeded(1).looping()));
         }
-        let sets = self.imu_sets.clone().unwrap_or_else(|| {
-            vec![ImuSet::new(
-                added
-                    .iter()
-                    .find_map(|s| s.placements())
-                    .unwrap_or_else(ImuPlacement::both_arms),
-            )]
-        });
+        let sets = self
+            .imu_sets
+            .clone()
+            .or_else(|| added.iter().find_map(|s| s.imu_sets()))
+            .unwrap_or_else(|| vec![ImuSet::new(ImuPlacement::both_arms())]);
         app.init_resource::<Sources>();
         let mut sources = app.world_mut().resource_mut::<Sources>();
         for source in added {

@@ -8,8 +8,8 @@ use bevy::prelude::*;
 use bevy::time::TimeUpdateStrategy;
 use bevy_limbfuse::ScriptedSource;
 use bevy_limbfuse::prelude::*;
-use limbfuse::glam::Vec3 as CameraVec3;
 use limbfuse::{ImuPlacement, SensorEvent};
+use limbfuse_sim::scene::{PasserBy, Reidentification, Scene, SecondUser};
 use limbfuse_sim::{SimConfig, simulate};
 
 const FPS: f64 = 30.0;
@@ -88,53 +88,13 @@ fn session(seed: u64) -> (Vec<SensorEvent>, Vec<ImuPlacement>) {
     (session.events, session.placements)
 }
 
-/// Every frame from `from_s` on relabelled as `body_id`, as a camera re-finding the person.
-fn relabelled(events: Vec<SensorEvent>, from_s: f64, body_id: u32) -> Vec<SensorEvent> {
-    events
-        .into_iter()
-        .map(|mut e| {
-            if let SensorEvent::Skeleton(frame) = &mut e
-                && frame.timestamp >= from_s
-            {
-                frame.body_id = body_id;
-            }
-            e
-        })
-        .collect()
-}
-
-/// Another person: `seed`'s session moved `dx` along the camera's x, as body `body_id`, with its
-/// IMUs (if kept) renumbered from `first_device`, between `from_s` and `to_s`.
-fn another_person(
-    seed: u64,
-    dx: f32,
-    body_id: u32,
-    imus_from: Option<u32>,
-    (from_s, to_s): (f64, f64),
-) -> Vec<SensorEvent> {
-    let (events, _) = session(seed);
-    events
-        .into_iter()
-        .filter(|e| (from_s..to_s).contains(&e.timestamp()))
-        .filter_map(|mut e| {
-            match &mut e {
-                SensorEvent::Skeleton(frame) => {
-                    frame.body_id = body_id;
-                    for joint in frame.joints.iter_mut() {
-                        joint.position += CameraVec3::new(dx, 0.0, 0.0);
-                    }
-                }
-                SensorEvent::Imu(sample) => sample.device_id += imus_from?,
-            }
-            Some(e)
-        })
-        .collect()
-}
-
-fn merged(mut a: Vec<SensorEvent>, b: Vec<SensorEvent>) -> Vec<SensorEvent> {
-    a.extend(b);
-    a.sort_by(|x, y| x.timestamp().total_cmp(&y.timestamp()));
-    a
+/// The simulator playing seed 3 with `scene`.
+fn simulator(scene: Scene) -> SimulatorSource {
+    SimulatorSource::new(SimConfig {
+        seed: 3,
+        scene,
+        ..SimConfig::default()
+    })
 }
 
 /// The player's wrist positions at the end, for comparing runs.
@@ -150,9 +110,10 @@ fn player_joints(app: &App) -> Vec<Vec3> {
 
 #[test]
 fn a_reidentified_wearer_is_a_new_entity_wearing_the_same_imus_and_calibration() {
-    let (events, placements) = session(3);
-    let source =
-        ScriptedSource::new("sim", relabelled(events, 40.0, 2)).with_placements(placements);
+    let source = simulator(Scene {
+        reidentification: Some(Reidentification::at(40.0, 2)),
+        ..Scene::default()
+    });
     let mut app = app(LimbFusePlugins::default().with_source(source));
     run_until(&mut app, 39.0);
     let before: Vec<Entity> = app
@@ -199,10 +160,11 @@ fn a_reidentified_wearer_is_a_new_entity_wearing_the_same_imus_and_calibration()
 
 #[test]
 fn the_wearer_is_tracked_through_the_relabelling_as_without_it() {
-    let (events, placements) = session(3);
-    let plain = ScriptedSource::new("sim", events.clone()).with_placements(placements.clone());
-    let relabelled =
-        ScriptedSource::new("sim", relabelled(events, 40.0, 2)).with_placements(placements);
+    let plain = simulator(Scene::default());
+    let relabelled = simulator(Scene {
+        reidentification: Some(Reidentification::at(40.0, 2)),
+        ..Scene::default()
+    });
     let mut a = app(LimbFusePlugins::default().with_source(plain));
     let mut b = app(LimbFusePlugins::default().with_source(relabelled));
     run_until(&mut a, 50.0);
@@ -217,10 +179,16 @@ fn the_wearer_is_tracked_through_the_relabelling_as_without_it() {
 
 #[test]
 fn a_second_person_walking_through_never_takes_the_imus() {
-    let (events, placements) = session(3);
-    let alone = ScriptedSource::new("sim", events.clone()).with_placements(placements.clone());
-    let passer_by = another_person(7, 1.2, 9, None, (10.0, 20.0));
-    let with = ScriptedSource::new("sim", merged(events, passer_by)).with_placements(placements);
+    let alone = simulator(Scene::default());
+    let with = simulator(Scene {
+        passer_by: Some(PasserBy {
+            start_s: 10.0,
+            duration_s: 10.0,
+            body_id: 9,
+            ..PasserBy::default()
+        }),
+        ..Scene::default()
+    });
     let mut a = app(LimbFusePlugins::default().with_source(alone));
     let mut b = app(LimbFusePlugins::default().with_source(with));
     run_until(&mut a, 25.0);
@@ -245,46 +213,75 @@ fn a_second_person_walking_through_never_takes_the_imus() {
     }
 }
 
+/// Two users side by side, the simulator declaring their IMU sets, or the app naming who wears
+/// which; each is tracked as if alone.
+fn two_players(sets: Option<Vec<ImuSet>>) -> App {
+    let source = simulator(Scene {
+        second_user: Some(SecondUser::default()),
+        ..Scene::default()
+    });
+    let mut plugin = LimbFusePlugins::default().with_source(source);
+    if let Some(sets) = sets {
+        plugin = plugin.with_imu_sets(sets);
+    }
+    let mut app = app(plugin);
+    run_until(&mut app, 20.0);
+    app
+}
+
 #[test]
 fn two_players_each_wear_their_own_imus() {
-    let (events, placements) = session(3);
-    let second: Vec<ImuPlacement> = placements
-        .iter()
-        .map(|p| ImuPlacement {
-            device_id: p.device_id + 4,
-            ..*p
-        })
-        .collect();
-    let other = another_person(4, 0.8, 2, Some(4), (0.0, f64::INFINITY));
-    let source = ScriptedSource::new("sim", merged(relabelled(events, 0.0, 1), other));
-    let sets = vec![
-        ImuSet::new(placements.clone()).worn_by(WearerRule::Leftmost),
-        ImuSet::new(second).worn_by(WearerRule::Rightmost),
-    ];
-    let mut app = app(LimbFusePlugins::default()
-        .with_source(source)
-        .with_imu_sets(sets));
-    run_until(&mut app, 20.0);
-
-    let seen = app.world().resource::<Seen>();
-    assert_eq!(seen.wearers.len(), 2);
-    assert!(seen.wearers.contains(&(0, 1)) && seen.wearers.contains(&(1, 2)));
-    assert!(seen.players.iter().all(|&p| p == 1));
-    let poses = app.world().resource::<FusedLimbPoses>();
-    assert_eq!(poses.bodies.len(), 2);
-    for body in &poses.bodies {
-        assert!(body.calibrated, "body {} calibrated", body.body_id);
-        assert!(body.arm(LimbSide::Left).is_some() && body.arm(LimbSide::Right).is_some());
+    let (_, placements) = session(3);
+    let second = SecondUser::default().placements;
+    for sets in [
+        None,
+        Some(vec![
+            ImuSet::new(placements.clone()).worn_by(WearerRule::Leftmost),
+            ImuSet::new(second.clone()).worn_by(WearerRule::Rightmost),
+        ]),
+        // Named the other way round: the sets follow the rules, not their order.
+        Some(vec![
+            ImuSet::new(second).worn_by(WearerRule::Rightmost),
+            ImuSet::new(placements.clone()).worn_by(WearerRule::Leftmost),
+        ]),
+    ] {
+        let reversed = sets
+            .as_ref()
+            .is_some_and(|s| s[0].wearer == WearerRule::Rightmost);
+        let app = two_players(sets);
+        let seen = app.world().resource::<Seen>();
+        let expected = if reversed {
+            [(0, 2), (1, 1)]
+        } else {
+            [(0, 1), (1, 2)]
+        };
+        assert_eq!(seen.wearers.len(), 2, "{:?}", seen.wearers);
+        assert!(
+            expected.iter().all(|w| seen.wearers.contains(w)),
+            "{:?}",
+            seen.wearers
+        );
+        // The player wears set 0 (from the second camera frame on, once a rule that compares
+        // people has seen both).
+        let player = if reversed { 2 } else { 1 };
+        assert!(
+            seen.players.iter().skip(2).all(|&p| p == player),
+            "{:?}",
+            &seen.players[..4]
+        );
+        let poses = app.world().resource::<FusedLimbPoses>();
+        assert_eq!(poses.bodies.len(), 2);
+        for body in &poses.bodies {
+            assert!(body.calibrated, "body {} calibrated", body.body_id);
+            assert!(body.arm(LimbSide::Left).is_some() && body.arm(LimbSide::Right).is_some());
+        }
     }
-    // Each wearer is tracked as if alone: player 1 as the one-player run of the same session.
-    let (events, placements) = session(3);
-    let mut alone = self::app(
-        LimbFusePlugins::default()
-            .with_source(ScriptedSource::new("sim", events).with_placements(placements)),
-    );
+    // The first user is tracked as in the one-user run of the same seed.
+    let app = two_players(None);
+    let mut alone = self::app(LimbFusePlugins::default().with_source(simulator(Scene::default())));
     run_until(&mut alone, 20.0);
     for (p, q) in player_joints(&alone).iter().zip(player_joints(&app)) {
-        assert!(p.distance(q) < 0.005, "{p} vs {q}");
+        assert!(p.distance(q) < 1e-6, "{p} vs {q}");
     }
 }
 

@@ -42,6 +42,7 @@ use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
+use limbfuse::people::ImuSet;
 use limbfuse::{ImuPlacement, SensorEvent};
 
 /// What a source is doing.
@@ -120,6 +121,13 @@ pub trait SampleSource: Send + Sync + 'static {
     fn placements(&self) -> Option<Vec<ImuPlacement>> {
         None
     }
+
+    /// The IMU sets and who wears each, where the source knows (a recording or a simulation of
+    /// two users); by default one set of [`SampleSource::placements`], worn by
+    /// [`WearerRule::Auto`](limbfuse::people::WearerRule::Auto).
+    fn imu_sets(&self) -> Option<Vec<ImuSet>> {
+        self.placements().map(|p| vec![ImuSet::new(p)])
+    }
 }
 
 /// Events given in advance, released as the clock reaches their timestamps.
@@ -141,6 +149,7 @@ pub struct ScriptedSource {
     name: String,
     events: VecDeque<SensorEvent>,
     placements: Option<Vec<ImuPlacement>>,
+    imu_sets: Option<Vec<ImuSet>>,
     released: u64,
 }
 
@@ -152,6 +161,7 @@ impl ScriptedSource {
             name: name.into(),
             events: events.into(),
             placements: None,
+            imu_sets: None,
             released: 0,
         }
     }
@@ -159,6 +169,14 @@ impl ScriptedSource {
     /// Declares which IMU is on which segment.
     pub fn with_placements(mut self, placements: Vec<ImuPlacement>) -> ScriptedSource {
         self.placements = Some(placements);
+        self
+    }
+
+    /// Declares the IMU sets of several people (the first set's placements are also
+    /// [`SampleSource::placements`]).
+    pub fn with_imu_sets(mut self, sets: Vec<ImuSet>) -> ScriptedSource {
+        self.placements = sets.first().map(|s| s.placements.clone());
+        self.imu_sets = Some(sets);
         self
     }
 }
@@ -189,6 +207,12 @@ impl SampleSource for ScriptedSource {
 
     fn placements(&self) -> Option<Vec<ImuPlacement>> {
         self.placements.clone()
+    }
+
+    fn imu_sets(&self) -> Option<Vec<ImuSet>> {
+        self.imu_sets
+            .clone()
+            .or_else(|| self.placements().map(|p| vec![ImuSet::new(p)]))
     }
 }
 
@@ -494,11 +518,17 @@ pub fn session_file(
     path: impl AsRef<std::path::Path>,
 ) -> Result<ScriptedSource, crate::session::SessionError> {
     let session = crate::session::read_session(path.as_ref())?;
+    let sets = session
+        .header
+        .imu_sets()
+        .into_iter()
+        .map(ImuSet::new)
+        .collect();
     Ok(ScriptedSource::new(
         format!("session {}", path.as_ref().display()),
         session.events,
     )
-    .with_placements(session.header.devices))
+    .with_imu_sets(sets))
 }
 
 /// A source's place in a [`SourceSet`]: given when it is added, never reused, unchanged when
