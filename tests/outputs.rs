@@ -55,6 +55,46 @@ fn the_recorder_writes_the_export_format_while_the_app_runs() {
     );
 }
 
+#[test]
+fn the_recorder_and_the_exercise_counter_follow_the_stages_schedule() {
+    use bevy_limbfuse::rehab::{ExerciseProgress, LimbFuseExercisePlugin};
+    use limbfuse::exercise::ExerciseConfig;
+
+    let path = std::env::temp_dir().join(format!("limbfuse-schedule-{}.csv", std::process::id()));
+    let mut app = App::new();
+    app.add_plugins((
+        MinimalPlugins,
+        LimbFusePlugins::default()
+            .in_schedule(PostUpdate)
+            .with_source(SimulatorSource::seeded(5)),
+        LimbFuseCsvRecorderPlugin::new(&path),
+        LimbFuseExercisePlugin::new(ExerciseConfig::default()),
+    ))
+    .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_millis(
+        16,
+    )));
+    for frame in 0..240 {
+        app.update();
+        // Every frame, what the recorder wrote last is this frame's pose, not the last one's.
+        let poses = app.world().resource::<FusedLimbPoses>();
+        let Some(body) = poses.player() else { continue };
+        let newest = [LimbSide::Left, LimbSide::Right]
+            .iter()
+            .filter_map(|&s| body.arm(s).map(|a| a.sample_time))
+            .fold(f64::NEG_INFINITY, f64::max);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let last: f64 = text
+            .lines()
+            .last()
+            .and_then(|l| l.split(',').next())
+            .and_then(|t| t.parse().ok())
+            .unwrap_or(f64::NAN);
+        assert_eq!(last, newest, "frame {frame}");
+    }
+    // The counter saw this frame's body too: it has a state once a body is in view.
+    assert!(app.world().resource::<ExerciseProgress>().state.is_some());
+}
+
 #[cfg(feature = "vmc")]
 #[test]
 fn vmc_bundles_arrive_on_a_real_socket() {
