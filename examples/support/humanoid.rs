@@ -55,14 +55,14 @@ pub enum BodyPart {
     Pelvis,
     /// Above the shoulders.
     Head,
-    /// A bone of the pose's arm `Side`: 0 upper arm, 1 forearm, 2 hand.
-    ArmBone(Side, u8),
+    /// A bone of the pose's arm `LimbSide`: 0 upper arm, 1 forearm, 2 hand.
+    ArmBone(LimbSide, u8),
     /// A joint ball of the pose's arm: 0 shoulder, 1 elbow, 2 wrist.
-    ArmJoint(Side, u8),
+    ArmJoint(LimbSide, u8),
     /// A bone of the pose's leg: 0 thigh, 1 shin, 2 foot.
-    LegBone(Side, u8),
+    LegBone(LimbSide, u8),
     /// A knee ball.
-    Knee(Side),
+    Knee(LimbSide),
 }
 
 fn spawn_scene(
