@@ -42,7 +42,8 @@ pub struct CsvRecorder {
     exporter: Option<CsvExporter>,
     /// Why recording stopped or never started.
     pub error: Option<String>,
-    last_t: f64,
+    /// The newest sample time written, per body (two bodies share timestamps).
+    last_t: std::collections::BTreeMap<u32, f64>,
 }
 
 impl CsvRecorder {
@@ -58,14 +59,14 @@ impl Plugin for LimbFuseCsvRecorderPlugin {
             Ok(exporter) => CsvRecorder {
                 exporter: Some(exporter),
                 error: None,
-                last_t: f64::NEG_INFINITY,
+                last_t: std::collections::BTreeMap::new(),
             },
             Err(e) => {
                 error!("limbfuse: not recording: {e}");
                 CsvRecorder {
                     exporter: None,
                     error: Some(e.to_string()),
-                    last_t: f64::NEG_INFINITY,
+                    last_t: std::collections::BTreeMap::new(),
                 }
             }
         };
@@ -92,6 +93,7 @@ fn write_rows(
     let Some(exporter) = recorder.exporter.as_mut() else {
         return;
     };
+    recorder.last_t.retain(|id, _| poses.body(*id).is_some());
     for body in &poses.bodies {
         // The user's arms, in the camera's frame, as the method gave them.
         let arms =
@@ -101,10 +103,14 @@ fn write_rows(
             .flatten()
             .map(|a| a.timestamp)
             .fold(f64::NEG_INFINITY, f64::max);
-        if t <= recorder.last_t || !t.is_finite() {
+        let last = recorder
+            .last_t
+            .entry(body.body_id)
+            .or_insert(f64::NEG_INFINITY);
+        if t <= *last || !t.is_finite() {
             continue;
         }
-        recorder.last_t = t;
+        *last = t;
         let row = PoseRow {
             t,
             body: body.body_id,

@@ -30,12 +30,20 @@ pub enum LimbFuseSystems {
 pub struct LimbFuseSchedule(pub Interned<dyn ScheduleLabel>);
 
 impl LimbFuseSchedule {
-    /// The schedule of the app's limbfuse stages, or [`PreUpdate`] (the default) where
-    /// [`LimbFuseSchedulePlugin`] has not been added yet.
+    /// The schedule of the app's limbfuse stages, or [`PreUpdate`] (the default), with a
+    /// warning, where [`LimbFuseSchedulePlugin`] has not been added yet (a plugin that runs
+    /// beside the stages belongs after `LimbFusePlugins`).
     pub fn of(app: &App) -> Interned<dyn ScheduleLabel> {
-        app.world()
-            .get_resource::<LimbFuseSchedule>()
-            .map_or(PreUpdate.intern(), |s| s.0)
+        match app.world().get_resource::<LimbFuseSchedule>() {
+            Some(schedule) => schedule.0,
+            None => {
+                bevy::log::warn!(
+                    "limbfuse: a plugin that runs after the stages was added before \
+                     LimbFusePlugins; it runs in PreUpdate, which is right only if the stages do"
+                );
+                PreUpdate.intern()
+            }
+        }
     }
 }
 

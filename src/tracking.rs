@@ -48,6 +48,8 @@ pub struct SampleQueue(pub Vec<SensorEvent>);
 /// How long without a sample before an alert says a device is lost, s.
 const KINECT_LOST_S: f64 = 0.5;
 const IMU_LOST_S: f64 = 0.25;
+/// The most IMU device ids whose rates and losses are followed.
+const MAX_DEVICES: usize = 64;
 /// How long a calibration wait must last before it is alerted, s.
 const CALIBRATION_WAIT_ALERT_S: f64 = 0.5;
 
@@ -78,6 +80,10 @@ pub(crate) struct Trackers {
     kinect_times: VecDeque<f64>,
     imu_times: BTreeMap<u32, VecDeque<f64>>,
     session_time: f64,
+    /// The config and IMU sets `people` was built with.
+    built: (LimbFuseConfig, Vec<ImuSet>),
+    /// `people` was rebuilt this frame: every body entity goes.
+    restarted: bool,
 }
 
 impl Trackers {
@@ -94,6 +100,8 @@ impl Trackers {
             kinect_times: VecDeque::new(),
             imu_times: BTreeMap::new(),
             session_time: 0.0,
+            built: (config.clone(), sets.to_vec()),
+            restarted: false,
         }
     }
 }
@@ -139,7 +147,9 @@ impl Plugin for LimbFuseTrackingPlugin {
         for source in added {
             sources.add_boxed(source);
         }
-        app.insert_resource(Trackers::new(&self.config, &sets))
+        let trackers = Trackers::new(&self.config, &sets);
+        warn_duplicate_devices(&trackers.people);
+        app.insert_resource(trackers)
             .insert_resource(LimbFuseActiveConfig(self.config.clone()))
             .insert_resource(self.sensor)
             .insert_resource(ImuSets(sets))
@@ -200,29 +210,46 @@ fn restart_on_config_change(
     sets: Res<ImuSets>,
     mut state: ResMut<Trackers>,
 ) {
-    if (config.is_changed() && !config.is_added()) || (sets.is_changed() && !sets.is_added()) {
-        // Every body is re-found under the new config: the entities go and come back.
-        let previous = std::mem::replace(
-            &mut state.people,
-            People::new(config.0.fusion.method, &config.0, sets.0.clone()),
-        );
-        drop(previous);
+    // Compared with what tracking runs with, not only "changed": a config or sets given before
+    // the first frame (after the plugin was built) count too.
+    let differs = state.built.0 != config.0 || state.built.1 != sets.0;
+    if (config.is_changed() || sets.is_changed()) && differs {
+        state.people = People::new(config.0.fusion.method, &config.0, sets.0.clone());
+        warn_duplicate_devices(&state.people);
+        state.built = (config.0.clone(), sets.0.clone());
         state.alerts.clear();
+        // Every body is re-found under the new config: their entities go, and come back.
+        state.restarted = true;
     }
 }
+
+fn warn_duplicate_devices(people: &People) {
+    if !people.duplicate_devices().is_empty() {
+        warn!(
+            "limbfuse: IMU devices {:?} are in more than one IMU set; each belongs to the first",
+            people.duplicate_devices()
+        );
+    }
+}
+
 /// `Ingest`: drain every source up to this frame's session time, in timestamp order.
 ///
 /// One session clock: the app's real time since startup, the clock device threads stamp their
-/// samples on. (The virtual clock would do for the simulator, but it clamps a long frame to a
-/// quarter of a second, and a stall would leave it behind the devices for good: late "lost"
-/// alerts, wrong staleness.)
+/// samples on. Bevy's virtual clock clamps a long frame to a quarter of a second, and a stall
+/// would leave it behind the devices for good (late "lost" alerts, wrong staleness), so the
+/// session time is the schedule's clock plus how far the virtual clock has fallen behind the
+/// real one: the real time in `PreUpdate` or `Update`, and, in a fixed-step schedule, each step's
+/// own time (on the real clock), so the steps of a frame take its samples in turn.
 fn ingest(
+    time: Res<Time>,
     real: Res<Time<Real>>,
+    virtual_time: Res<Time<Virtual>>,
     mut sources: ResMut<Sources>,
     mut queue: ResMut<SampleQueue>,
     mut state: ResMut<Trackers>,
 ) {
-    let until = real.elapsed_secs_f64();
+    let behind = real.elapsed_secs_f64() - virtual_time.elapsed_secs_f64();
+    let until = time.elapsed_secs_f64() + behind.max(0.0);
     // Sources added since the last frame start now, on the app's clock; the set knows which by
     // id, so removing one never leaves another unstarted.
     sources.start(real.startup());
@@ -270,12 +297,18 @@ fn fuse(
                 state.fresh.insert(frame.body_id, [true; 2]);
             }
             SensorEvent::Imu(sample) => {
-                state.imu_last.insert(sample.device_id, sample.timestamp);
-                state
-                    .imu_times
-                    .entry(sample.device_id)
-                    .or_default()
-                    .push_back(sample.timestamp);
+                // Rates and "lost" alerts for at most MAX_DEVICES ids: a stream inventing ids
+                // cannot grow these.
+                if state.imu_last.len() < MAX_DEVICES
+                    || state.imu_last.contains_key(&sample.device_id)
+                {
+                    state.imu_last.insert(sample.device_id, sample.timestamp);
+                    state
+                        .imu_times
+                        .entry(sample.device_id)
+                        .or_default()
+                        .push_back(sample.timestamp);
+                }
                 let worn = state.people.sets().enumerate().find_map(|(set, s)| {
                     let p = s
                         .placements
@@ -294,8 +327,18 @@ fn fuse(
     // Bodies the camera stopped reporting are lost on the session clock, events or not.
     state.people.advance_to(state.session_time);
     for change in state.people.take_changes() {
-        if let PeopleChange::Bound { set, body_id, from } = change {
-            alerts.write(TrackingAlert::ImusWorn { set, body_id, from });
+        match change {
+            PeopleChange::Bound { set, body_id, from } => {
+                alerts.write(TrackingAlert::ImusWorn { set, body_id, from });
+            }
+            // The same person under a new id: what the alerts know of them (calibrated, turned
+            // away, what calibration waited for) carries over, so nothing is alerted twice.
+            PeopleChange::Reidentified { from, to } => {
+                if let Some(known) = state.alerts.remove(&from) {
+                    state.alerts.insert(to, known);
+                }
+            }
+            PeopleChange::Appeared { .. } | PeopleChange::Lost { .. } => {}
         }
     }
 }
@@ -303,16 +346,18 @@ fn fuse(
 /// `Publish`: an entity for each body in view, spawned and despawned with a message each.
 fn spawn_and_despawn_bodies(
     mut commands: Commands,
-    state: Res<Trackers>,
+    mut state: ResMut<Trackers>,
     mut entities: ResMut<BodyEntities>,
+    alive: Query<(), With<TrackedBody>>,
     mut appeared: MessageWriter<BodyAppeared>,
     mut lost: MessageWriter<BodyLost>,
 ) {
+    let restarted = std::mem::take(&mut state.restarted);
     let in_view: HashSet<u32> = state.people.bodies().map(|(id, _)| id).collect();
     let mut gone: Vec<(u32, Entity)> = entities
         .0
         .iter()
-        .filter(|(id, _)| !in_view.contains(id))
+        .filter(|(id, _)| restarted || !in_view.contains(id))
         .map(|(&id, &e)| (id, e))
         .collect();
     gone.sort_unstable_by_key(|&(id, _)| id);
@@ -321,6 +366,8 @@ fn spawn_and_despawn_bodies(
         commands.entity(entity).try_despawn();
         lost.write(BodyLost { entity, body_id });
     }
+    // An entity the app despawned itself: the body is still in view, so it gets a new one.
+    entities.0.retain(|_, &mut e| alive.contains(e));
     for (body_id, _) in state.people.bodies() {
         if entities.0.contains_key(&body_id) {
             continue;
@@ -348,17 +395,17 @@ fn mark_wearers(
     let player = state.people.player();
     for (entity, body) in &players {
         if Some(body.body_id) != player {
-            commands.entity(entity).remove::<Player>();
+            commands.entity(entity).try_remove::<Player>();
         }
     }
     if let Some(entity) = player.and_then(|id| entities.0.get(&id))
         && !players.iter().any(|(_, b)| Some(b.body_id) == player)
     {
-        commands.entity(*entity).insert(Player);
+        commands.entity(*entity).try_insert(Player);
     }
     for (entity, body, wearer) in &wearers {
         if state.people.set_worn_by(body.body_id) != Some(wearer.set) {
-            commands.entity(entity).remove::<ImuWearer>();
+            commands.entity(entity).try_remove::<ImuWearer>();
         }
     }
     for set in 0..state.people.sets().count() {
@@ -370,7 +417,7 @@ fn mark_wearers(
                 .iter()
                 .any(|(_, b, w)| b.body_id == body_id && w.set == set)
         {
-            commands.entity(entity).insert(ImuWearer { set });
+            commands.entity(entity).try_insert(ImuWearer { set });
         }
     }
 }

@@ -371,3 +371,141 @@ fn bodies_and_published_resources_are_reflected() {
     );
     assert!(registry.get(std::any::TypeId::of::<BodyLost>()).is_some());
 }
+
+#[test]
+fn a_body_entity_the_app_despawns_comes_back_and_nothing_panics() {
+    let mut app = app(LimbFusePlugins::default().with_source(simulator(Scene::default())));
+    run_until(&mut app, 4.0);
+    let world = app.world_mut();
+    let player = world
+        .query_filtered::<Entity, With<Player>>()
+        .single(world)
+        .expect("a player");
+    world.despawn(player);
+    for _ in 0..10 {
+        app.update();
+    }
+    let world = app.world_mut();
+    let bodies: Vec<(Entity, u32, bool)> = world
+        .query::<(Entity, &TrackedBody, Has<Player>)>()
+        .iter(world)
+        .map(|(e, b, p)| (e, b.body_id, p))
+        .collect();
+    assert_eq!(bodies.len(), 1);
+    assert!(bodies[0].0 != player && bodies[0].1 == 1 && bodies[0].2);
+    let seen = app.world().resource::<Seen>();
+    assert!(seen.appeared.iter().any(|a| a.1 == 1 && a.2 == bodies[0].0));
+}
+
+#[test]
+fn imu_sets_given_after_the_plugin_and_before_the_first_frame_are_used() {
+    let source = simulator(Scene {
+        second_user: Some(SecondUser::default()),
+        ..Scene::default()
+    });
+    let (_, placements) = session(3);
+    let mut app = app(LimbFusePlugins::default().with_source(source));
+    // Only the first user's set, worn by body 2 by name: the app decides after building.
+    app.insert_resource(ImuSets(vec![
+        ImuSet::new(placements).worn_by(WearerRule::Body(2)),
+    ]));
+    run_until(&mut app, 2.0);
+    let seen = app.world().resource::<Seen>();
+    assert_eq!(seen.wearers, vec![(0, 2)]);
+    let status = app.world().resource::<TrackingStatus>();
+    assert_eq!(
+        status
+            .bodies
+            .iter()
+            .map(|b| (b.body_id, b.imu_set))
+            .collect::<Vec<_>>(),
+        vec![(1, None), (2, Some(0))]
+    );
+}
+
+#[test]
+fn the_re_identified_wearer_is_not_announced_calibrated_twice() {
+    #[derive(Resource, Default)]
+    struct Done(Vec<u32>);
+    let source = simulator(Scene {
+        reidentification: Some(Reidentification::at(40.0, 2)),
+        ..Scene::default()
+    });
+    let mut app = app(LimbFusePlugins::default().with_source(source));
+    app.init_resource::<Done>().add_systems(
+        Update,
+        |mut alerts: MessageReader<TrackingAlert>, mut done: ResMut<Done>| {
+            for alert in alerts.read() {
+                if let TrackingAlert::CalibrationDone { body_id } = alert {
+                    done.0.push(*body_id);
+                }
+            }
+        },
+    );
+    run_until(&mut app, 42.0);
+    assert_eq!(app.world().resource::<Done>().0, vec![1]);
+}
+
+#[test]
+fn the_recorder_writes_every_body() {
+    use bevy_limbfuse::record::LimbFuseCsvRecorderPlugin;
+    let path = std::env::temp_dir().join(format!("limbfuse-two-bodies-{}.csv", std::process::id()));
+    let source = simulator(Scene {
+        second_user: Some(SecondUser::default()),
+        ..Scene::default()
+    });
+    let mut app = app(LimbFusePlugins::default().with_source(source));
+    app.add_plugins(LimbFuseCsvRecorderPlugin::new(&path));
+    run_until(&mut app, 5.0);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let rows = |body: &str| {
+        text.lines()
+            .skip(1)
+            .filter(|l| l.split(',').nth(1) == Some(body))
+            .count()
+    };
+    // Both wearers' arms move with every IMU sample; each body gets its rows.
+    assert!(
+        rows("1") > 100 && rows("2") > 100,
+        "{} {}",
+        rows("1"),
+        rows("2")
+    );
+    let _ = std::fs::remove_file(&path);
+}
+
+#[test]
+fn in_a_fixed_schedule_each_step_takes_its_own_samples() {
+    #[derive(Resource, Default)]
+    struct Steps(Vec<f64>);
+    let mut app = App::new();
+    app.add_plugins((
+        MinimalPlugins,
+        LimbFusePlugins::default()
+            .in_schedule(FixedPreUpdate)
+            .with_source(simulator(Scene::default())),
+    ))
+    .insert_resource(Time::<Fixed>::from_hz(60.0))
+    .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f64(
+        1.0 / 30.0,
+    )))
+    .init_resource::<Steps>()
+    .add_systems(
+        FixedPostUpdate,
+        |poses: Res<FusedLimbPoses>, mut steps: ResMut<Steps>| steps.0.push(poses.session_time),
+    );
+    for _ in 0..60 {
+        app.update();
+    }
+    let steps = &app.world().resource::<Steps>().0;
+    assert!(steps.len() >= 110, "{} steps", steps.len());
+    // Two steps a frame, 1/60 s apart: not both at the frame's time.
+    assert!(
+        steps
+            .windows(2)
+            .skip(4)
+            .all(|w| (w[1] - w[0] - 1.0 / 60.0).abs() < 1e-6),
+        "{:?}",
+        &steps[..8]
+    );
+}

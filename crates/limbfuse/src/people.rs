@@ -70,6 +70,16 @@ pub const TAKE_OVER_CORRELATION: f32 = 0.6;
 pub const TAKE_OVER_MARGIN: f32 = 0.4;
 /// … for this long, s.
 pub const TAKE_OVER_HOLD_S: f64 = 2.0;
+/// A set whose wearer was lost (and whose IMUs have sent samples) goes, without motion
+/// evidence, only to somebody who appears after the loss within this distance of where the
+/// wearer was last seen, m.
+pub const RETURN_RADIUS_M: f32 = 1.5;
+/// The most bodies tracked at once; frames of further new ids are ignored (and counted), so a
+/// stream inventing ids cannot grow the state.
+pub const MAX_BODIES: usize = 16;
+/// A frame or sample this far behind the newest one means the stream's clock went back (a
+/// restart, or an outlier before): time starts again from it, s.
+pub const CLOCK_RESET_S: f64 = 1.0;
 
 /// Who wears an IMU set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -128,6 +138,14 @@ pub enum PeopleChange {
         /// The camera's id.
         body_id: u32,
     },
+    /// The camera re-identified a body under a new id (the old id's `Lost` comes just before):
+    /// whatever was kept for `from` belongs to `to` now.
+    Reidentified {
+        /// The old id.
+        from: u32,
+        /// The new id.
+        to: u32,
+    },
     /// An IMU set is now worn by `body_id`.
     Bound {
         /// The set's index.
@@ -143,11 +161,18 @@ pub enum PeopleChange {
 struct Body {
     first_seen: f64,
     last_seen: f64,
-    /// Where the body is: its shoulder centre, or the mean of its joints, camera space.
-    place: Vec3,
+    /// Where the body is: its shoulder centre, or the mean of its joints, camera space; `None`
+    /// until a frame placed it.
+    place: Option<Vec3>,
     /// Its camera-only tracker, while it wears no set.
     tracker: Option<LimbTracker>,
     bones: BoneTurn,
+}
+
+impl Body {
+    fn distance_to(&self, point: Vec3) -> f32 {
+        self.place.map_or(f32::INFINITY, |p| p.distance(point))
+    }
 }
 
 #[derive(Debug)]
@@ -156,13 +181,16 @@ struct Wearing {
     body: Option<u32>,
     tracker: LimbTracker,
     swing: ImuSwing,
-    /// Who has been showing better motion evidence than the wearer, since when.
+    /// Who has been showing better motion evidence than the wearer (or, with no wearer, clear
+    /// evidence), since when.
     challenger: Option<(u32, f64)>,
     /// The bin the take-over was last considered in.
     considered_bin: i64,
-    /// Where and until when the set's last wearer was seen, once they are lost: whoever was in
-    /// view beside them is somebody else.
-    left: Option<(f64, Vec3)>,
+    /// Where and until when the set's last wearer was seen, once they are lost.
+    left: Option<(f64, Option<Vec3>)>,
+    /// The instant the set was bound at, when it was bound at a body's very first frame, before
+    /// the rest of that instant's bodies were seen.
+    first_sight: Option<f64>,
 }
 
 /// Every body in view, each with its tracker, and the IMU sets bound to their wearers.
@@ -172,12 +200,14 @@ pub struct People {
     config: LimbFuseConfig,
     sets: Vec<Wearing>,
     device_set: HashMap<u32, usize>,
+    duplicate_devices: Vec<u32>,
     bodies: BTreeMap<u32, Body>,
     /// The timestamp of the instant whose frames are coming in.
     instant: Option<f64>,
     now: f64,
     changes: Vec<PeopleChange>,
     unknown_devices: u64,
+    ignored_frames: u64,
 }
 
 /// The method for bodies that wear no IMUs: the camera, corrected unless the method is the raw
@@ -190,28 +220,42 @@ fn camera_method(method: FusionMethod) -> FusionMethod {
     }
 }
 
-/// Where a body stands: the shoulder centre, else the mean of what has a position.
+/// Where a body stands: the shoulder centre, else the mean of the finite positions it has.
 fn place_of(frame: &SkeletonFrame) -> Option<Vec3> {
+    let placed = |j: &&crate::skeleton::Joint| j.has_position() && j.position.is_finite();
     let centre = frame.joint(JointId::ShoulderCenter);
-    if centre.has_position() {
+    if placed(&centre) {
         return Some(centre.position);
     }
     let known: Vec<Vec3> = frame
         .joints
         .iter()
-        .filter(|j| j.has_position())
+        .filter(placed)
         .map(|j| j.position)
         .collect();
     (!known.is_empty()).then(|| known.iter().sum::<Vec3>() / known.len() as f32)
 }
 
+/// The order rules are applied in: a named body first, then places, then `Auto`.
+fn rule_rank(rule: WearerRule) -> u8 {
+    match rule {
+        WearerRule::Body(_) => 0,
+        WearerRule::Leftmost | WearerRule::Rightmost => 1,
+        WearerRule::Auto => 2,
+    }
+}
+
 impl People {
-    /// Tracks the wearers of `sets` with `method`, everybody else by the camera alone.
+    /// Tracks the wearers of `sets` with `method`, everybody else by the camera alone. A device
+    /// id in more than one set belongs to the first ([`People::duplicate_devices`] lists them).
     pub fn new(method: FusionMethod, config: &LimbFuseConfig, sets: Vec<ImuSet>) -> People {
         let mut device_set = HashMap::new();
+        let mut duplicate_devices = Vec::new();
         for (i, set) in sets.iter().enumerate() {
             for p in &set.placements {
-                device_set.entry(p.device_id).or_insert(i);
+                if *device_set.entry(p.device_id).or_insert(i) != i {
+                    duplicate_devices.push(p.device_id);
+                }
             }
         }
         People {
@@ -227,14 +271,17 @@ impl People {
                     challenger: None,
                     considered_bin: i64::MIN,
                     left: None,
+                    first_sight: None,
                 })
                 .collect(),
             device_set,
+            duplicate_devices,
             bodies: BTreeMap::new(),
             instant: None,
             now: f64::NEG_INFINITY,
             changes: Vec::new(),
             unknown_devices: 0,
+            ignored_frames: 0,
         }
     }
 
@@ -257,6 +304,11 @@ impl People {
         self.sets.iter().map(|w| &w.set)
     }
 
+    /// Device ids named by more than one set (each belongs to the first that names it).
+    pub fn duplicate_devices(&self) -> &[u32] {
+        &self.duplicate_devices
+    }
+
     /// Takes one event; events come in timestamp order.
     pub fn process(&mut self, event: &SensorEvent) {
         match event {
@@ -265,18 +317,24 @@ impl People {
         }
     }
 
+    /// Moves the clock to `t`, the time of an event: forward, or, far back, from `t` afresh.
+    fn clock(&mut self, t: f64) {
+        if t < self.now - CLOCK_RESET_S {
+            self.instant = None;
+            self.now = t;
+        } else {
+            self.now = self.now.max(t);
+        }
+    }
+
     /// Takes one IMU sample.
     pub fn on_imu(&mut self, sample: &ImuSample) {
         if !sample.timestamp.is_finite() {
             return;
         }
-        self.now = self.now.max(sample.timestamp);
+        self.clock(sample.timestamp);
         // A camera gone quiet loses its bodies on the IMUs' clock too.
-        if self
-            .bodies
-            .values()
-            .any(|b| self.now - b.last_seen > BODY_LOST_S)
-        {
+        if self.bodies.values().any(|b| self.is_lost(b, self.now)) {
             self.drop_lost(self.now);
         }
         let Some(&set) = self.device_set.get(&sample.device_id) else {
@@ -294,32 +352,42 @@ impl People {
         if !t.is_finite() {
             return;
         }
+        self.clock(t);
         // Who wears what is decided between instants, once every body of the last one is in.
         if self.instant.is_some_and(|i| t > i) {
             self.settle(t);
         }
         self.instant = Some(self.instant.map_or(t, |i| i.max(t)));
-        self.now = self.now.max(t);
 
         let body_id = frame.body_id;
-        let body = self.bodies.entry(body_id).or_insert_with(|| {
-            self.changes.push(PeopleChange::Appeared { body_id });
-            Body {
-                first_seen: t,
-                last_seen: t,
-                place: Vec3::ZERO,
-                tracker: None,
-                bones: BoneTurn::default(),
+        if !self.bodies.contains_key(&body_id) {
+            if self.bodies.len() >= MAX_BODIES {
+                self.ignored_frames += 1;
+                return;
             }
-        });
-        body.last_seen = body.last_seen.max(t);
-        if let Some(place) = place_of(frame) {
-            body.place = place;
+            self.changes.push(PeopleChange::Appeared { body_id });
+            self.bodies.insert(
+                body_id,
+                Body {
+                    first_seen: t,
+                    last_seen: t,
+                    place: None,
+                    tracker: None,
+                    bones: BoneTurn::default(),
+                },
+            );
         }
-        body.bones.update(frame);
+        if let Some(body) = self.bodies.get_mut(&body_id) {
+            body.last_seen = t;
+            if let Some(place) = place_of(frame) {
+                body.place = Some(place);
+            }
+            body.bones.update(frame);
+        }
         // Somebody alone in view wears a free set of rule `Auto` that never had a wearer from
-        // their first frame on (so one player's tracker misses nothing); the other rules compare
-        // the people of an instant, and go first, and a set whose wearer left looks for them.
+        // their first frame on, so one player's tracker misses nothing. If others turn out to
+        // have appeared in the same instant, `settle` picks again by the rule; the other rules
+        // compare the people of an instant, and a set whose wearer left looks for them.
         let only_auto_free = self
             .sets
             .iter()
@@ -333,6 +401,7 @@ impl People {
             })
         {
             self.wear(set, body_id, None);
+            self.sets[set].first_sight = Some(t);
         }
         match self.sets.iter_mut().find(|w| w.body == Some(body_id)) {
             Some(wearing) => wearing.tracker.on_skeleton(frame),
@@ -366,14 +435,24 @@ impl People {
         self.sets.iter().position(|w| w.body == Some(body_id))
     }
 
-    /// "The player": the wearer of the first set, else the body nearest the camera.
+    /// "The player": the wearer of the first set; with no IMU sample from any set yet (a camera
+    /// alone), the body nearest the camera. `None` while the IMUs' wearer is out of view:
+    /// whoever else stands there is not the player.
     pub fn player(&self) -> Option<u32> {
-        self.wearer(0).or_else(|| {
-            self.bodies
-                .iter()
-                .min_by(|a, b| a.1.place.length().total_cmp(&b.1.place.length()))
-                .map(|(&id, _)| id)
-        })
+        if let Some(id) = self.wearer(0) {
+            return Some(id);
+        }
+        if self.sets.iter().any(|w| w.swing.has_samples()) {
+            return None;
+        }
+        self.bodies
+            .iter()
+            .filter(|(_, b)| b.place.is_some())
+            .min_by(|a, b| {
+                a.1.distance_to(Vec3::ZERO)
+                    .total_cmp(&b.1.distance_to(Vec3::ZERO))
+            })
+            .map(|(&id, _)| id)
     }
 
     /// The tracker of `body_id`: its set's, if it wears one.
@@ -412,6 +491,11 @@ impl People {
         self.unknown_devices
     }
 
+    /// Frames of new body ids ignored because [`MAX_BODIES`] were in view.
+    pub fn ignored_frames(&self) -> u64 {
+        self.ignored_frames
+    }
+
     /// How well `body_id`'s bones follow set `set`'s IMUs (a correlation, −1 to 1), or `None`
     /// while the IMUs have not moved enough to tell.
     pub fn motion_match(&self, set: usize, body_id: u32) -> Option<f32> {
@@ -425,15 +509,21 @@ impl People {
     fn settle(&mut self, t: f64) {
         self.drop_lost(t);
         self.follow_reidentified(t);
+        self.confirm_first_sight();
         self.bind_free_sets();
         self.take_over_by_motion(t);
+    }
+
+    /// Not seen for [`BODY_LOST_S`] by `now`, or seen "later" than a clock that went back.
+    fn is_lost(&self, body: &Body, now: f64) -> bool {
+        now - body.last_seen > BODY_LOST_S || body.last_seen - now > CLOCK_RESET_S
     }
 
     fn drop_lost(&mut self, now: f64) {
         let lost: Vec<u32> = self
             .bodies
             .iter()
-            .filter(|(_, b)| now - b.last_seen > BODY_LOST_S)
+            .filter(|(_, b)| self.is_lost(b, now))
             .map(|(&id, _)| id)
             .collect();
         for body_id in lost {
@@ -441,21 +531,29 @@ impl People {
         }
     }
 
-    fn remove_body(&mut self, body_id: u32) {
+    fn remove_body(&mut self, body_id: u32) -> Option<Body> {
         let gone = self.bodies.remove(&body_id);
         for wearing in self.sets.iter_mut().filter(|w| w.body == Some(body_id)) {
             wearing.body = None;
             wearing.challenger = None;
+            wearing.first_sight = None;
             wearing.left = gone.as_ref().map(|b| (b.last_seen, b.place));
         }
         self.changes.push(PeopleChange::Lost { body_id });
+        gone
     }
 
     fn is_worn(&self, body_id: u32) -> bool {
         self.sets.iter().any(|w| w.body == Some(body_id))
     }
 
+    /// In view at the latest instant.
+    fn in_view(&self, body: &Body) -> bool {
+        self.instant.unwrap_or(self.now) - body.last_seen <= REIDENTIFIED_AFTER_S
+    }
+
     /// A wearer gone quiet while a new id appeared where they were: the same person, re-found.
+    /// The set, its tracker and the wearer's motion history go to the new id.
     fn follow_reidentified(&mut self, t: f64) {
         for set in 0..self.sets.len() {
             let Some(old) = self.sets[set].body else {
@@ -464,10 +562,13 @@ impl People {
             let Some(gone) = self.bodies.get(&old) else {
                 continue;
             };
-            if t - gone.last_seen <= REIDENTIFIED_AFTER_S {
+            let Some(place) = gone
+                .place
+                .filter(|_| t - gone.last_seen > REIDENTIFIED_AFTER_S)
+            else {
                 continue;
-            }
-            let (last_seen, place) = (gone.last_seen, gone.place);
+            };
+            let last_seen = gone.last_seen;
             let new = self
                 .bodies
                 .iter()
@@ -475,62 +576,98 @@ impl People {
                     id != old
                         && !self.is_worn(id)
                         && b.first_seen >= last_seen - motion_match::BIN_S
-                        && b.place.distance(place) <= REIDENTIFY_RADIUS_M
+                        && b.distance_to(place) <= REIDENTIFY_RADIUS_M
                 })
-                .min_by(|a, b| {
-                    a.1.place
-                        .distance(place)
-                        .total_cmp(&b.1.place.distance(place))
-                })
+                .min_by(|a, b| a.1.distance_to(place).total_cmp(&b.1.distance_to(place)))
                 .map(|(&id, _)| id);
             if let Some(new) = new {
-                self.remove_body(old);
+                let gone = self.remove_body(old);
+                if let (Some(gone), Some(body)) = (gone, self.bodies.get_mut(&new)) {
+                    body.bones = gone.bones;
+                }
+                self.changes
+                    .push(PeopleChange::Reidentified { from: old, to: new });
                 self.wear(set, new, Some(old));
             }
         }
     }
 
-    /// Binds every set nobody wears to a body in view by its rule. A set whose wearer was lost
-    /// goes to nobody who was in view beside them (they were somebody else), unless that body's
-    /// motion matches the IMUs; under `Auto` it goes to whoever is nearest where the wearer was.
-    fn bind_free_sets(&mut self) {
+    /// A set bound at a body's first frame, before the others of that instant were seen: if
+    /// its rule prefers one of them, it goes there (its tracker has seen one frame).
+    fn confirm_first_sight(&mut self) {
         for set in 0..self.sets.len() {
+            let (Some(at), Some(wearer)) = (self.sets[set].first_sight.take(), self.sets[set].body)
+            else {
+                continue;
+            };
+            let nearest = self
+                .bodies
+                .iter()
+                .filter(|&(&id, b)| (id == wearer || !self.is_worn(id)) && b.first_seen == at)
+                .min_by(|a, b| {
+                    a.1.distance_to(Vec3::ZERO)
+                        .total_cmp(&b.1.distance_to(Vec3::ZERO))
+                })
+                .map(|(&id, _)| id);
+            if let Some(nearest) = nearest.filter(|&id| id != wearer) {
+                self.start_afresh(set);
+                if let Some(body) = self.bodies.get_mut(&wearer) {
+                    body.tracker = None; // made afresh, camera-only, at its next frame
+                }
+                self.wear(set, nearest, None);
+            }
+        }
+    }
+
+    /// Binds every set nobody wears to a body in view by its rule: a named body first, then the
+    /// places (`Leftmost`, `Rightmost`: only once as many people are in view as such sets are
+    /// free, so the first to walk in is not taken for whoever stands leftmost), then `Auto`
+    /// (the nearest). A set whose wearer was lost, and whose IMUs have sent samples, goes only
+    /// to somebody who appeared since within [`RETURN_RADIUS_M`] of where the wearer was (the
+    /// nearest to that place), or, on the motion evidence, to whoever wears the IMUs
+    /// ([`People::take_over_by_motion`]).
+    fn bind_free_sets(&mut self) {
+        let mut order: Vec<usize> = (0..self.sets.len())
+            .filter(|&s| self.sets[s].body.is_none())
+            .collect();
+        order.sort_by_key(|&s| rule_rank(self.sets[s].set.wearer));
+        let spatial_free = order
+            .iter()
+            .filter(|&&s| rule_rank(self.sets[s].set.wearer) == 1)
+            .count();
+        for set in order {
             if self.sets[set].body.is_some() {
                 continue;
             }
-            let latest = self.instant.unwrap_or(self.now);
             let rule = self.sets[set].set.wearer;
             let left = self.sets[set]
                 .left
-                .filter(|_| !matches!(rule, WearerRule::Body(_)));
-            let free = self.bodies.iter().filter(|&(&id, b)| {
-                !self.is_worn(id)
-                    && latest - b.last_seen <= REIDENTIFIED_AFTER_S
-                    && left.is_none_or(|(seen, _)| {
+                .filter(|_| self.sets[set].swing.has_samples() && rule_rank(rule) != 0);
+            let free: Vec<(u32, &Body)> = self
+                .bodies
+                .iter()
+                .filter(|&(&id, b)| !self.is_worn(id) && self.in_view(b) && b.place.is_some())
+                .filter(|(_, b)| {
+                    left.is_none_or(|(seen, place)| {
                         b.first_seen >= seen - motion_match::BIN_S
-                            || self
-                                .motion_match(set, id)
-                                .is_some_and(|r| r >= TAKE_OVER_CORRELATION)
+                            && place.is_none_or(|p| b.distance_to(p) <= RETURN_RADIUS_M)
                     })
-            });
-            // Auto: the nearest to the camera, or to where the lost wearer was.
-            let from = left.map_or(Vec3::ZERO, |(_, place)| place);
+                })
+                .map(|(&id, b)| (id, b))
+                .collect();
+            let x = |b: &Body| b.place.map_or(0.0, |p| p.x);
             let chosen = match rule {
-                WearerRule::Auto => free
-                    .min_by(|a, b| {
-                        a.1.place
-                            .distance(from)
-                            .total_cmp(&b.1.place.distance(from))
-                    })
-                    .map(|(&id, _)| id),
-                WearerRule::Body(wanted) => free.map(|(&id, _)| id).find(|&id| id == wanted),
-                WearerRule::Leftmost => free
-                    .min_by(|a, b| a.1.place.x.total_cmp(&b.1.place.x))
-                    .map(|(&id, _)| id),
-                WearerRule::Rightmost => free
-                    .max_by(|a, b| a.1.place.x.total_cmp(&b.1.place.x))
-                    .map(|(&id, _)| id),
-            };
+                WearerRule::Body(wanted) => free.iter().find(|(id, _)| *id == wanted),
+                _ if rule_rank(rule) == 1 && left.is_none() && free.len() < spatial_free => None,
+                WearerRule::Leftmost => free.iter().min_by(|a, b| x(a.1).total_cmp(&x(b.1))),
+                WearerRule::Rightmost => free.iter().max_by(|a, b| x(a.1).total_cmp(&x(b.1))),
+                WearerRule::Auto => {
+                    let from = left.and_then(|(_, place)| place).unwrap_or(Vec3::ZERO);
+                    free.iter()
+                        .min_by(|a, b| a.1.distance_to(from).total_cmp(&b.1.distance_to(from)))
+                }
+            }
+            .map(|(id, _)| *id);
             if let Some(body_id) = chosen {
                 self.wear(set, body_id, None);
             }
@@ -540,28 +677,33 @@ impl People {
     /// Under [`WearerRule::Auto`], a body whose bones follow the IMUs clearly better than the
     /// wearer's, for [`TAKE_OVER_HOLD_S`], takes the set over: a body nobody wears, or the wearer
     /// of another `Auto` set whose IMUs follow this set's wearer as clearly (two players who
-    /// were guessed the wrong way round swap). The trackers start afresh: what was calibrated was
-    /// calibrated on the wrong person.
+    /// were guessed the wrong way round swap). A set of any rule whose wearer was lost goes the
+    /// same way to a body whose bones clearly follow its IMUs. The trackers start afresh where
+    /// the set changes person: what was calibrated was calibrated on the wrong person.
     fn take_over_by_motion(&mut self, t: f64) {
         let bin = (t / motion_match::BIN_S).floor() as i64;
         let clearly =
             |r: f32, than: f32| r >= TAKE_OVER_CORRELATION && r - than >= TAKE_OVER_MARGIN;
         for set in 0..self.sets.len() {
             let wearing = &self.sets[set];
-            if wearing.set.wearer != WearerRule::Auto || wearing.considered_bin == bin {
+            let wearer = wearing.body;
+            let lost_wearer = wearer.is_none() && wearing.left.is_some();
+            // An `Auto` set with a wearer, or any set whose wearer was lost.
+            let considered =
+                lost_wearer || (wearer.is_some() && wearing.set.wearer == WearerRule::Auto);
+            if !considered || wearing.considered_bin == bin {
                 continue;
             }
-            let Some(wearer) = wearing.body else {
-                continue;
-            };
             self.sets[set].considered_bin = bin;
             let candidates: Vec<(u32, Option<usize>)> = self
                 .bodies
                 .keys()
-                .filter(|&&id| id != wearer)
+                .filter(|&&id| Some(id) != wearer)
                 .filter_map(|&id| match self.set_worn_by(id) {
                     None => Some((id, None)),
-                    Some(other) if self.sets[other].set.wearer == WearerRule::Auto => {
+                    Some(other)
+                        if wearer.is_some() && self.sets[other].set.wearer == WearerRule::Auto =>
+                    {
                         Some((id, Some(other)))
                     }
                     Some(_) => None,
@@ -570,7 +712,9 @@ impl People {
             if candidates.is_empty() {
                 continue; // nobody to take over
             }
-            let own = self.motion_match(set, wearer).unwrap_or(0.0);
+            let own = wearer
+                .and_then(|w| self.motion_match(set, w))
+                .unwrap_or(0.0);
             let best = candidates
                 .iter()
                 .filter_map(|&(id, other)| {
@@ -578,7 +722,7 @@ impl People {
                     if !clearly(r, own) {
                         return None;
                     }
-                    if let Some(other) = other {
+                    if let (Some(other), Some(wearer)) = (other, wearer) {
                         let theirs = self.motion_match(other, wearer)?;
                         let their_own = self.motion_match(other, id).unwrap_or(0.0);
                         if !clearly(theirs, their_own) {
@@ -601,11 +745,13 @@ impl People {
                 continue;
             }
             self.start_afresh(set);
-            if let Some(body) = self.bodies.get_mut(&wearer) {
+            if let Some(wearer) = wearer
+                && let Some(body) = self.bodies.get_mut(&wearer)
+            {
                 body.tracker = None; // made afresh, camera-only, at its next frame
             }
-            self.wear(set, id, Some(wearer));
-            if let Some(other) = other {
+            self.wear(set, id, wearer);
+            if let (Some(other), Some(wearer)) = (other, wearer) {
                 self.start_afresh(other);
                 self.wear(other, wearer, Some(id));
             }
@@ -625,6 +771,7 @@ impl People {
         wearing.body = Some(body_id);
         wearing.challenger = None;
         wearing.left = None;
+        wearing.first_sight = None;
         self.changes
             .push(PeopleChange::Bound { set, body_id, from });
     }
@@ -719,6 +866,7 @@ mod tests {
             vec![
                 PeopleChange::Appeared { body_id: 2 },
                 PeopleChange::Lost { body_id: 1 },
+                PeopleChange::Reidentified { from: 1, to: 2 },
                 PeopleChange::Bound {
                     set: 0,
                     body_id: 2,
@@ -742,19 +890,28 @@ mod tests {
         // Not where the wearer was: the wearer is merely out of sight, not re-identified.
         assert_eq!(p.wearer(0), Some(1));
         p.take_changes();
-        // Once the wearer is lost, the set is free, and its rule binds it to whoever is in view.
+        // Once the wearer is lost, the set waits for them: a stranger 1.8 m from where they
+        // stood, without motion to show they wear the IMUs, is not taken for them, nor for
+        // the player.
         play(&mut p, 2.3, 0.5, |t| vec![body(t, 2, 1.5, 3.0, 0.0)]);
-        assert_eq!(
-            p.take_changes(),
-            vec![
-                PeopleChange::Lost { body_id: 1 },
-                PeopleChange::Bound {
-                    set: 0,
-                    body_id: 2,
-                    from: None
-                }
-            ]
-        );
+        assert_eq!(p.take_changes(), vec![PeopleChange::Lost { body_id: 1 }]);
+        assert_eq!((p.wearer(0), p.player()), (None, None));
+    }
+
+    #[test]
+    fn a_lost_wearers_imus_go_to_whoever_moves_with_them() {
+        let mut p = people();
+        play(&mut p, 0.0, 2.0, |t| vec![body(t, 1, 0.0, 2.0, swing(t))]);
+        // The wearer leaves; somebody far away puts the IMUs on and moves with them.
+        play(&mut p, 2.0, 12.0, |t| {
+            vec![body(t, 2, 1.5, 3.0, swing(t - 0.1))]
+        });
+        assert_eq!(p.wearer(0), Some(2));
+        assert!(p.take_changes().contains(&PeopleChange::Bound {
+            set: 0,
+            body_id: 2,
+            from: None
+        }));
     }
 
     #[test]
@@ -902,6 +1059,102 @@ mod tests {
             vec![body(t, 1, -0.4, 2.0, 0.0), body(t, 2, 0.4, 2.0, 0.0)]
         });
         assert_eq!((p.wearer(0), p.wearer(1)), (Some(1), Some(2)));
+    }
+
+    #[test]
+    fn places_wait_for_both_players_whoever_walks_in_first() {
+        let nine = vec![ImuPlacement {
+            device_id: 9,
+            side: Side::Left,
+            segment: Segment::Forearm,
+        }];
+        let sets = vec![
+            ImuSet::new(forearm_imu()).worn_by(WearerRule::Leftmost),
+            ImuSet::new(nine).worn_by(WearerRule::Rightmost),
+        ];
+        let mut p = People::new(FusionMethod::Limbfuse, &LimbFuseConfig::default(), sets);
+        // The player on the right comes in alone: nobody is bound yet.
+        play(&mut p, 0.0, 1.0, |t| vec![body(t, 2, 0.4, 2.0, 0.0)]);
+        assert_eq!((p.wearer(0), p.wearer(1)), (None, None));
+        play(&mut p, 1.0, 0.5, |t| {
+            vec![body(t, 2, 0.4, 2.0, 0.0), body(t, 1, -0.4, 2.0, 0.0)]
+        });
+        assert_eq!((p.wearer(0), p.wearer(1)), (Some(1), Some(2)));
+    }
+
+    #[test]
+    fn a_named_body_goes_before_auto_whatever_the_order_of_the_sets() {
+        let nine = vec![ImuPlacement {
+            device_id: 9,
+            side: Side::Left,
+            segment: Segment::Forearm,
+        }];
+        let sets = vec![
+            ImuSet::new(forearm_imu()),
+            ImuSet::new(nine).worn_by(WearerRule::Body(1)),
+        ];
+        let mut p = People::new(FusionMethod::Limbfuse, &LimbFuseConfig::default(), sets);
+        play(&mut p, 0.0, 0.5, |t| {
+            vec![body(t, 1, -0.4, 2.0, 0.0), body(t, 2, 0.4, 2.0, 0.0)]
+        });
+        assert_eq!((p.wearer(0), p.wearer(1)), (Some(2), Some(1)));
+    }
+
+    #[test]
+    fn auto_picks_the_nearest_of_people_appearing_together() {
+        let mut p = people();
+        // The far one's frame comes first in the instant.
+        play(&mut p, 0.0, 0.5, |t| {
+            vec![body(t, 7, 0.5, 3.5, 0.0), body(t, 8, -0.3, 2.0, 0.0)]
+        });
+        assert_eq!(p.wearer(0), Some(8));
+        assert_eq!(
+            p.tracker(7).map(|t| t.method()),
+            Some(FusionMethod::KinectCorrected)
+        );
+    }
+
+    #[test]
+    fn a_body_without_joints_is_nobody_to_bind_or_play() {
+        let mut p = People::new(
+            FusionMethod::Limbfuse,
+            &LimbFuseConfig::default(),
+            Vec::new(),
+        );
+        for i in 0..10 {
+            let t = f64::from(i) / 30.0;
+            p.process(&SensorEvent::Skeleton(Box::new(SkeletonFrame::empty(t, 3))));
+            p.process(&body(t, 4, 0.0, 3.0, 0.0));
+        }
+        assert_eq!(p.player(), Some(4));
+    }
+
+    #[test]
+    fn a_clock_outlier_does_not_freeze_the_stream() {
+        let mut p = people();
+        play(&mut p, 0.0, 1.0, |t| vec![body(t, 1, 0.0, 2.0, 0.0)]);
+        p.process(&body(1e9, 5, 0.0, 2.0, 0.0));
+        play(&mut p, 1.0, 2.0, |t| vec![body(t, 1, 0.0, 2.0, 0.0)]);
+        // Time went on from the normal frames: the outlier's body is gone, the wearer kept.
+        assert!(p.last_seen(5).is_none());
+        assert_eq!(p.wearer(0), Some(1));
+        assert!(p.last_seen(1).is_some_and(|t| t > 2.9));
+    }
+
+    #[test]
+    fn a_stream_inventing_ids_is_capped() {
+        let mut p = people();
+        for id in 0..40 {
+            p.process(&body(0.0, id, 0.1 * id as f32, 2.0, 0.0));
+        }
+        assert_eq!(p.bodies().count(), MAX_BODIES);
+        assert_eq!(p.ignored_frames(), 40 - MAX_BODIES as u64);
+        let dup = People::new(
+            FusionMethod::Limbfuse,
+            &LimbFuseConfig::default(),
+            vec![ImuSet::new(forearm_imu()), ImuSet::new(forearm_imu())],
+        );
+        assert_eq!(dup.duplicate_devices(), &[1]);
     }
 
     #[test]

@@ -62,7 +62,9 @@ impl Series {
                 }
             }
             _ => {
-                let gap = self.last_bin.map_or(1, |last| (bin - last).max(1));
+                let gap = self
+                    .last_bin
+                    .map_or(1, |last| bin.saturating_sub(last).max(1));
                 for _ in 1..gap.min(WINDOW_BINS as i64 + MAX_LAG_BINS as i64) {
                     self.values.push_back(f32::NAN);
                 }
@@ -78,7 +80,7 @@ impl Series {
     /// The value of bin `bin`, if known.
     fn at(&self, bin: i64) -> Option<f32> {
         let last = self.last_bin?;
-        let back = usize::try_from(last - bin).ok()?;
+        let back = usize::try_from(last.checked_sub(bin)?).ok()?;
         let index = self.values.len().checked_sub(1 + back)?;
         self.values.get(index).copied().filter(|v| v.is_finite())
     }
@@ -111,16 +113,26 @@ impl ImuSwing {
         else {
             return;
         };
-        let previous = self.last_sample[i].replace(sample.timestamp);
+        // Only a newer sample moves the device on: an older one would count its span twice.
+        let previous = self.last_sample[i];
+        if previous.is_some_and(|p| sample.timestamp <= p) {
+            return;
+        }
+        self.last_sample[i] = Some(sample.timestamp);
         let Some(dt) = previous
             .map(|p| sample.timestamp - p)
-            .filter(|dt| *dt > 0.0 && *dt <= MAX_SAMPLE_GAP_S)
+            .filter(|dt| *dt <= MAX_SAMPLE_GAP_S)
         else {
             return;
         };
         if sample.gyro.is_finite() {
             self.series[i].add(bin_of(sample.timestamp), sample.gyro.length() * dt as f32);
         }
+    }
+
+    /// Whether any of the set's IMUs has sent a sample.
+    pub fn has_samples(&self) -> bool {
+        self.last_sample.iter().any(Option::is_some)
     }
 
     /// The bin of the newest sample.
@@ -197,15 +209,16 @@ pub fn score(imus: &ImuSwing, bones: &BoneTurn) -> Option<f32> {
     let mut best: Option<f32> = None;
     for lag in 0..=MAX_LAG_BINS as i64 {
         // Pooled over the segments: each segment's own means taken out, then one correlation.
-        let (mut n, mut sgg, mut skk, mut sgk) = (0usize, 0.0f32, 0.0f32, 0.0f32);
+        let (mut n, mut segments, mut sgg, mut skk, mut sgk) =
+            (0usize, 0usize, 0.0f32, 0.0f32, 0.0f32);
         for (p, swing) in imus.placements.iter().zip(&imus.series) {
             let turn = &bones.segments[segment_index(p.side, p.segment)].series;
             // Camera bin b is compared with IMU bin b − lag; the newest camera bin is complete one
             // bin behind the newest IMU bin.
             let pairs: Vec<(f32, f32)> = (1..=WINDOW_BINS as i64)
                 .filter_map(|back| {
-                    let bin = last - back;
-                    Some((swing.at(bin - lag)?, turn.at(bin)?))
+                    let bin = last.saturating_sub(back);
+                    Some((swing.at(bin.saturating_sub(lag))?, turn.at(bin)?))
                 })
                 .collect();
             if pairs.is_empty() {
@@ -221,8 +234,10 @@ pub fn score(imus: &ImuSwing, bones: &BoneTurn) -> Option<f32> {
                 sgk += (g - mg) * (k - mk);
             }
             n += pairs.len();
+            segments += 1;
         }
-        let bins = n / imus.placements.len().max(1);
+        // The bins each segment that took part shares, on average.
+        let bins = n / segments.max(1);
         if bins < MIN_BINS || (sgg / n as f32).sqrt() < MIN_SWING_STD_RAD || skk <= 0.0 {
             continue;
         }
