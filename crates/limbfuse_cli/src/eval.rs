@@ -6,6 +6,8 @@ use std::path::Path;
 use limbfuse::LimbFuseConfig;
 use limbfuse::Side;
 use limbfuse::fusion::FusionMethod;
+use limbfuse_eval::paper::{TABLE_1, limbfuse_below_both};
+use limbfuse_eval::stats::percent_change;
 use limbfuse_io::plot::{Chart, Figure, Series};
 use limbfuse_sim::eval::{
     ArmResult, ArmsWithImus, JointError, MethodResult, PaperConditions, SweepPoint, TrunkCondition,
@@ -13,12 +15,6 @@ use limbfuse_sim::eval::{
 };
 use limbfuse_sim::protocol::CalibrationPose;
 use serde_json::json;
-
-/// The paper's Table 1, metres: (method, elbow mean, elbow std, wrist mean, wrist std).
-const TABLE_1: [(&str, f64, f64, f64, f64); 2] = [
-    ("kalkbrenner", 0.029, 0.006, 0.036, 0.010),
-    ("compensated", 0.026, 0.005, 0.032, 0.009),
-];
 
 const EXPLANATION: &str = "Errors in metres: the Euclidean distance from the true joint at each \
 Kinect frame, both arms; mean over all frames of the 20 sequences (4 moves x 5 repetitions); \
@@ -146,10 +142,11 @@ fn methods_json(results: &[MethodResult]) -> serde_json::Value {
         .collect()
 }
 
+/// `value` against `baseline` as a signed percentage, `n/a` where there is none.
 fn change(value: Option<f64>, baseline: Option<f64>) -> String {
-    match (value, baseline) {
-        (Some(v), Some(b)) if b > 0.0 => format!("{:+.1}%", 100.0 * (v - b) / b),
-        _ => "n/a".into(),
+    match value.zip(baseline).and_then(|(v, b)| percent_change(v, b)) {
+        Some(c) => format!("{c:+.1}%"),
+        None => "n/a".into(),
     }
 }
 
@@ -264,16 +261,16 @@ pub fn paper(
         );
     }
     out += "\nthe paper's Table 1 (its own hardware and subjects):\n";
-    for (name, em, es, wm, ws) in TABLE_1 {
+    for row in TABLE_1 {
         out += &format!(
             "{:<18} {:>10.3} {:>10.3} {:>10.3} {:>10.3} {:>9} {:>9}\n",
-            name,
-            em,
-            es,
-            wm,
-            ws,
-            change(Some(em), Some(TABLE_1[0].1)),
-            change(Some(wm), Some(TABLE_1[0].3))
+            row.method.name(),
+            row.elbow.mean_m,
+            row.elbow.std_m,
+            row.wrist.mean_m,
+            row.wrist.std_m,
+            change(Some(row.elbow.mean_m), Some(TABLE_1[0].elbow.mean_m)),
+            change(Some(row.wrist.mean_m), Some(TABLE_1[0].wrist.mean_m))
         );
     }
     out += "\n";
@@ -345,23 +342,7 @@ pub fn sweep(base: PaperConditions, json: bool, plot: Option<&Path>) -> Result<S
     }
     let beaten = points
         .iter()
-        .filter(|p| {
-            let get = |m| p.results.iter().find(|r| r.method == m);
-            match (
-                get(FusionMethod::Limbfuse),
-                get(FusionMethod::Kalkbrenner),
-                get(FusionMethod::Compensated),
-            ) {
-                (Some(l), Some(k), Some(c)) => match (l.total, k.total, c.total) {
-                    (Some(l), Some(k), Some(c)) => {
-                        l.elbow.mean_m < k.elbow.mean_m.min(c.elbow.mean_m)
-                            && l.wrist.mean_m < k.wrist.mean_m.min(c.wrist.mean_m)
-                    }
-                    _ => false,
-                },
-                _ => false,
-            }
-        })
+        .filter(|p| limbfuse_below_both(&p.results))
         .count();
     out += &format!(
         "\nlimbfuse is below both kalkbrenner and compensated, elbow and wrist, at {beaten} of {} points.\n",

@@ -7,11 +7,12 @@ use std::time::{Duration, Instant};
 
 use limbfuse::fusion::{FusionMethod, LimbTracker};
 use limbfuse::glam::Vec3;
-use limbfuse::people::{ImuSet, People, PeopleChange};
+use limbfuse::people::PeopleChange;
 use limbfuse::{ImuPlacement, LimbFuseConfig, SensorEvent, Side};
+use limbfuse_eval::session::{UserEvaluation, evaluate};
 use limbfuse_io::serial::SerialImuConfig;
 use limbfuse_io::session::{
-    ArmTruth, Session, SessionHeader, SessionRecord, SessionWriter, TruthRecord, read_session,
+    ArmTruth, SessionHeader, SessionRecord, SessionWriter, TruthRecord, read_session,
 };
 use limbfuse_io::source::{SourceSet, SourceState, serial_imu, udp_skeletons};
 use limbfuse_io::udp::encode_skeleton;
@@ -490,216 +491,6 @@ pub fn send(file: &Path, to: &str, speed: f64) -> Result<String, String> {
     Ok(format!("sent {sent} skeleton frames to {to}"))
 }
 
-#[derive(Default)]
-struct JointStats {
-    sum: f64,
-    sum_sq: f64,
-    n: u64,
-}
-
-impl JointStats {
-    fn add(&mut self, v: f64) {
-        self.sum += v;
-        self.sum_sq += v * v;
-        self.n += 1;
-    }
-    fn mean(&self) -> f64 {
-        if self.n == 0 {
-            f64::NAN
-        } else {
-            self.sum / self.n as f64
-        }
-    }
-    fn std(&self) -> f64 {
-        if self.n < 2 {
-            return f64::NAN;
-        }
-        let m = self.mean();
-        ((self.sum_sq / self.n as f64 - m * m).max(0.0) * self.n as f64 / (self.n - 1) as f64)
-            .sqrt()
-    }
-}
-
-/// Per-session consistency and accuracy figures for one method and one user.
-pub struct SessionFigures {
-    upper_arm: JointStats,
-    forearm: JointStats,
-    elbow_jitter: JointStats,
-    wrist_jitter: JointStats,
-    elbow_error: JointStats,
-    wrist_error: JointStats,
-    frames: u64,
-    /// What the router saw happen, with when.
-    changes: Vec<(f64, PeopleChange)>,
-}
-
-/// Whether `method` needs IMU samples for a pose of its own (the Kinect-only methods do not).
-fn needs_imus(method: FusionMethod) -> bool {
-    matches!(
-        method,
-        FusionMethod::ImuOnly
-            | FusionMethod::Kalkbrenner
-            | FusionMethod::Compensated
-            | FusionMethod::Limbfuse
-    )
-}
-
-/// Which arms (left, right) have at least one sample from an IMU of set `set` placed on them.
-fn arms_with_imu_samples(session: &Session, set: &[ImuPlacement]) -> [bool; 2] {
-    let mut arms = [false; 2];
-    for event in &session.events {
-        if let SensorEvent::Imu(sample) = event
-            && let Some(p) = set.iter().find(|p| p.device_id == sample.device_id)
-        {
-            arms[p.side as usize] = true;
-        }
-    }
-    arms
-}
-
-/// Why `method` has no figures for the wearer of `set`, if it has none: a method that needs
-/// IMUs without a sample from the set's IMUs, or IMU only without a sample from an IMU of the set
-/// on either arm, would otherwise be scored on what it made up (or on Kinect), and its figures
-/// would mislead.
-fn not_applicable(
-    session: &Session,
-    method: FusionMethod,
-    set: &[ImuPlacement],
-) -> Option<&'static str> {
-    let any_imu = session.events.iter().any(|e| {
-        matches!(e, SensorEvent::Imu(sample) if set.iter().any(|p| p.device_id == sample.device_id))
-    });
-    if needs_imus(method) && !any_imu {
-        return Some("needs IMU samples; the session has none");
-    }
-    if method == FusionMethod::ImuOnly && arms_with_imu_samples(session, set) == [false, false] {
-        return Some("needs IMU samples from an arm's IMUs; the session has none");
-    }
-    None
-}
-
-/// Runs `method` over `session`, routed through [`People`] with every IMU set of the header as
-/// an app routes it, and measures the wearer of IMU set `set` (the user, person `set` of a
-/// simulated session), on every skeleton frame of theirs after calibration; `Err` with the
-/// reason where the method is not applicable to them. IMU only is measured only on the arms that
-/// have IMU samples.
-///
-/// A frame is the user's when its truth record says so (simulated sessions: the figures show a
-/// router that gave the IMUs to somebody else, scored against the user's truth), else when it
-/// carries the body id the router says wears the set. With one person and one set this is one
-/// tracker on every frame, as before there could be more.
-pub fn measure(
-    session: &Session,
-    method: FusionMethod,
-    set: usize,
-) -> Result<SessionFigures, &'static str> {
-    let sets = session.header.imu_sets();
-    let placements = sets.get(set).map_or(&[][..], Vec::as_slice);
-    if let Some(reason) = not_applicable(session, method, placements) {
-        return Err(reason);
-    }
-    let scored = if method == FusionMethod::ImuOnly {
-        arms_with_imu_samples(session, placements)
-    } else {
-        [true, true]
-    };
-    let mut people = People::new(
-        method,
-        &session.header.config,
-        sets.iter().map(|s| ImuSet::new(s.clone())).collect(),
-    );
-    let mut f = SessionFigures {
-        upper_arm: JointStats::default(),
-        forearm: JointStats::default(),
-        elbow_jitter: JointStats::default(),
-        wrist_jitter: JointStats::default(),
-        elbow_error: JointStats::default(),
-        wrist_error: JointStats::default(),
-        frames: 0,
-        changes: Vec::new(),
-    };
-    let mut previous: [Option<(Vec3, Vec3)>; 2] = [None, None];
-    // The first truth record not before the frame being scored.
-    let mut next_truth = 0;
-    let start = session.events.first().map_or(0.0, |e| e.timestamp());
-    // Simulated sessions are scored as `eval paper` scores them, after the T-pose; real recordings
-    // (often a few seconds long, with no T-pose) on every frame.
-    let skip = if session.header.has_truth {
-        session.header.config.fusion.calibration_s + 0.5
-    } else {
-        0.0
-    };
-    for event in &session.events {
-        people.process(event);
-        f.changes.extend(
-            people
-                .take_changes()
-                .into_iter()
-                .map(|c| (event.timestamp(), c)),
-        );
-        let SensorEvent::Skeleton(frame) = event else {
-            continue;
-        };
-        let truth = &session.truth;
-        while truth
-            .get(next_truth)
-            .is_some_and(|t| t.timestamp < frame.timestamp)
-        {
-            next_truth += 1;
-        }
-        // Several bodies share an instant: the frame's own record is the one of its body.
-        let here = truth[next_truth.min(truth.len())..]
-            .iter()
-            .take_while(|t| t.timestamp == frame.timestamp)
-            .find(|t| t.body_id == frame.body_id);
-        let wearer = people.wearer(set);
-        let theirs = match here {
-            Some(t) => t.person as usize == set,
-            None => wearer == Some(frame.body_id),
-        };
-        if !theirs || frame.timestamp - start < skip {
-            continue;
-        }
-        f.frames += 1;
-        let Some(tracker) = wearer.and_then(|id| people.tracker(id)) else {
-            continue;
-        };
-        for side in [Side::Left, Side::Right] {
-            if !scored[side as usize] {
-                continue;
-            }
-            let Some(arm) = tracker.arm(side) else {
-                continue;
-            };
-            f.upper_arm.add(f64::from(arm.shoulder.distance(arm.elbow)));
-            f.forearm.add(f64::from(arm.elbow.distance(arm.wrist)));
-            if let Some((e, w)) = previous[side as usize] {
-                f.elbow_jitter.add(f64::from(arm.elbow.distance(e)));
-                f.wrist_jitter.add(f64::from(arm.wrist.distance(w)));
-            }
-            previous[side as usize] = Some((arm.elbow, arm.wrist));
-            if let Some(t) = here.filter(|t| t.sequence.is_some()) {
-                let truth_arm = &t.arms[side as usize];
-                let d = |p: Vec3, q: [f64; 3]| {
-                    p.as_dvec3().distance(limbfuse::glam::DVec3::from_array(q))
-                };
-                f.elbow_error.add(d(arm.elbow, truth_arm.elbow));
-                f.wrist_error.add(d(arm.wrist, truth_arm.wrist));
-            }
-        }
-    }
-    Ok(f)
-}
-
-/// Whether the camera reports more than one body id in `session`.
-fn several_bodies(session: &Session) -> bool {
-    let mut first = None;
-    session.events.iter().any(|e| match e {
-        SensorEvent::Skeleton(frame) => *first.get_or_insert(frame.body_id) != frame.body_id,
-        SensorEvent::Imu(_) => false,
-    })
-}
-
 /// The router's changes as text, one line each.
 fn describe_changes(changes: &[(f64, PeopleChange)]) -> String {
     changes
@@ -717,6 +508,7 @@ fn describe_changes(changes: &[(f64, PeopleChange)]) -> String {
         .join("\n")
 }
 
+/// The router's changes as JSON objects.
 fn changes_json(changes: &[(f64, PeopleChange)]) -> Vec<serde_json::Value> {
     changes
         .iter()
@@ -732,7 +524,7 @@ fn changes_json(changes: &[(f64, PeopleChange)]) -> Vec<serde_json::Value> {
         .collect()
 }
 
-/// `limbfuse eval session`.
+/// `limbfuse eval session`: the figures are [`limbfuse_eval::session`]'s; this formats them.
 pub fn eval_session(file: &Path, method: Option<&str>, json: bool) -> Result<String, String> {
     let session = read_session(file).map_err(|e| e.to_string())?;
     for warning in &session.warnings {
@@ -742,24 +534,10 @@ pub fn eval_session(file: &Path, method: Option<&str>, json: bool) -> Result<Str
         Some(name) => vec![parse_method(name)?],
         None => FusionMethod::ALL.to_vec(),
     };
-    let sets = session.header.imu_sets();
-    // Each user, the wearer of one IMU set, measured on their own.
-    let users: Vec<Vec<(FusionMethod, Result<SessionFigures, &str>)>> = (0..sets.len())
-        .map(|set| {
-            methods
-                .iter()
-                .map(|&m| (m, measure(&session, m, set)))
-                .collect()
-        })
-        .collect();
-    // The routing does not depend on the method: the first applicable run's changes tell it.
-    let changes: Vec<(f64, PeopleChange)> = users
-        .iter()
-        .flatten()
-        .find_map(|(_, f)| f.as_ref().ok())
-        .map(|f| f.changes.clone())
-        .unwrap_or_default();
-    let routed = several_bodies(&session) || sets.len() > 1;
+    let evaluation = evaluate(&session, &methods);
+    let users = &evaluation.users;
+    let changes = &evaluation.changes;
+    let routed = evaluation.several_people;
     let number = |v: f64| {
         if v.is_finite() {
             json!(v)
@@ -768,9 +546,8 @@ pub fn eval_session(file: &Path, method: Option<&str>, json: bool) -> Result<Str
         }
     };
     if json {
-        let methods_json = |set: usize| -> Vec<serde_json::Value> {
-            let imu_arms = arms_with_imu_samples(&session, &sets[set]);
-            users[set]
+        let methods_json = |user: &UserEvaluation| -> Vec<serde_json::Value> {
+            user.methods
                 .iter()
                 .map(|(m, f)| {
                     let f = match f {
@@ -779,7 +556,7 @@ pub fn eval_session(file: &Path, method: Option<&str>, json: bool) -> Result<Str
                             return json!({
                                 "name": m.name(),
                                 "applicable": false,
-                                "reason": reason,
+                                "reason": reason.reason(),
                                 "frames": null,
                                 "upper_arm_length": null,
                                 "forearm_length": null,
@@ -792,9 +569,7 @@ pub fn eval_session(file: &Path, method: Option<&str>, json: bool) -> Result<Str
                     };
                     let arms: Vec<&str> = [(Side::Left, "left"), (Side::Right, "right")]
                         .into_iter()
-                        .filter(|(side, _)| {
-                            *m != FusionMethod::ImuOnly || imu_arms[*side as usize]
-                        })
+                        .filter(|(side, _)| f.arms[*side as usize])
                         .map(|(_, name)| name)
                         .collect();
                     json!({
@@ -812,15 +587,18 @@ pub fn eval_session(file: &Path, method: Option<&str>, json: bool) -> Result<Str
                 })
                 .collect()
         };
-        let mut out = json!({"session": file.display().to_string(), "source": session.header.source, "has_truth": session.header.has_truth, "methods": methods_json(0)});
+        // The header always has IMU set 0 (perhaps with no placements): there is a user 0.
+        let player = users.first().map(methods_json).unwrap_or_default();
+        let mut out = json!({"session": file.display().to_string(), "source": session.header.source, "has_truth": session.header.has_truth, "methods": player});
         if routed {
-            out["users"] = (0..sets.len())
-                .map(|set| {
-                    let devices: Vec<u32> = sets[set].iter().map(|p| p.device_id).collect();
-                    json!({"imu_set": set, "devices": devices, "methods": methods_json(set)})
+            out["users"] = users
+                .iter()
+                .map(|user| {
+                    let devices: Vec<u32> = user.placements.iter().map(|p| p.device_id).collect();
+                    json!({"imu_set": user.set, "devices": devices, "methods": methods_json(user)})
                 })
                 .collect();
-            out["people_changes"] = changes_json(&changes).into();
+            out["people_changes"] = changes_json(changes).into();
         }
         return Ok(out.to_string());
     }
@@ -837,11 +615,12 @@ pub fn eval_session(file: &Path, method: Option<&str>, json: bool) -> Result<Str
     );
     let mut reasons = Vec::new();
     let mut imu_only_on_one_arm = false;
-    for (set, results) in users.iter().enumerate() {
-        if sets.len() > 1 {
+    for user in users {
+        let set = user.set;
+        if users.len() > 1 {
             out += &format!(
                 "\nuser {set}: the wearer of IMU set {set} (devices {})",
-                device_range(&sets[set])
+                device_range(&user.placements)
             );
         }
         out += &format!(
@@ -852,7 +631,7 @@ pub fn eval_session(file: &Path, method: Option<&str>, json: bool) -> Result<Str
             out += &format!(" {:>12} {:>12}", "elbow error", "wrist error");
         }
         out += "\n";
-        for (m, f) in results {
+        for (m, f) in &user.methods {
             let f = match f {
                 Ok(f) => f,
                 Err(reason) => {
@@ -860,12 +639,12 @@ pub fn eval_session(file: &Path, method: Option<&str>, json: bool) -> Result<Str
                     out += &format!("{:<18}", m.name());
                     out += &format!(" {:>12}", "n/a").repeat(columns);
                     out += "\n";
-                    let user = if sets.len() > 1 {
+                    let who = if users.len() > 1 {
                         format!("user {set}, ")
                     } else {
                         String::new()
                     };
-                    reasons.push(format!("{user}{}: n/a, {reason}", m.name()));
+                    reasons.push(format!("{who}{}: n/a, {reason}", m.name()));
                     continue;
                 }
             };
@@ -886,10 +665,9 @@ pub fn eval_session(file: &Path, method: Option<&str>, json: bool) -> Result<Str
             }
             out += "\n";
         }
-        imu_only_on_one_arm |= arms_with_imu_samples(&session, &sets[set]) != [true, true]
-            && results
-                .iter()
-                .any(|(m, f)| *m == FusionMethod::ImuOnly && f.is_ok());
+        imu_only_on_one_arm |= user.methods.iter().any(|(m, f)| {
+            *m == FusionMethod::ImuOnly && f.as_ref().is_ok_and(|f| f.arms != [true, true])
+        });
     }
     out += "\nMetres. Bone-length standard deviation over frames (both arms; a rigid arm has 0), mean \
             frame-to-frame movement of elbow and wrist (jitter and motion together), and, where the file \
@@ -908,7 +686,7 @@ pub fn eval_session(file: &Path, method: Option<&str>, json: bool) -> Result<Str
     if routed {
         out += &format!(
             "\n\npeople in view (the router's changes):\n{}",
-            describe_changes(&changes)
+            describe_changes(changes)
         );
     }
     Ok(out)
