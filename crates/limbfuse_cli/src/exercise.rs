@@ -2,13 +2,12 @@
 
 use std::path::Path;
 
-use limbfuse::exercise::{Posture, RepetitionCounter};
-use limbfuse::fusion::LimbTracker;
-use limbfuse::{SensorEvent, Side};
+use limbfuse_eval::exercise::count_session;
+use limbfuse_eval::session::has_several_people;
 use limbfuse_io::session::read_session;
 use serde_json::json;
 
-use crate::sessions::parse_method;
+use crate::sessions::{describe_bodies, describe_changes, parse_method};
 
 /// Where the report goes.
 pub struct ReportFiles<'a> {
@@ -35,50 +34,34 @@ pub fn run_exercise(
         Some(name) => parse_method(name)?,
         None => session_data.header.config.fusion.method,
     };
-    let mut tracker = LimbTracker::new(
-        method,
-        &session_data.header.config,
-        &session_data.header.devices,
-    );
-    let mut counter = RepetitionCounter::new(config);
-    for event in &session_data.events {
-        tracker.process(event);
-        let SensorEvent::Skeleton(frame) = event else {
-            continue;
-        };
-        // The trunk from the frame, the arms as fused.
-        let mut posture = Posture::from_frame(frame);
-        for (side, arm) in [
-            (Side::Left, &mut posture.left),
-            (Side::Right, &mut posture.right),
-        ] {
-            if let Some(pose) = tracker.arm(side) {
-                *arm = [pose.shoulder, pose.elbow, pose.wrist];
-            }
-        }
-        counter.update(frame.timestamp, &posture);
-    }
-    let result = counter.report();
+    // Counted on the player, the wearer of IMU set 0, as an app's rehab screen counts them.
+    let count = count_session(&session_data, method, config);
+    let result = &count.report;
     if let Some(csv) = report.csv {
-        std::fs::write(csv, limbfuse_io::exercise::report_csv(&result))
+        std::fs::write(csv, limbfuse_io::exercise::report_csv(result))
             .map_err(|e| format!("{}: cannot write the report: {e}", csv.display()))?;
     }
     if let Some(plot) = report.plot {
-        limbfuse_io::exercise::report_figure(&result)
+        limbfuse_io::exercise::report_figure(result)
             .save(plot)
             .map_err(|e| e.to_string())?;
     }
     let counted = result.repetitions.iter().filter(|r| r.counted).count();
+    let routed = has_several_people(&session_data);
     if json {
-        return Ok(json!({
+        let mut out = json!({
             "exercise": result.exercise.name,
             "method": method.name(),
             "counted": counted,
             "target": result.exercise.repetitions,
             "range_of_motion_deg": result.range_of_motion_deg.map(|(lo, hi)| [lo, hi]),
             "repetitions": result.repetitions,
-        })
-        .to_string());
+        });
+        // Only where somebody else could have been counted, so one person's output is as it was.
+        if routed {
+            out["player"] = json!({"imu_set": 0, "frames": count.frames, "bodies": count.bodies});
+        }
+        return Ok(out.to_string());
     }
     let mut out = format!(
         "{} on {} ({}): {counted} of {} repetitions counted",
@@ -102,6 +85,15 @@ pub fn run_exercise(
             r.held_s,
             r.max_trunk_lean_deg,
             r.compensated
+        );
+    }
+    if routed {
+        out += &format!(
+            "\ncounted on the player (the wearer of IMU set 0): {} skeleton frames, {}\n\
+             people in view (the router's changes):\n{}\n",
+            count.frames,
+            describe_bodies(&count.bodies),
+            describe_changes(&count.changes)
         );
     }
     Ok(out)

@@ -7,9 +7,10 @@ use std::time::{Duration, Instant};
 
 use limbfuse::fusion::{FusionMethod, LimbTracker};
 use limbfuse::glam::Vec3;
+use limbfuse::input::InputGuard;
 use limbfuse::people::PeopleChange;
 use limbfuse::{ImuPlacement, LimbFuseConfig, SensorEvent, Side};
-use limbfuse_eval::session::{UserEvaluation, evaluate};
+use limbfuse_eval::session::{UserEvaluation, evaluate, has_several_people, router};
 use limbfuse_io::serial::SerialImuConfig;
 use limbfuse_io::session::{
     ArmTruth, SessionHeader, SessionRecord, SessionWriter, TruthRecord, read_session,
@@ -402,11 +403,18 @@ pub fn replay(
     for warning in &session.warnings {
         eprintln!("warning: {warning}");
     }
-    let mut tracker = LimbTracker::new(method, &session.header.config, &session.header.devices);
+    // Routed as an app routes it: the pose, digest and export are the player's (the wearer of
+    // IMU set 0), whoever else the camera sees. With one person in view that is one tracker on
+    // the whole stream, as before there could be more.
+    let mut people = router(&session, method);
+    // The stream's rejections, as a tracker's guard on the whole stream counts them: the router
+    // drops non-finite timestamps (and devices of no set) before any tracker sees them.
+    let mut guard = InputGuard::default();
+    let mut changes = Vec::new();
     let mut digest = PoseDigest(0xcbf2_9ce4_8422_2325);
     let start = Instant::now();
     let first = session.events.first().map_or(0.0, |e| e.timestamp());
-    let mut frames = 0u64;
+    let (mut frames, mut player_frames, mut player_bodies) = (0u64, 0u64, Vec::new());
     for event in &session.events {
         if let Some(speed) = speed {
             let due = Duration::from_secs_f64(((event.timestamp() - first) / speed).max(0.0));
@@ -414,20 +422,44 @@ pub fn replay(
                 std::thread::sleep(wait);
             }
         }
-        if let (Some(ex), Some(rate)) = (exporter.as_mut(), rate) {
-            ex.rows_until(event.timestamp(), first, rate, &tracker)?;
+        if let (Some(ex), Some(rate), Some(tracker)) =
+            (exporter.as_mut(), rate, people.set_tracker(0))
+        {
+            ex.rows_until(event.timestamp(), first, rate, tracker)?;
         }
-        tracker.process(event);
-        if matches!(event, SensorEvent::Skeleton(_)) {
-            if let (Some(ex), None) = (exporter.as_mut(), rate) {
-                ex.row(event.timestamp(), &tracker)?;
-            }
-            frames += 1;
-            for side in [Side::Left, Side::Right] {
-                if let Some(arm) = tracker.arm(side) {
-                    for p in [arm.shoulder, arm.elbow, arm.wrist, arm.hand] {
-                        digest.add(p);
-                    }
+        // Only the counts matter here; the router and its trackers check the event themselves.
+        let _ = match event {
+            SensorEvent::Imu(sample) => guard.check_imu(*sample).map(drop),
+            SensorEvent::Skeleton(frame) => guard.check_skeleton((**frame).clone()).map(drop),
+        };
+        people.process(event);
+        changes.extend(
+            people
+                .take_changes()
+                .into_iter()
+                .map(|c| (event.timestamp(), c)),
+        );
+        let SensorEvent::Skeleton(frame) = event else {
+            continue;
+        };
+        frames += 1;
+        if people.wearer(0) != Some(frame.body_id) {
+            continue;
+        }
+        player_frames += 1;
+        if player_bodies.last() != Some(&frame.body_id) {
+            player_bodies.push(frame.body_id);
+        }
+        let Some(tracker) = people.set_tracker(0) else {
+            continue;
+        };
+        if let (Some(ex), None) = (exporter.as_mut(), rate) {
+            ex.row(event.timestamp(), tracker)?;
+        }
+        for side in [Side::Left, Side::Right] {
+            if let Some(arm) = tracker.arm(side) {
+                for p in [arm.shoulder, arm.elbow, arm.wrist, arm.hand] {
+                    digest.add(p);
                 }
             }
         }
@@ -436,28 +468,51 @@ pub fn replay(
         Some(ex) => format!("\n{}", ex.finish()?),
         None => String::new(),
     };
+    let player = people.set_tracker(0);
     let wrist = |side| {
-        tracker
-            .arm(side)
+        player
+            .and_then(|t| t.arm(side))
             .map(|a| format!("{:.4?}", a.wrist.to_array()))
             .unwrap_or("-".into())
     };
-    let r = tracker.rejections();
-    Ok(format!(
+    let r = guard.counts();
+    let mut out = format!(
         "{}: {} events ({frames} skeleton frames) over {:.1} s, method {}, calibrated: {}\n\
          final wrists (camera space, m): left {}, right {}\n\
-         rejected: {} non-finite, {} out of order; pose digest {:016x}{exported}",
+         rejected: {} non-finite, {} out of order; pose digest {:016x}",
         file.display(),
         session.events.len(),
         session.events.last().map_or(0.0, |e| e.timestamp()) - first,
         method.name(),
-        tracker.is_calibrated(),
+        player.is_some_and(|t| t.is_calibrated()),
         wrist(Side::Left),
         wrist(Side::Right),
         r.non_finite,
         r.timestamp_not_increasing,
         digest.0
-    ))
+    );
+    if has_several_people(&session) {
+        out += &format!(
+            "\nthe player (the wearer of IMU set 0): {player_frames} of the {frames} skeleton frames, \
+             {}; the wrists, digest and export are theirs\n\
+             people in view (the router's changes):\n{}",
+            describe_bodies(&player_bodies),
+            describe_changes(&changes)
+        );
+    }
+    Ok(out + &exported)
+}
+
+/// `"body 1"`, `"body 1, then body 2"`, or `"nobody"`.
+pub(crate) fn describe_bodies(bodies: &[u32]) -> String {
+    if bodies.is_empty() {
+        return "nobody".into();
+    }
+    bodies
+        .iter()
+        .map(|b| format!("body {b}"))
+        .collect::<Vec<_>>()
+        .join(", then ")
 }
 
 /// `limbfuse send`.
@@ -492,7 +547,7 @@ pub fn send(file: &Path, to: &str, speed: f64) -> Result<String, String> {
 }
 
 /// The router's changes as text, one line each.
-fn describe_changes(changes: &[(f64, PeopleChange)]) -> String {
+pub(crate) fn describe_changes(changes: &[(f64, PeopleChange)]) -> String {
     changes
         .iter()
         .map(|(t, c)| match c {

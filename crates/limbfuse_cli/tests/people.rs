@@ -203,3 +203,105 @@ fn scene_flags_are_checked() {
     let run = limbfuse(&["record", "--passer-by", "3", "--seconds", "1", "--out", out]);
     assert!(!run.status.success());
 }
+
+/// The line of `replay`'s output that starts with `prefix`.
+fn line<'a>(text: &'a str, prefix: &str) -> &'a str {
+    text.lines()
+        .find(|l| l.starts_with(prefix))
+        .unwrap_or_else(|| panic!("no {prefix:?} line in {text}"))
+}
+
+/// The final wrists `replay` prints, left then right.
+fn final_wrists(text: &str) -> Vec<f64> {
+    line(text, "final wrists")
+        .split(['[', ']', ','])
+        .filter_map(|s| s.trim().parse().ok())
+        .collect()
+}
+
+#[test]
+fn replay_follows_the_player_through_a_reidentification_and_past_others() {
+    let replay = |file: &std::path::Path| ok(&limbfuse(&["replay", file.to_str().unwrap()]));
+    let alone = replay(&record("replay-plain.session", &[]));
+    // One person, one id: the output says nothing of people.
+    assert!(!alone.contains("the player"), "{alone}");
+
+    let relabelled = replay(&record(
+        "replay-reidentified.session",
+        &["--reidentify-at", "40"],
+    ));
+    assert!(
+        relabelled.contains("the player (the wearer of IMU set 0): 1797 of the 1801 skeleton frames, body 1, then body 2"),
+        "{relabelled}"
+    );
+    assert!(relabelled.contains("IMU set 0 bound to body 2 (from body 1)"));
+    assert!(relabelled.contains("calibrated: true"));
+    // The tracker and its calibration moved to body 2: the arms end where they end alone (but
+    // for the few frames before the router re-bound the IMUs).
+    for (a, b) in final_wrists(&relabelled).iter().zip(final_wrists(&alone)) {
+        assert!((a - b).abs() < 0.002, "{relabelled}\nagainst\n{alone}");
+    }
+
+    // Somebody walking past 1 m behind: the player's poses are those of the player alone, to
+    // the last bit (before, their frames went into the player's tracker).
+    let passed = replay(&record("replay-passer-by.session", &["--passer-by", "40"]));
+    assert_eq!(
+        line(&passed, "rejected:"),
+        line(&alone, "rejected:"),
+        "{passed}"
+    );
+    assert_eq!(line(&passed, "final wrists"), line(&alone, "final wrists"));
+    assert!(passed.contains("body 3 appeared"));
+    // A second user with IMUs of their own: the same.
+    let two = replay(&record("replay-two-users.session", &["--two-users"]));
+    assert_eq!(line(&two, "rejected:"), line(&alone, "rejected:"), "{two}");
+    assert!(two.contains("IMU set 1 bound to body 2"));
+}
+
+#[test]
+fn exercise_counts_the_player_through_a_reidentification_and_not_a_passer_by() {
+    const ABDUCTION: &str = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../assets/exercises/shoulder_abduction.ron"
+    );
+    let count = |file: &std::path::Path| -> Value {
+        serde_json::from_str(&ok(&limbfuse(&[
+            "exercise",
+            "--exercise",
+            ABDUCTION,
+            "--session",
+            file.to_str().unwrap(),
+            "--json",
+        ])))
+        .unwrap()
+    };
+    let alone = count(&record("exercise-plain.session", &[]));
+    assert!(alone.get("player").is_none(), "{alone}");
+    let counted = alone["counted"].as_u64().unwrap();
+    assert!(counted >= 3, "{alone}");
+
+    let relabelled = record("exercise-reidentified.session", &["--reidentify-at", "40"]);
+    let v = count(&relabelled);
+    assert_eq!(v["counted"], counted, "{v}");
+    assert_eq!(v["player"]["bodies"], serde_json::json!([1, 2]));
+    let text = ok(&limbfuse(&[
+        "exercise",
+        "--exercise",
+        ABDUCTION,
+        "--session",
+        relabelled.to_str().unwrap(),
+    ]));
+    assert!(
+        text.contains("counted on the player (the wearer of IMU set 0)")
+            && text.contains("body 1, then body 2"),
+        "{text}"
+    );
+
+    // The passer-by's frames are not the player's: the same attempts as alone.
+    let v = count(&record(
+        "exercise-passer-by.session",
+        &["--passer-by", "40"],
+    ));
+    assert_eq!(v["repetitions"], alone["repetitions"], "{v}");
+    assert_eq!(v["player"]["bodies"], serde_json::json!([1]));
+}

@@ -426,3 +426,38 @@ fn eval_session_reports_methods_without_their_imus_as_not_applicable() {
         "{text}"
     );
 }
+
+#[test]
+fn replay_counts_the_streams_rejected_samples() {
+    // The router drops a non-finite timestamp before any tracker sees it; replay still counts
+    // it, as the one tracker it ran before did.
+    let file = scratch("to-spoil.session");
+    ok(&limbfuse(&[
+        "record",
+        "--simulate",
+        "--seconds",
+        "5",
+        "--out",
+        file.to_str().unwrap(),
+    ]));
+    let text = std::fs::read_to_string(&file).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let first = |kind: &str| *lines.iter().skip(50).find(|l| l.starts_with(kind)).unwrap();
+    let nan = |line: &str| {
+        let start = line.find("timestamp:").unwrap() + "timestamp:".len();
+        let end = start + line[start..].find(',').unwrap();
+        format!("{}NaN{}", &line[..start], &line[end..])
+    };
+    let (imu, frame) = (first("Imu("), first("Skeleton("));
+    let mut spoiled: Vec<String> = lines[..100].iter().map(|l| l.to_string()).collect();
+    // Each once again (not after the last of its device or body), and each with a NaN time.
+    spoiled.extend([imu.to_string(), nan(imu), nan(frame), frame.to_string()]);
+    spoiled.extend(lines[100..].iter().map(|l| l.to_string()));
+    let bad = scratch("spoiled.session");
+    std::fs::write(&bad, spoiled.join("\n") + "\n").unwrap();
+    let out = ok(&limbfuse(&["replay", bad.to_str().unwrap()]));
+    assert!(
+        out.contains("rejected: 2 non-finite, 2 out of order;"),
+        "{out}"
+    );
+}

@@ -1,12 +1,14 @@
 //! # limbfuse_eval
 //!
-//! The measurements behind `limbfuse eval`, as a library, so a notebook,
+//! The measurements behind `limbfuse eval` and `limbfuse exercise`, as a library, so a notebook,
 //! a user's own tool or a test can call them without the command line (which only parses flags
 //! and formats what these return):
 //!
 //! - [`session`]: consistency and accuracy figures of one fusion method over a session file
 //!   (bone-length spread, jitter, error against truth where the file has it), each user routed
 //!   through [`limbfuse::people::People`] as an app would route them.
+//! - [`exercise`]: a rehab exercise counted over a session, on the player (the wearer of IMU
+//!   set 0) only.
 //! - [`keraal`]: Kinect v2 arm-segment directions against Vicon on KERAAL recordings, raw and
 //!   after each joint filter.
 //! - [`broad`]: orientation filters on BROAD recordings, scored with BROAD's inclination error.
@@ -27,6 +29,7 @@
 #![warn(missing_docs)]
 
 pub mod broad;
+pub mod exercise;
 pub mod fit;
 pub mod keraal;
 pub mod paper;
