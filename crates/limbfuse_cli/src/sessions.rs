@@ -553,6 +553,9 @@ pub(crate) fn describe_changes(changes: &[(f64, PeopleChange)]) -> String {
         .map(|(t, c)| match c {
             PeopleChange::Appeared { body_id } => format!("{t:>8.2} s  body {body_id} appeared"),
             PeopleChange::Lost { body_id } => format!("{t:>8.2} s  body {body_id} lost"),
+            PeopleChange::Reidentified { from, to } => {
+                format!("{t:>8.2} s  body {from} re-identified as body {to}")
+            }
             PeopleChange::Bound { set, body_id, from } => format!(
                 "{t:>8.2} s  IMU set {set} bound to body {body_id}{}",
                 from.map(|f| format!(" (from body {f})"))
@@ -572,6 +575,9 @@ fn changes_json(changes: &[(f64, PeopleChange)]) -> Vec<serde_json::Value> {
                 json!({"t": t, "change": "appeared", "body_id": body_id})
             }
             PeopleChange::Lost { body_id } => json!({"t": t, "change": "lost", "body_id": body_id}),
+            PeopleChange::Reidentified { from, to } => {
+                json!({"t": t, "change": "reidentified", "from": from, "to": to})
+            }
             PeopleChange::Bound { set, body_id, from } => {
                 json!({"t": t, "change": "bound", "set": set, "body_id": body_id, "from": from})
             }
