@@ -15,15 +15,19 @@
 //!   re-identifying the wearer: the set moves to the new id at once with its tracker, so the
 //!   calibration carries over;
 //! - a set whose wearer is lost keeps its tracker (and keeps taking its IMUs' samples), and is
-//!   bound again when somebody comes into view: never to somebody who was in view beside the
-//!   wearer (unless their motion matches the IMUs), under `Auto` to whoever appears nearest
-//!   where the wearer was.
+//!   bound again to whoever appears after the loss within [`RETURN_RADIUS_M`] of where the
+//!   wearer was (the nearest to that place), or, on the motion evidence, to whoever wears the
+//!   IMUs; never to somebody who was in view beside the wearer on their place alone. (A set
+//!   whose IMUs never sent a sample, as with a camera alone, simply goes by its rule.)
+//! - `Leftmost` and `Rightmost` bind once as many people are in view as such sets are free, so
+//!   whoever walks in first is not taken for the leftmost; rules bind in the order `Body`,
+//!   places, `Auto`.
 //!
 //! Time is the stream's: a body is lost once any event (an IMU sample too) is [`BODY_LOST_S`]
 //! past its last frame, or at [`People::advance_to`].
 //!
 //! A second person in view without IMUs is tracked by the camera alone, and takes a set over
-//! only on the motion evidence, never by walking past.
+//! only on the motion evidence, never by walking past while the wearer is in view.
 //!
 //! ```
 //! use limbfuse::fusion::FusionMethod;
