@@ -10,6 +10,8 @@
 //! - [`plot`]: line charts as SVG or PNG, with no system library.
 //! - [`serial`]: serial IMUs: line dialects, device clocks, a reader that survives unplugging.
 //! - [`session`]: session files, recorded line by line and read back exactly.
+//! - [`slimevr`]: SlimeVR Wi-Fi trackers: the tracker protocol's codec and a UDP server that
+//!   answers their handshakes and reads their rotations (not yet a source).
 //! - [`source`]: serial IMUs, UDP skeleton streams and session files as sample sources with
 //!   stable ids, drained together in time order, with their drops and malformed input counted;
 //!   the Bevy plugin and `limbfuse record` both read devices through them.
@@ -28,6 +30,7 @@ pub mod import;
 pub mod plot;
 pub mod serial;
 pub mod session;
+pub mod slimevr;
 pub mod source;
 pub mod table;
 pub mod udp;

@@ -5,6 +5,7 @@ use limbfuse_io::config::parse_config;
 use limbfuse_io::exercise::parse_exercise;
 use limbfuse_io::serial::line::{Line, LineParser, StreamConfig};
 use limbfuse_io::session::{SessionHeader, SessionRecord, parse_session};
+use limbfuse_io::slimevr::{self, TrackerPacket};
 use limbfuse_io::table::parse_columns;
 use limbfuse_io::udp::{decode_skeleton, encode_skeleton};
 use proptest::prelude::*;
@@ -121,5 +122,51 @@ proptest! {
         let with_garbage = format!("{text}{}", garbage.replace('\n', " "));
         let session = parse_session(&with_garbage, "garbage").unwrap();
         prop_assert_eq!(session.events.len(), 10);
+    }
+
+    #[test]
+    fn slimevr_datagrams_of_any_bytes_parse_or_are_refused(bytes in proptest::collection::vec(any::<u8>(), 0..80)) {
+        let _ = slimevr::parse(&bytes);
+    }
+
+    #[test]
+    fn slimevr_packets_with_a_real_header_and_any_payload_never_panic(
+        ty in prop_oneof![0u32..30, Just(100u32), any::<u32>()],
+        number in any::<u64>(),
+        payload in proptest::collection::vec(any::<u8>(), 0..60),
+    ) {
+        let mut datagram = ty.to_be_bytes().to_vec();
+        datagram.extend_from_slice(&number.to_be_bytes());
+        datagram.extend_from_slice(&payload);
+        if let Ok((n, _)) = slimevr::parse_numbered(&datagram) {
+            prop_assert_eq!(n, number);
+        }
+    }
+
+    #[test]
+    fn slimevr_rotations_round_trip_exactly(
+        sensor_id in any::<u8>(),
+        xyzw in proptest::array::uniform4(-1.0f32..1.0),
+        accuracy in any::<u8>(),
+        number in any::<u64>(),
+        firmware in "[ -~]{0,40}",
+        mac in any::<[u8; 6]>(),
+    ) {
+        let packet = TrackerPacket::Rotation {
+            sensor_id,
+            kind: slimevr::RotationKind::Normal,
+            rotation: limbfuse::glam::Quat::from_array(xyzw),
+            accuracy,
+        };
+        prop_assert_eq!(slimevr::parse_numbered(&slimevr::encode(number, &packet)), Ok((number, packet)));
+        let handshake = TrackerPacket::Handshake(slimevr::Handshake {
+            board: 1,
+            imu: 2,
+            mcu: 3,
+            protocol_version: 4,
+            firmware,
+            mac: Some(slimevr::MacAddress(mac)).filter(|m| m.0 != [0; 6]),
+        });
+        prop_assert_eq!(slimevr::parse(&slimevr::encode(0, &handshake)), Ok(handshake));
     }
 }

@@ -1,0 +1,1199 @@
+//! SlimeVR trackers over UDP: the server side of the SlimeVR tracker protocol, so SlimeVR's Wi-Fi
+//! IMU trackers stream their orientations to limbfuse as they would to the SlimeVR server.
+//!
+//! Two layers:
+//!
+//! - a pure codec, no sockets: [`parse`] a datagram into a [`TrackerPacket`], [`encode`] one (for
+//!   test trackers), and the server's replies ([`handshake_reply`], [`server_heartbeat`],
+//!   [`sensor_info_ack`]);
+//! - a blocking [`SlimeVrServer`] on a [`UdpSocket`]: it answers handshakes, keeps the trackers
+//!   alive with heartbeats, keeps per-tracker state by MAC address (or source address, for a
+//!   tracker that reports none), counts what it cannot use, and yields [`TrackerEvent`]s. It is
+//!   built to run inside a [`crate::source::ThreadSource`] reader, as
+//!   [`crate::udp::UdpSkeletonReceiver`] is; that source is not written yet.
+//!
+//! # The datagram (big-endian)
+//!
+//! | bytes | field |
+//! | --- | --- |
+//! | 4 | packet type, `u32` (see [`packet_type`]) |
+//! | 8 | packet number, `u64`, counting up from the tracker's handshake |
+//! | … | payload, by type |
+//!
+//! Replies to a tracker follow the same layout with packet number 0, except the handshake reply
+//! (byte 3, then the text `Hey OVR =D 5`, zero padded to 64 bytes) and the sensor-info
+//! acknowledgement (no packet number). `docs/slimevr.md` has every payload and where it was read.
+//!
+//! # Frames
+//!
+//! Rotations are the tracker's own quaternions, `x, y, z, w` as sent, in the tracker's frame: no
+//! conversion to limbfuse's convention is made here. (The SlimeVR server turns them a quarter turn
+//! about x into its own axes; where limbfuse's frame sits relative to the tracker's is for the
+//! source that feeds these into fusion to decide.)
+//!
+//! Nothing a sender does can panic the codec or stop the server: a datagram that is too short,
+//! truncated or oversized is counted as malformed, a packet type not read here is counted as
+//! unknown, and both are dropped.
+
+use std::collections::{BTreeMap, HashMap};
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use limbfuse::glam::{Quat, Vec3};
+
+/// The port SlimeVR trackers send to unless told otherwise.
+pub const DEFAULT_PORT: u16 = 6969;
+/// The default address: every interface, port 6969. Trackers are on Wi-Fi, not on this machine,
+/// so unlike the skeleton receiver's loopback default this listens on the network.
+pub const DEFAULT_ADDRESS: &str = "0.0.0.0:6969";
+/// The text the handshake reply carries after its first byte; a tracker checks it before it
+/// accepts the server.
+pub const HANDSHAKE_TEXT: &[u8; 12] = b"Hey OVR =D 5";
+/// Length of the handshake reply, zero padded, as the SlimeVR server sends it.
+pub const HANDSHAKE_REPLY_LEN: usize = 64;
+/// Bytes before every payload: the packet type and the packet number.
+pub const HEADER_LEN: usize = 12;
+/// The largest datagram the server accepts: what fits one Ethernet frame (1500 bytes less the IPv4
+/// and UDP headers). Trackers send far less.
+pub const MAX_DATAGRAM: usize = 1472;
+/// How often the server sends each tracker a heartbeat. A tracker that hears nothing from the
+/// server for 3 s drops the connection and shakes hands again, so this must be well under that.
+pub const HEARTBEAT_INTERVAL: Duration = Duration::from_millis(500);
+
+/// Packet type numbers (the first four bytes of a datagram).
+pub mod packet_type {
+    /// Tracker to server: "still here". Server to tracker it is [`SERVER_HEARTBEAT`].
+    pub const HEARTBEAT: u32 = 0;
+    /// Server to tracker: a heartbeat the tracker answers with [`HEARTBEAT`]. (Tracker to
+    /// server, 1 is the deprecated first rotation packet, not read here.)
+    pub const SERVER_HEARTBEAT: u32 = 1;
+    /// Tracker to server: board, IMU, firmware and MAC address.
+    pub const HANDSHAKE: u32 = 3;
+    /// Acceleration of one sensor.
+    pub const ACCELERATION: u32 = 4;
+    /// Ping from the server, echoed by the tracker.
+    pub const PING_PONG: u32 = 10;
+    /// Battery voltage and level.
+    pub const BATTERY_LEVEL: u32 = 12;
+    /// One sensor's status and type; the server acknowledges it.
+    pub const SENSOR_INFO: u32 = 15;
+    /// Rotation of one sensor, with its data type and accuracy.
+    pub const ROTATION_DATA: u32 = 17;
+    /// A button on the tracker asking for a reset or a pause.
+    pub const USER_ACTION: u32 = 21;
+    /// Several packets in one datagram; sent only to a server that advertised support for it
+    /// (this one does not).
+    pub const BUNDLE: u32 = 100;
+}
+
+/// A tracker's MAC address: what identifies it across reconnections and new IP addresses, and
+/// what the config names it by (written `AA:BB:CC:DD:EE:FF`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct MacAddress(pub [u8; 6]);
+
+impl std::fmt::Display for MacAddress {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let [a, b, c, d, e, g] = self.0;
+        write!(f, "{a:02X}:{b:02X}:{c:02X}:{d:02X}:{e:02X}:{g:02X}")
+    }
+}
+
+impl std::str::FromStr for MacAddress {
+    type Err = String;
+
+    /// Reads `AA:BB:CC:DD:EE:FF` (either case, `:` or `-` between the bytes).
+    fn from_str(s: &str) -> Result<MacAddress, String> {
+        let parts: Vec<&str> = s.split([':', '-']).collect();
+        let mut mac = [0u8; 6];
+        if parts.len() != 6 {
+            return Err(format!("{s:?} is not a MAC address like AA:BB:CC:DD:EE:FF"));
+        }
+        for (byte, part) in mac.iter_mut().zip(&parts) {
+            if part.len() != 2 || !part.bytes().all(|b| b.is_ascii_hexdigit()) {
+                return Err(format!("{s:?} is not a MAC address like AA:BB:CC:DD:EE:FF"));
+            }
+            *byte = u8::from_str_radix(part, 16)
+                .map_err(|_| format!("{s:?} is not a MAC address like AA:BB:CC:DD:EE:FF"))?;
+        }
+        Ok(MacAddress(mac))
+    }
+}
+
+/// What a tracker says about itself when it looks for a server.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Handshake {
+    /// Board type, the firmware's number for it.
+    pub board: u32,
+    /// IMU type of the first sensor, the firmware's number for it (newer firmware describes each
+    /// sensor in a [`SensorInfo`] instead).
+    pub imu: u32,
+    /// Microcontroller type, the firmware's number for it.
+    pub mcu: u32,
+    /// Protocol version the firmware speaks.
+    pub protocol_version: u32,
+    /// Firmware version text, e.g. `"0.5.3"`; empty for the legacy owoTrack app.
+    pub firmware: String,
+    /// The MAC address; `None` when the tracker sent none or sent all zeros.
+    pub mac: Option<MacAddress>,
+}
+
+/// What a rotation packet's quaternion is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RotationKind {
+    /// The sensor's fused orientation (data type 1): what trackers stream.
+    Normal,
+    /// A magnetometer correction (data type 2); the SlimeVR server does not use it either.
+    Correction,
+    /// A data type not known here.
+    Other(u8),
+}
+
+impl RotationKind {
+    fn from_byte(b: u8) -> RotationKind {
+        match b {
+            1 => RotationKind::Normal,
+            2 => RotationKind::Correction,
+            other => RotationKind::Other(other),
+        }
+    }
+
+    fn to_byte(self) -> u8 {
+        match self {
+            RotationKind::Normal => 1,
+            RotationKind::Correction => 2,
+            RotationKind::Other(b) => b,
+        }
+    }
+}
+
+/// A request the wearer made with the tracker's button.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum UserAction {
+    /// Full reset (2).
+    ResetFull,
+    /// Yaw reset (3).
+    ResetYaw,
+    /// Mounting reset (4).
+    ResetMounting,
+    /// Pause or resume tracking (5).
+    PauseTracking,
+    /// An action number not known here.
+    Other(u8),
+}
+
+impl UserAction {
+    fn from_byte(b: u8) -> UserAction {
+        match b {
+            2 => UserAction::ResetFull,
+            3 => UserAction::ResetYaw,
+            4 => UserAction::ResetMounting,
+            5 => UserAction::PauseTracking,
+            other => UserAction::Other(other),
+        }
+    }
+
+    fn to_byte(self) -> u8 {
+        match self {
+            UserAction::ResetFull => 2,
+            UserAction::ResetYaw => 3,
+            UserAction::ResetMounting => 4,
+            UserAction::PauseTracking => 5,
+            UserAction::Other(b) => b,
+        }
+    }
+}
+
+/// A sensor's state as its tracker reports it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SensorStatus {
+    /// Not present or not working (0).
+    Offline,
+    /// Working (1).
+    Ok,
+    /// Failed (2).
+    Error,
+    /// A status number not known here.
+    Other(u8),
+}
+
+impl SensorStatus {
+    fn from_byte(b: u8) -> SensorStatus {
+        match b {
+            0 => SensorStatus::Offline,
+            1 => SensorStatus::Ok,
+            2 => SensorStatus::Error,
+            other => SensorStatus::Other(other),
+        }
+    }
+
+    /// The status's number on the wire.
+    pub fn to_byte(self) -> u8 {
+        match self {
+            SensorStatus::Offline => 0,
+            SensorStatus::Ok => 1,
+            SensorStatus::Error => 2,
+            SensorStatus::Other(b) => b,
+        }
+    }
+}
+
+/// One sensor of a tracker, as its tracker describes it (a tracker can carry several IMUs: an
+/// extension sensor on a second port, for instance).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SensorInfo {
+    /// The sensor's id on its tracker, 0 for the first.
+    pub sensor_id: u8,
+    /// Its state.
+    pub status: SensorStatus,
+    /// Its IMU type, the firmware's number for it, where sent.
+    pub imu: Option<u8>,
+}
+
+/// One decoded packet from a tracker.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TrackerPacket {
+    /// A tracker looking for a server; answer with [`handshake_reply`].
+    Handshake(Handshake),
+    /// "Still here", the answer to [`server_heartbeat`].
+    Heartbeat,
+    /// A sensor's orientation, in the tracker's frame (see the module docs).
+    Rotation {
+        /// The sensor on its tracker.
+        sensor_id: u8,
+        /// What the quaternion is.
+        kind: RotationKind,
+        /// The quaternion, as sent (not normalized, not converted).
+        rotation: Quat,
+        /// The firmware's accuracy or calibration byte.
+        accuracy: u8,
+    },
+    /// A sensor's acceleration, in the tracker's frame, as the firmware sends it.
+    Acceleration {
+        /// The sensor on its tracker (0 where the packet carries none, as from owoTrack).
+        sensor_id: u8,
+        /// The acceleration.
+        accel: Vec3,
+    },
+    /// The tracker's battery.
+    Battery {
+        /// Charge as a fraction, 0 to 1.
+        level: f32,
+        /// Voltage, where sent (older firmware sends only the level).
+        voltage: Option<f32>,
+    },
+    /// The wearer pressed the tracker's button.
+    UserAction {
+        /// What they asked for.
+        action: UserAction,
+    },
+    /// A sensor's status; answer with [`sensor_info_ack`] or the tracker sends it again.
+    SensorInfo(SensorInfo),
+    /// A ping's echo.
+    PingPong {
+        /// The id the server sent.
+        id: u32,
+    },
+    /// A well-formed packet of a type not read here (temperature, signal strength, feature
+    /// flags, bundles, anything newer).
+    Other {
+        /// Its type number.
+        packet_type: u32,
+    },
+}
+
+/// Why a datagram is no tracker packet.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MalformedPacket {
+    /// The packet type, where the header was complete.
+    pub packet_type: Option<u32>,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl std::fmt::Display for MalformedPacket {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.packet_type {
+            Some(t) => write!(f, "packet type {t}: {}", self.message),
+            None => write!(f, "{}", self.message),
+        }
+    }
+}
+
+impl std::error::Error for MalformedPacket {}
+
+/// Reads big-endian fields off a datagram without ever indexing past its end.
+struct Cursor<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Cursor<'a> {
+    fn remaining(&self) -> usize {
+        self.bytes.len().saturating_sub(self.at)
+    }
+
+    fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], String> {
+        let end = self.at.checked_add(n).ok_or("length overflow")?;
+        let slice = self.bytes.get(self.at..end).ok_or_else(|| {
+            format!(
+                "ends at byte {} before its {what} ({n} bytes)",
+                self.bytes.len()
+            )
+        })?;
+        self.at = end;
+        Ok(slice)
+    }
+
+    fn array<const N: usize>(&mut self, what: &str) -> Result<[u8; N], String> {
+        let mut out = [0u8; N];
+        out.copy_from_slice(self.take(N, what)?);
+        Ok(out)
+    }
+
+    fn u8(&mut self, what: &str) -> Result<u8, String> {
+        Ok(self.array::<1>(what)?[0])
+    }
+
+    fn u32(&mut self, what: &str) -> Result<u32, String> {
+        Ok(u32::from_be_bytes(self.array(what)?))
+    }
+
+    fn f32(&mut self, what: &str) -> Result<f32, String> {
+        Ok(f32::from_be_bytes(self.array(what)?))
+    }
+}
+
+/// Decodes one datagram from a tracker, dropping its packet number (see [`parse_numbered`]).
+///
+/// ```
+/// use limbfuse::glam::Quat;
+/// use limbfuse_io::slimevr::{RotationKind, TrackerPacket, encode, parse};
+///
+/// let packet = TrackerPacket::Rotation {
+///     sensor_id: 1,
+///     kind: RotationKind::Normal,
+///     rotation: Quat::from_xyzw(0.0, 0.6, 0.0, 0.8),
+///     accuracy: 0,
+/// };
+/// assert_eq!(parse(&encode(7, &packet))?, packet);
+/// assert!(parse(b"garbage").is_err());
+/// # Ok::<(), limbfuse_io::slimevr::MalformedPacket>(())
+/// ```
+///
+/// # Errors
+///
+/// The datagram is shorter than its header or than its packet type's payload, or a handshake's
+/// firmware text runs past its end. Bytes after a payload are ignored (newer firmware appends
+/// fields), and a packet type not read here is [`TrackerPacket::Other`], not an error.
+pub fn parse(datagram: &[u8]) -> Result<TrackerPacket, MalformedPacket> {
+    parse_numbered(datagram).map(|(_, packet)| packet)
+}
+
+/// Decodes one datagram from a tracker with its packet number (see [`parse`]).
+///
+/// # Errors
+///
+/// As [`parse`].
+pub fn parse_numbered(datagram: &[u8]) -> Result<(u64, TrackerPacket), MalformedPacket> {
+    if datagram.len() < HEADER_LEN {
+        return Err(MalformedPacket {
+            packet_type: None,
+            message: format!(
+                "{} bytes, shorter than the {HEADER_LEN}-byte header",
+                datagram.len()
+            ),
+        });
+    }
+    let mut cursor = Cursor {
+        bytes: datagram,
+        at: 0,
+    };
+    let header = (|| -> Result<(u32, u64), String> {
+        let packet_type = cursor.u32("packet type")?;
+        let number = u64::from_be_bytes(cursor.array("packet number")?);
+        Ok((packet_type, number))
+    })();
+    let (packet_type, number) = header.map_err(|message| MalformedPacket {
+        packet_type: None,
+        message,
+    })?;
+    let packet = payload(packet_type, &mut cursor).map_err(|message| MalformedPacket {
+        packet_type: Some(packet_type),
+        message,
+    })?;
+    Ok((number, packet))
+}
+
+fn payload(ty: u32, c: &mut Cursor<'_>) -> Result<TrackerPacket, String> {
+    use self::packet_type as t;
+    Ok(match ty {
+        t::HEARTBEAT => TrackerPacket::Heartbeat,
+        t::HANDSHAKE => TrackerPacket::Handshake(handshake(c)?),
+        t::ACCELERATION => {
+            let accel = Vec3::new(c.f32("x")?, c.f32("y")?, c.f32("z")?);
+            // The owoTrack app sends no sensor id; its one sensor is 0.
+            let sensor_id = if c.remaining() > 0 {
+                c.u8("sensor id")?
+            } else {
+                0
+            };
+            TrackerPacket::Acceleration { sensor_id, accel }
+        }
+        t::PING_PONG => TrackerPacket::PingPong {
+            id: c.u32("ping id")?,
+        },
+        t::BATTERY_LEVEL => {
+            let first = c.f32("battery voltage")?;
+            // Older firmware sends the level alone.
+            if c.remaining() >= 4 {
+                TrackerPacket::Battery {
+                    voltage: Some(first),
+                    level: c.f32("battery level")?,
+                }
+            } else {
+                TrackerPacket::Battery {
+                    voltage: None,
+                    level: first,
+                }
+            }
+        }
+        t::SENSOR_INFO => {
+            let sensor_id = c.u8("sensor id")?;
+            let status = SensorStatus::from_byte(c.u8("sensor status")?);
+            // Sensor type, config bits, calibration, position, data type and rates follow in
+            // newer firmware; only the type is read.
+            let imu = if c.remaining() > 0 {
+                Some(c.u8("sensor type")?)
+            } else {
+                None
+            };
+            TrackerPacket::SensorInfo(SensorInfo {
+                sensor_id,
+                status,
+                imu,
+            })
+        }
+        t::ROTATION_DATA => {
+            let sensor_id = c.u8("sensor id")?;
+            let kind = RotationKind::from_byte(c.u8("data type")?);
+            let (x, y, z, w) = (c.f32("x")?, c.f32("y")?, c.f32("z")?, c.f32("w")?);
+            let accuracy = c.u8("accuracy")?;
+            TrackerPacket::Rotation {
+                sensor_id,
+                kind,
+                rotation: Quat::from_xyzw(x, y, z, w),
+                accuracy,
+            }
+        }
+        t::USER_ACTION => TrackerPacket::UserAction {
+            action: UserAction::from_byte(c.u8("action")?),
+        },
+        other => TrackerPacket::Other { packet_type: other },
+    })
+}
+
+fn handshake(c: &mut Cursor<'_>) -> Result<Handshake, String> {
+    // Every field is optional from the end, as the SlimeVR server reads it: old firmware and the
+    // owoTrack app send fewer of them.
+    let opt_u32 = |c: &mut Cursor<'_>, what: &str| -> Result<u32, String> {
+        if c.remaining() >= 4 {
+            c.u32(what)
+        } else {
+            Ok(0)
+        }
+    };
+    let board = opt_u32(c, "board type")?;
+    let imu = opt_u32(c, "IMU type")?;
+    let mcu = opt_u32(c, "MCU type")?;
+    if c.remaining() >= 12 {
+        // Three legacy IMU-info words, always zero.
+        c.take(12, "legacy IMU info")?;
+    }
+    let protocol_version = opt_u32(c, "protocol version")?;
+    let firmware = if c.remaining() > 0 {
+        let len = usize::from(c.u8("firmware length")?);
+        let text = c.take(len, "firmware version")?;
+        // ASCII in practice; read byte by byte as Latin-1 so no byte is an error, and stop at a
+        // NUL as the SlimeVR server does.
+        text.iter()
+            .take_while(|&&b| b != 0)
+            .map(|&b| char::from(b))
+            .collect()
+    } else {
+        String::new()
+    };
+    let mac = if c.remaining() >= 6 {
+        Some(MacAddress(c.array("MAC address")?)).filter(|m| m.0 != [0; 6])
+    } else {
+        None
+    };
+    Ok(Handshake {
+        board,
+        imu,
+        mcu,
+        protocol_version,
+        firmware,
+        mac,
+    })
+}
+
+fn header(packet_type: u32, number: u64) -> Vec<u8> {
+    let mut out = Vec::with_capacity(40);
+    out.extend_from_slice(&packet_type.to_be_bytes());
+    out.extend_from_slice(&number.to_be_bytes());
+    out
+}
+
+/// Encodes a packet as a tracker sends it, numbered `number` (what test trackers and simulators
+/// need; the server itself only parses).
+///
+/// [`parse`] reads back what this writes, with two exceptions: a firmware text is cut to 255
+/// bytes and a character outside Latin-1 becomes `?`; an [`TrackerPacket::Other`] has no payload.
+pub fn encode(number: u64, packet: &TrackerPacket) -> Vec<u8> {
+    use self::packet_type as t;
+    let f32s = |out: &mut Vec<u8>, values: &[f32]| {
+        for v in values {
+            out.extend_from_slice(&v.to_be_bytes());
+        }
+    };
+    match packet {
+        TrackerPacket::Handshake(h) => {
+            let mut out = header(t::HANDSHAKE, number);
+            for word in [h.board, h.imu, h.mcu, 0, 0, 0, h.protocol_version] {
+                out.extend_from_slice(&word.to_be_bytes());
+            }
+            let firmware: Vec<u8> = h
+                .firmware
+                .chars()
+                .map(|ch| u8::try_from(u32::from(ch)).unwrap_or(b'?'))
+                .take(255)
+                .collect();
+            // At most 255 by the `take` above.
+            out.push(firmware.len() as u8);
+            out.extend_from_slice(&firmware);
+            out.extend_from_slice(&h.mac.map_or([0; 6], |m| m.0));
+            out
+        }
+        TrackerPacket::Heartbeat => header(t::HEARTBEAT, number),
+        TrackerPacket::Rotation {
+            sensor_id,
+            kind,
+            rotation,
+            accuracy,
+        } => {
+            let mut out = header(t::ROTATION_DATA, number);
+            out.extend_from_slice(&[*sensor_id, kind.to_byte()]);
+            f32s(&mut out, &rotation.to_array());
+            out.push(*accuracy);
+            out
+        }
+        TrackerPacket::Acceleration { sensor_id, accel } => {
+            let mut out = header(t::ACCELERATION, number);
+            f32s(&mut out, &accel.to_array());
+            out.push(*sensor_id);
+            out
+        }
+        TrackerPacket::Battery { level, voltage } => {
+            let mut out = header(t::BATTERY_LEVEL, number);
+            match voltage {
+                Some(v) => f32s(&mut out, &[*v, *level]),
+                None => f32s(&mut out, &[*level]),
+            }
+            out
+        }
+        TrackerPacket::UserAction { action } => {
+            let mut out = header(t::USER_ACTION, number);
+            out.push(action.to_byte());
+            out
+        }
+        TrackerPacket::SensorInfo(info) => {
+            let mut out = header(t::SENSOR_INFO, number);
+            out.extend_from_slice(&[info.sensor_id, info.status.to_byte()]);
+            out.extend(info.imu);
+            out
+        }
+        TrackerPacket::PingPong { id } => {
+            let mut out = header(t::PING_PONG, number);
+            out.extend_from_slice(&id.to_be_bytes());
+            out
+        }
+        TrackerPacket::Other { packet_type } => header(*packet_type, number),
+    }
+}
+
+/// The server's answer to a handshake: byte 3, [`HANDSHAKE_TEXT`], zeros to
+/// [`HANDSHAKE_REPLY_LEN`] bytes. A tracker takes the address it came from as the server's and
+/// starts streaming to it.
+pub fn handshake_reply() -> Vec<u8> {
+    let mut out = vec![0u8; HANDSHAKE_REPLY_LEN];
+    out[0] = 3;
+    out[1..1 + HANDSHAKE_TEXT.len()].copy_from_slice(HANDSHAKE_TEXT);
+    out
+}
+
+/// Whether `datagram` is a handshake reply (what a test tracker waits for).
+pub fn is_handshake_reply(datagram: &[u8]) -> bool {
+    datagram.first() == Some(&3) && datagram.get(1..13) == Some(HANDSHAKE_TEXT.as_slice())
+}
+
+/// The server's heartbeat: type [`packet_type::SERVER_HEARTBEAT`], packet number 0. A tracker
+/// answers with a [`TrackerPacket::Heartbeat`], and counts it as a sign of life of the server.
+pub fn server_heartbeat() -> Vec<u8> {
+    header(packet_type::SERVER_HEARTBEAT, 0)
+}
+
+/// The server's acknowledgement of a sensor-info packet: type 15, then the sensor id and the
+/// status it acknowledges, with no packet number (the layout the firmware reads). Without it a
+/// tracker repeats its sensor info every second.
+pub fn sensor_info_ack(sensor_id: u8, status: SensorStatus) -> Vec<u8> {
+    let mut out = packet_type::SENSOR_INFO.to_be_bytes().to_vec();
+    out.extend_from_slice(&[sensor_id, status.to_byte()]);
+    out
+}
+
+/// How the server knows a tracker: by its MAC address, or by its source address when it sent
+/// none.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum TrackerKey {
+    /// The tracker's MAC address (what the config maps to segments).
+    Mac(MacAddress),
+    /// The address it sends from, for a tracker that reports no MAC address.
+    Address(SocketAddr),
+}
+
+impl std::fmt::Display for TrackerKey {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TrackerKey::Mac(mac) => write!(f, "{mac}"),
+            TrackerKey::Address(addr) => write!(f, "{addr}"),
+        }
+    }
+}
+
+/// One measurement of one sensor, stamped on arrival.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackerReading {
+    /// The tracker.
+    pub tracker: TrackerKey,
+    /// The sensor on it.
+    pub sensor_id: u8,
+    /// Session seconds when the datagram arrived (the protocol carries no device time).
+    pub timestamp: f64,
+    /// The orientation, in the tracker's frame, from a rotation packet.
+    pub rotation: Option<Quat>,
+    /// The acceleration, in the tracker's frame, from an acceleration packet.
+    pub accel: Option<Vec3>,
+}
+
+/// What the server hands on.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TrackerEvent {
+    /// A tracker shook hands (new, from a new address, or again because a reply was lost).
+    Connected {
+        /// The tracker.
+        tracker: TrackerKey,
+        /// Where it sends from.
+        address: SocketAddr,
+        /// What it said.
+        handshake: Handshake,
+    },
+    /// A rotation or an acceleration.
+    Reading(TrackerReading),
+    /// A sensor's status changed or was repeated.
+    Sensor {
+        /// The tracker.
+        tracker: TrackerKey,
+        /// The sensor.
+        info: SensorInfo,
+    },
+    /// The tracker's battery.
+    Battery {
+        /// The tracker.
+        tracker: TrackerKey,
+        /// Charge as a fraction, 0 to 1.
+        level: f32,
+        /// Voltage, where sent.
+        voltage: Option<f32>,
+    },
+    /// The wearer pressed the tracker's button.
+    UserAction {
+        /// The tracker.
+        tracker: TrackerKey,
+        /// What they asked for.
+        action: UserAction,
+    },
+}
+
+/// Counts the server keeps, readable from another thread (a source's status).
+#[derive(Debug, Default)]
+pub struct SlimeVrCounters {
+    /// Datagrams received.
+    pub datagrams: AtomicU64,
+    /// Readings handed on.
+    pub readings: AtomicU64,
+    /// Datagrams that are no tracker packet (too short, truncated, oversized), and readings with
+    /// non-finite values.
+    pub malformed: AtomicU64,
+    /// Well-formed packets of a type not read here.
+    pub unknown: AtomicU64,
+    /// Packets other than a handshake from an address that has not shaken hands.
+    pub strangers: AtomicU64,
+    /// Packets numbered at or below one already taken from the same tracker (reordered or
+    /// repeated by the network).
+    pub out_of_order: AtomicU64,
+}
+
+impl SlimeVrCounters {
+    /// Everything that was received and dropped: what a source reports as malformed.
+    pub fn rejected(&self) -> u64 {
+        [
+            &self.malformed,
+            &self.unknown,
+            &self.strangers,
+            &self.out_of_order,
+        ]
+        .iter()
+        .map(|c| c.load(Ordering::Relaxed))
+        .sum()
+    }
+}
+
+/// What the server knows of one tracker.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackerState {
+    /// How it is known.
+    pub key: TrackerKey,
+    /// Where it last shook hands from; replies go there.
+    pub address: SocketAddr,
+    /// Its last handshake.
+    pub handshake: Handshake,
+    /// Its sensors, by id, as last reported in sensor-info packets.
+    pub sensors: BTreeMap<u8, SensorInfo>,
+    /// Its battery, as last reported: level (0 to 1) and voltage.
+    pub battery: Option<(f32, Option<f32>)>,
+    /// Packets taken from it since its handshake.
+    pub packets: u64,
+    /// The highest packet number taken since its handshake.
+    last_number: Option<u64>,
+}
+
+/// The server side of the SlimeVR protocol on one UDP socket, blocking.
+///
+/// Call [`SlimeVrServer::poll_once`] in a loop (or [`SlimeVrServer::run`]) on a thread of its
+/// own: each call waits up to the socket's read timeout (50 ms) for one datagram, answers it where
+/// the protocol asks for an answer, and sends the trackers their heartbeats when due.
+#[derive(Debug)]
+pub struct SlimeVrServer {
+    socket: UdpSocket,
+    trackers: Vec<TrackerState>,
+    by_address: HashMap<SocketAddr, usize>,
+    counters: Arc<SlimeVrCounters>,
+    buffer: Vec<u8>,
+    last_heartbeat: Option<Instant>,
+}
+
+impl SlimeVrServer {
+    /// Binds `address` ([`DEFAULT_ADDRESS`] for real trackers; `127.0.0.1:0` in tests).
+    ///
+    /// # Errors
+    ///
+    /// The address is malformed or cannot be bound (in use: another SlimeVR server?); the message
+    /// names it.
+    pub fn bind(address: &str) -> Result<SlimeVrServer, String> {
+        let addr: SocketAddr = address
+            .parse()
+            .map_err(|e| format!("{address:?} is not an address like 0.0.0.0:6969: {e}"))?;
+        let socket =
+            UdpSocket::bind(addr).map_err(|e| format!("cannot listen on UDP {addr}: {e}"))?;
+        // Short, so a stop flag is seen promptly and heartbeats go out on time with no traffic.
+        socket
+            .set_read_timeout(Some(Duration::from_millis(50)))
+            .map_err(|e| format!("UDP {addr}: {e}"))?;
+        Ok(SlimeVrServer {
+            socket,
+            trackers: Vec::new(),
+            by_address: HashMap::new(),
+            counters: Arc::new(SlimeVrCounters::default()),
+            buffer: vec![0u8; MAX_DATAGRAM + 1],
+            last_heartbeat: None,
+        })
+    }
+
+    /// The address actually bound (useful with port 0).
+    pub fn local_addr(&self) -> Option<SocketAddr> {
+        self.socket.local_addr().ok()
+    }
+
+    /// The counters, shared: a source reads them from its consumer's thread.
+    pub fn counters(&self) -> Arc<SlimeVrCounters> {
+        self.counters.clone()
+    }
+
+    /// The trackers that have shaken hands, in the order they first did.
+    pub fn trackers(&self) -> &[TrackerState] {
+        &self.trackers
+    }
+
+    /// Waits up to the read timeout for one datagram, handles it, and appends what it yields to
+    /// `out`; sends heartbeats when due. `epoch` is the session's start, readings are stamped in
+    /// seconds since it. Returns whether a datagram arrived.
+    pub fn poll_once(&mut self, epoch: Instant, out: &mut Vec<TrackerEvent>) -> bool {
+        self.heartbeat_if_due();
+        let (n, from) = match self.socket.recv_from(&mut self.buffer) {
+            Ok(received) => received,
+            // Timeouts, and the errors a peer's ICMP can raise: nothing to handle.
+            Err(_) => return false,
+        };
+        self.counters.datagrams.fetch_add(1, Ordering::Relaxed);
+        if n > MAX_DATAGRAM {
+            self.counters.malformed.fetch_add(1, Ordering::Relaxed);
+            return true;
+        }
+        let timestamp = epoch.elapsed().as_secs_f64();
+        match parse_numbered(&self.buffer[..n]) {
+            Ok((number, packet)) => self.handle(from, number, packet, timestamp, out),
+            Err(_) => {
+                self.counters.malformed.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+        true
+    }
+
+    /// Receives until `stop` is set or `emit` returns `false` (the shape a
+    /// [`crate::source::ThreadSource`] reader wants).
+    pub fn run(
+        &mut self,
+        epoch: Instant,
+        stop: &AtomicBool,
+        mut emit: impl FnMut(TrackerEvent) -> bool,
+    ) {
+        let mut events = Vec::new();
+        while !stop.load(Ordering::Relaxed) {
+            self.poll_once(epoch, &mut events);
+            for event in events.drain(..) {
+                if !emit(event) {
+                    return;
+                }
+            }
+        }
+    }
+
+    fn heartbeat_if_due(&mut self) {
+        let now = Instant::now();
+        if self
+            .last_heartbeat
+            .is_some_and(|last| now.duration_since(last) < HEARTBEAT_INTERVAL)
+        {
+            return;
+        }
+        self.last_heartbeat = Some(now);
+        let beat = server_heartbeat();
+        for tracker in &self.trackers {
+            // A send that fails (a tracker gone from the network) is not the server's failure.
+            let _ = self.socket.send_to(&beat, tracker.address);
+        }
+    }
+
+    fn handle(
+        &mut self,
+        from: SocketAddr,
+        number: u64,
+        packet: TrackerPacket,
+        timestamp: f64,
+        out: &mut Vec<TrackerEvent>,
+    ) {
+        if let TrackerPacket::Handshake(handshake) = packet {
+            let key = self.shake_hands(from, handshake.clone());
+            // Answered every time: a tracker repeats its handshake until a reply reaches it.
+            let _ = self.socket.send_to(&handshake_reply(), from);
+            out.push(TrackerEvent::Connected {
+                tracker: key,
+                address: from,
+                handshake,
+            });
+            return;
+        }
+        let Some(&index) = self.by_address.get(&from) else {
+            self.counters.strangers.fetch_add(1, Ordering::Relaxed);
+            return;
+        };
+        if let TrackerPacket::Other { .. } = packet {
+            // Counted before the sequence check, and not allowed to advance the sequence: a
+            // packet this server cannot read must not make it drop the next real ones.
+            self.counters.unknown.fetch_add(1, Ordering::Relaxed);
+            return;
+        }
+        let tracker = &mut self.trackers[index];
+        if tracker.last_number.is_some_and(|last| number <= last) {
+            self.counters.out_of_order.fetch_add(1, Ordering::Relaxed);
+            return;
+        }
+        tracker.last_number = Some(number);
+        tracker.packets += 1;
+        let key = tracker.key;
+        let reading = |sensor_id, rotation, accel| TrackerReading {
+            tracker: key,
+            sensor_id,
+            timestamp,
+            rotation,
+            accel,
+        };
+        match packet {
+            TrackerPacket::Rotation {
+                sensor_id,
+                kind,
+                rotation,
+                ..
+            } => {
+                if kind != RotationKind::Normal {
+                    // Magnetometer corrections and unknown kinds are no orientation.
+                    return;
+                }
+                if !rotation.is_finite() {
+                    self.counters.malformed.fetch_add(1, Ordering::Relaxed);
+                    return;
+                }
+                self.counters.readings.fetch_add(1, Ordering::Relaxed);
+                out.push(TrackerEvent::Reading(reading(
+                    sensor_id,
+                    Some(rotation),
+                    None,
+                )));
+            }
+            TrackerPacket::Acceleration { sensor_id, accel } => {
+                if !accel.is_finite() {
+                    self.counters.malformed.fetch_add(1, Ordering::Relaxed);
+                    return;
+                }
+                self.counters.readings.fetch_add(1, Ordering::Relaxed);
+                out.push(TrackerEvent::Reading(reading(sensor_id, None, Some(accel))));
+            }
+            TrackerPacket::Battery { level, voltage } => {
+                tracker.battery = Some((level, voltage));
+                out.push(TrackerEvent::Battery {
+                    tracker: key,
+                    level,
+                    voltage,
+                });
+            }
+            TrackerPacket::UserAction { action } => {
+                out.push(TrackerEvent::UserAction {
+                    tracker: key,
+                    action,
+                });
+            }
+            TrackerPacket::SensorInfo(info) => {
+                tracker.sensors.insert(info.sensor_id, info);
+                let _ = self
+                    .socket
+                    .send_to(&sensor_info_ack(info.sensor_id, info.status), from);
+                out.push(TrackerEvent::Sensor { tracker: key, info });
+            }
+            // Signs of life: taken (they advance the sequence), nothing to hand on.
+            TrackerPacket::Heartbeat | TrackerPacket::PingPong { .. } => {}
+            TrackerPacket::Handshake(_) | TrackerPacket::Other { .. } => {}
+        }
+    }
+
+    /// Finds or creates the tracker for a handshake from `from`, and points its address there.
+    fn shake_hands(&mut self, from: SocketAddr, handshake: Handshake) -> TrackerKey {
+        let key = handshake
+            .mac
+            .map_or(TrackerKey::Address(from), TrackerKey::Mac);
+        // By MAC first (a tracker that came back with a new IP address), else by address.
+        let existing = self
+            .trackers
+            .iter()
+            .position(|t| t.key == key)
+            .or_else(|| self.by_address.get(&from).copied());
+        let index = match existing {
+            Some(i) => {
+                let tracker = &mut self.trackers[i];
+                self.by_address.remove(&tracker.address);
+                tracker.key = key;
+                tracker.address = from;
+                tracker.handshake = handshake;
+                // A handshake restarts the tracker's packet numbers.
+                tracker.last_number = None;
+                i
+            }
+            None => {
+                self.trackers.push(TrackerState {
+                    key,
+                    address: from,
+                    handshake,
+                    sensors: BTreeMap::new(),
+                    battery: None,
+                    packets: 0,
+                    last_number: None,
+                });
+                self.trackers.len() - 1
+            }
+        };
+        self.by_address.insert(from, index);
+        key
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn handshake(mac: Option<[u8; 6]>) -> Handshake {
+        Handshake {
+            board: 4,
+            imu: 10,
+            mcu: 2,
+            protocol_version: 19,
+            firmware: "0.5.3".into(),
+            mac: mac.map(MacAddress),
+        }
+    }
+
+    #[test]
+    fn every_packet_round_trips() {
+        let packets = [
+            TrackerPacket::Handshake(handshake(Some([1, 2, 3, 4, 5, 0xAB]))),
+            TrackerPacket::Handshake(handshake(None)),
+            TrackerPacket::Heartbeat,
+            TrackerPacket::Rotation {
+                sensor_id: 1,
+                kind: RotationKind::Normal,
+                rotation: Quat::from_xyzw(0.1, -0.2, 0.3, 0.927_361_8),
+                accuracy: 3,
+            },
+            TrackerPacket::Rotation {
+                sensor_id: 0,
+                kind: RotationKind::Correction,
+                rotation: Quat::IDENTITY,
+                accuracy: 0,
+            },
+            TrackerPacket::Acceleration {
+                sensor_id: 2,
+                accel: Vec3::new(0.5, -9.8, 1.25),
+            },
+            TrackerPacket::Battery {
+                level: 0.75,
+                voltage: Some(3.9),
+            },
+            TrackerPacket::Battery {
+                level: 0.5,
+                voltage: None,
+            },
+            TrackerPacket::UserAction {
+                action: UserAction::ResetYaw,
+            },
+            TrackerPacket::UserAction {
+                action: UserAction::Other(77),
+            },
+            TrackerPacket::SensorInfo(SensorInfo {
+                sensor_id: 1,
+                status: SensorStatus::Ok,
+                imu: Some(10),
+            }),
+            TrackerPacket::PingPong { id: 0xDEAD_BEEF },
+            TrackerPacket::Other { packet_type: 20 },
+        ];
+        for (i, packet) in packets.iter().enumerate() {
+            let bytes = encode(i as u64 + 40, packet);
+            assert_eq!(
+                parse_numbered(&bytes),
+                Ok((i as u64 + 40, packet.clone())),
+                "{packet:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_layout_is_the_firmwares() {
+        let bytes = encode(
+            5,
+            &TrackerPacket::Rotation {
+                sensor_id: 1,
+                kind: RotationKind::Normal,
+                rotation: Quat::from_xyzw(0.0, 0.0, 0.0, 1.0),
+                accuracy: 0,
+            },
+        );
+        // Type 17, number 5, sensor 1, data type 1, x y z w, accuracy.
+        assert_eq!(&bytes[..12], &[0, 0, 0, 17, 0, 0, 0, 0, 0, 0, 0, 5]);
+        assert_eq!(&bytes[12..14], &[1, 1]);
+        assert_eq!(&bytes[26..30], &1.0f32.to_be_bytes());
+        assert_eq!(bytes.len(), 31);
+
+        let reply = handshake_reply();
+        assert_eq!(reply.len(), 64);
+        assert_eq!(&reply[..13], b"\x03Hey OVR =D 5");
+        assert!(is_handshake_reply(&reply));
+        assert!(!is_handshake_reply(&reply[..10]));
+        assert_eq!(server_heartbeat(), [0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0]);
+        assert_eq!(sensor_info_ack(1, SensorStatus::Ok), [0, 0, 0, 15, 1, 1]);
+    }
+
+    #[test]
+    fn short_and_truncated_packets_are_named() {
+        assert!(parse(&[0; 11]).unwrap_err().message.contains("11 bytes"));
+        let full = encode(
+            1,
+            &TrackerPacket::Rotation {
+                sensor_id: 0,
+                kind: RotationKind::Normal,
+                rotation: Quat::IDENTITY,
+                accuracy: 0,
+            },
+        );
+        let err = parse(&full[..full.len() - 1]).unwrap_err();
+        assert_eq!(err.packet_type, Some(17));
+        assert!(err.message.contains("accuracy"), "{err}");
+        // A firmware length past the end of the handshake.
+        let mut hs = encode(0, &TrackerPacket::Handshake(handshake(None)));
+        hs.truncate(HEADER_LEN + 28 + 1 + 2);
+        assert!(parse(&hs).unwrap_err().message.contains("firmware"));
+    }
+
+    #[test]
+    fn old_and_new_firmware_layouts_are_read() {
+        // The newer firmware appends a tracker type and vendor strings: ignored.
+        let mut hs = encode(0, &TrackerPacket::Handshake(handshake(Some([9; 6]))));
+        hs.extend_from_slice(&[0, 3, b'a', b'b', b'c']);
+        assert_eq!(
+            parse(&hs),
+            Ok(TrackerPacket::Handshake(handshake(Some([9; 6]))))
+        );
+        // The owoTrack app's handshake: board, IMU and MCU only.
+        let mut owo = header(3, 0);
+        for w in [1u32, 2, 3] {
+            owo.extend_from_slice(&w.to_be_bytes());
+        }
+        let TrackerPacket::Handshake(h) = parse(&owo).unwrap() else {
+            panic!("not a handshake")
+        };
+        assert_eq!((h.board, h.imu, h.mcu, h.mac), (1, 2, 3, None));
+        assert_eq!(h.firmware, "");
+        // Acceleration without a sensor id.
+        let mut accel = header(4, 0);
+        for v in [1.0f32, 2.0, 3.0] {
+            accel.extend_from_slice(&v.to_be_bytes());
+        }
+        assert_eq!(
+            parse(&accel),
+            Ok(TrackerPacket::Acceleration {
+                sensor_id: 0,
+                accel: Vec3::new(1.0, 2.0, 3.0)
+            })
+        );
+    }
+
+    #[test]
+    fn mac_addresses_print_and_parse() {
+        let mac = MacAddress([0x0a, 0xbb, 0, 1, 0xff, 0x10]);
+        assert_eq!(mac.to_string(), "0A:BB:00:01:FF:10");
+        assert_eq!("0a-bb-00-01-ff-10".parse(), Ok(mac));
+        assert!("0A:BB:00:01:FF".parse::<MacAddress>().is_err());
+        assert!("0A:BB:00:01:FF:1G".parse::<MacAddress>().is_err());
+        assert!("0A:BB:00:01:FF:100".parse::<MacAddress>().is_err());
+        assert!("0A:BB:00:01:FF:+1".parse::<MacAddress>().is_err());
+    }
+}
