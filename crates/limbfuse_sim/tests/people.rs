@@ -325,7 +325,27 @@ fn a_user_re_found_after_a_second_while_a_passer_by_is_in_view_keeps_their_imus(
         wearers.iter().all(|(_, w)| w[0] != Some(3)),
         "the passer-by took the IMUs: {changes:?}"
     );
+    // The re-found user wears them again within a second of appearing, and to the end (the
+    // scores below skip frames nobody wears the set on, so they alone would not show it).
+    assert!(
+        wearers
+            .iter()
+            .filter(|(t, _)| *t >= 43.0)
+            .all(|(_, w)| w[0] == Some(4)),
+        "the re-found user did not get the IMUs back: {changes:?}"
+    );
     let config = LimbFuseConfig::default();
+    let (with, without) = (
+        evaluate(&session, FusionMethod::Limbfuse, &config),
+        evaluate(&plain, FusionMethod::Limbfuse, &config),
+    );
+    // Only the camera's 1-s gap goes unscored (31 frames here).
+    assert!(
+        with.frames + 40 >= without.frames,
+        "{} frames scored against {}",
+        with.frames,
+        without.frames
+    );
     for method in FusionMethod::ALL {
         within_a_tenth(
             "re-found after 1 s, passer-by in view",
