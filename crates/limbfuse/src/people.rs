@@ -1162,6 +1162,24 @@ mod tests {
     }
 
     #[test]
+    fn a_quiet_stream_loses_its_bodies_when_time_is_advanced() {
+        let mut p = people();
+        for i in 0..30 {
+            p.process(&body(f64::from(i) / 30.0, 1, 0.0, 2.0, 0.0));
+        }
+        p.take_changes();
+        // No event at all, not even IMU samples: only the app's clock says time passes.
+        p.advance_to(1.2);
+        assert!(p.take_changes().is_empty(), "0.23 s is no loss");
+        p.advance_to(1.6);
+        assert_eq!(p.take_changes(), vec![PeopleChange::Lost { body_id: 1 }]);
+        assert_eq!((p.wearer(0), p.bodies().count()), (None, 0));
+        // Time going back is ignored.
+        p.advance_to(0.5);
+        assert!(p.take_changes().is_empty());
+    }
+
+    #[test]
     fn a_lost_wearer_keeps_the_calibration_for_whoever_comes_back() {
         let mut p = people();
         play(&mut p, 0.0, 2.0, |t| vec![body(t, 1, 0.0, 2.0, 0.0)]);
