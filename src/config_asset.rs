@@ -42,6 +42,22 @@ impl std::fmt::Display for ConfigLoadError {
 
 impl std::error::Error for ConfigLoadError {}
 
+/// The asset's path and its text: what every RON loader of ours parses, with the path the
+/// errors name.
+pub(crate) async fn read_text(
+    reader: &mut dyn Reader,
+    load_context: &LoadContext<'_>,
+) -> Result<(String, String), ConfigLoadError> {
+    let origin = load_context.path().to_string();
+    let mut bytes = Vec::new();
+    reader
+        .read_to_end(&mut bytes)
+        .await
+        .map_err(|e| ConfigLoadError::Io(origin.clone(), e))?;
+    let text = String::from_utf8(bytes).map_err(|_| ConfigLoadError::NotText(origin.clone()))?;
+    Ok((origin, text))
+}
+
 /// Loads [`LimbFuseConfigAsset`]s from `.ron` files (chosen over other RON loaders by asset type).
 #[derive(Default, TypePath)]
 pub struct LimbFuseConfigLoader;
@@ -57,14 +73,7 @@ impl AssetLoader for LimbFuseConfigLoader {
         _settings: &(),
         load_context: &mut LoadContext<'_>,
     ) -> Result<Self::Asset, Self::Error> {
-        let origin = load_context.path().to_string();
-        let mut bytes = Vec::new();
-        reader
-            .read_to_end(&mut bytes)
-            .await
-            .map_err(|e| ConfigLoadError::Io(origin.clone(), e))?;
-        let text =
-            String::from_utf8(bytes).map_err(|_| ConfigLoadError::NotText(origin.clone()))?;
+        let (origin, text) = read_text(reader, load_context).await?;
         parse_config(&text, &origin)
             .map(LimbFuseConfigAsset)
             .map_err(ConfigLoadError::Invalid)

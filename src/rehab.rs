@@ -219,18 +219,10 @@ impl AssetLoader for ExerciseLoader {
         _settings: &(),
         load_context: &mut LoadContext<'_>,
     ) -> Result<Self::Asset, Self::Error> {
-        use crate::config_asset::ConfigLoadError;
-        let origin = load_context.path().to_string();
-        let mut bytes = Vec::new();
-        reader
-            .read_to_end(&mut bytes)
-            .await
-            .map_err(|e| ConfigLoadError::Io(origin.clone(), e))?;
-        let text =
-            String::from_utf8(bytes).map_err(|_| ConfigLoadError::NotText(origin.clone()))?;
+        let (origin, text) = crate::config_asset::read_text(reader, load_context).await?;
         parse_exercise(&text, &origin)
             .map(ExerciseAsset)
-            .map_err(ConfigLoadError::Invalid)
+            .map_err(crate::config_asset::ConfigLoadError::Invalid)
     }
 
     fn extensions(&self) -> &[&str] {

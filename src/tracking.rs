@@ -309,17 +309,10 @@ fn fuse(
                         .or_default()
                         .push_back(sample.timestamp);
                 }
-                let worn = state.people.sets().enumerate().find_map(|(set, s)| {
-                    let p = s
-                        .placements
-                        .iter()
-                        .find(|p| p.device_id == sample.device_id)?;
-                    Some((set, p.side))
-                });
-                if let Some((set, side)) = worn
+                if let Some((set, placement)) = state.people.placement_of(sample.device_id)
                     && let Some(body_id) = state.people.wearer(set)
                 {
-                    state.fresh.entry(body_id).or_default()[side as usize] = true;
+                    state.fresh.entry(body_id).or_default()[placement.side as usize] = true;
                 }
             }
         }

@@ -308,6 +308,17 @@ impl People {
         self.sets.iter().map(|w| &w.set)
     }
 
+    /// The set a device belongs to, and where on the body it sits.
+    pub fn placement_of(&self, device_id: u32) -> Option<(usize, &ImuPlacement)> {
+        let &set = self.device_set.get(&device_id)?;
+        let placement = self.sets[set]
+            .set
+            .placements
+            .iter()
+            .find(|p| p.device_id == device_id)?;
+        Some((set, placement))
+    }
+
     /// Device ids named by more than one set (each belongs to the first that names it).
     pub fn duplicate_devices(&self) -> &[u32] {
         &self.duplicate_devices
@@ -803,12 +814,17 @@ mod tests {
         SensorEvent::Skeleton(Box::new(f))
     }
 
-    fn forearm_imu() -> Vec<ImuPlacement> {
+    /// One IMU on the left forearm, device `device_id`.
+    fn forearm_imu_numbered(device_id: u32) -> Vec<ImuPlacement> {
         vec![ImuPlacement {
-            device_id: 1,
+            device_id,
             side: Side::Left,
             segment: Segment::Forearm,
         }]
+    }
+
+    fn forearm_imu() -> Vec<ImuPlacement> {
+        forearm_imu_numbered(1)
     }
 
     fn swing(t: f64) -> f32 {
@@ -996,11 +1012,7 @@ mod tests {
     #[test]
     fn two_players_guessed_the_wrong_way_round_swap_on_the_motion() {
         let other = |t: f64| (0.9 * (t * 2.1 + 1.0).sin() * (t * 0.29 + 0.5).sin().max(0.0)) as f32;
-        let nine = vec![ImuPlacement {
-            device_id: 9,
-            side: Side::Left,
-            segment: Segment::Forearm,
-        }];
+        let nine = forearm_imu_numbered(9);
         let sets = vec![ImuSet::new(forearm_imu()), ImuSet::new(nine)];
         let mut p = People::new(FusionMethod::Limbfuse, &LimbFuseConfig::default(), sets);
         // Body 3 is nearer and moves with device 9; body 4 moves with device 1.
@@ -1038,12 +1050,7 @@ mod tests {
     fn two_sets_go_to_the_people_their_rules_name() {
         let mut sets = vec![
             ImuSet::new(forearm_imu()).worn_by(WearerRule::Rightmost),
-            ImuSet::new(vec![ImuPlacement {
-                device_id: 9,
-                side: Side::Left,
-                segment: Segment::Forearm,
-            }])
-            .worn_by(WearerRule::Leftmost),
+            ImuSet::new(forearm_imu_numbered(9)).worn_by(WearerRule::Leftmost),
         ];
         let mut p = People::new(
             FusionMethod::Limbfuse,
@@ -1067,11 +1074,7 @@ mod tests {
 
     #[test]
     fn places_wait_for_both_players_whoever_walks_in_first() {
-        let nine = vec![ImuPlacement {
-            device_id: 9,
-            side: Side::Left,
-            segment: Segment::Forearm,
-        }];
+        let nine = forearm_imu_numbered(9);
         let sets = vec![
             ImuSet::new(forearm_imu()).worn_by(WearerRule::Leftmost),
             ImuSet::new(nine).worn_by(WearerRule::Rightmost),
@@ -1088,11 +1091,7 @@ mod tests {
 
     #[test]
     fn a_named_body_goes_before_auto_whatever_the_order_of_the_sets() {
-        let nine = vec![ImuPlacement {
-            device_id: 9,
-            side: Side::Left,
-            segment: Segment::Forearm,
-        }];
+        let nine = forearm_imu_numbered(9);
         let sets = vec![
             ImuSet::new(forearm_imu()),
             ImuSet::new(nine).worn_by(WearerRule::Body(1)),

@@ -270,19 +270,22 @@ fn record_devices(
     let end = seconds.map(|s| epoch + Duration::from_secs_f64(s));
     let mut last_line = Instant::now();
     let mut last_events: Vec<u64> = vec![0; devices.len()];
+    // Device sources hand over whatever has arrived, merged in time order.
     let mut batch = Vec::new();
+    let mut drain = |devices: &mut SourceSet, writer: &mut SessionWriter| {
+        batch.clear();
+        devices.poll(f64::INFINITY, &mut batch);
+        batch.iter().try_for_each(|event| {
+            writer
+                .write(&SessionRecord::from_event(event))
+                .map_err(|e| e.to_string())
+        })
+    };
     loop {
         if end.is_some_and(|end| Instant::now() >= end) {
             break;
         }
-        batch.clear();
-        // Device sources hand over whatever has arrived, merged in time order.
-        devices.poll(f64::INFINITY, &mut batch);
-        for event in &batch {
-            writer
-                .write(&SessionRecord::from_event(event))
-                .map_err(|e| e.to_string())?;
-        }
+        drain(&mut devices, &mut writer)?;
         let status = devices.status();
         if !status.iter().any(|s| s.state.is_live()) {
             break;
@@ -314,13 +317,7 @@ fn record_devices(
         // without spinning.
         std::thread::sleep(Duration::from_millis(10));
     }
-    batch.clear();
-    devices.poll(f64::INFINITY, &mut batch);
-    for event in &batch {
-        writer
-            .write(&SessionRecord::from_event(event))
-            .map_err(|e| e.to_string())?;
-    }
+    drain(&mut devices, &mut writer)?;
     let counts: Vec<String> = devices
         .status()
         .iter()

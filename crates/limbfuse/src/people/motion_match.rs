@@ -215,25 +215,28 @@ pub fn score(imus: &ImuSwing, bones: &BoneTurn) -> Option<f32> {
             let turn = &bones.segments[segment_index(p.side, p.segment)].series;
             // Camera bin b is compared with IMU bin b − lag; the newest camera bin is complete one
             // bin behind the newest IMU bin.
-            let pairs: Vec<(f32, f32)> = (1..=WINDOW_BINS as i64)
-                .filter_map(|back| {
+            // Two passes over the window, means then sums: no buffer (this runs every bin for
+            // every body and set).
+            let pairs = || {
+                (1..=WINDOW_BINS as i64).filter_map(|back| {
                     let bin = last.saturating_sub(back);
                     Some((swing.at(bin.saturating_sub(lag))?, turn.at(bin)?))
                 })
-                .collect();
-            if pairs.is_empty() {
+            };
+            let (count, sum_g, sum_k) = pairs()
+                .fold((0usize, 0.0f32, 0.0f32), |(c, a, b), (g, k)| {
+                    (c + 1, a + g, b + k)
+                });
+            if count == 0 {
                 continue;
             }
-            let m = pairs.len() as f32;
-            let (mg, mk) = pairs
-                .iter()
-                .fold((0.0, 0.0), |(a, b), (g, k)| (a + g / m, b + k / m));
-            for (g, k) in &pairs {
+            let (mg, mk) = (sum_g / count as f32, sum_k / count as f32);
+            for (g, k) in pairs() {
                 sgg += (g - mg) * (g - mg);
                 skk += (k - mk) * (k - mk);
                 sgk += (g - mg) * (k - mk);
             }
-            n += pairs.len();
+            n += count;
             segments += 1;
         }
         // The bins each segment that took part shares, on average.
