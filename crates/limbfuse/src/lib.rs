@@ -23,6 +23,7 @@
 //! | VQF orientation filter (Laidig & Seel 2023), the limbfuse method's | [`vqf`] | ours, beside §4.2 |
 //! | limb fusion: the paper's methods and ours | [`fusion`] | §4.3 |
 //! | people in view: a tracker per body, who wears which IMUs | [`people`] | – |
+//! | the whole body as humanoid bones, for characters and exporters | [`whole_body`] | – |
 //! | every parameter above, with the paper's defaults | [`config`] | – |
 //! | rehab exercises: joint angles, repetitions, trunk-lean compensation | [`exercise`] | – |
 //!
@@ -68,6 +69,7 @@ pub mod polynomial;
 pub mod skeleton;
 pub mod temperature;
 pub mod vqf;
+pub mod whole_body;
 
 pub use glam;
 

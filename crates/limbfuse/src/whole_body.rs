@@ -1,0 +1,619 @@
+//! The whole body as bones: the fused arms hung on the camera's torso and legs.
+//!
+//! The method tracks arms; characters, BVH files and VMC receivers want every humanoid bone. A
+//! [`WholeBody`] is built from the camera's corrected skeleton frame and the fused
+//! [`ArmPose`]s: the arms' joints and segment rotations are the method's (with the roll only the
+//! IMU sees), the torso, neck, head and legs are the camera's (no roll about a leg's bone: the
+//! camera cannot see it).
+//!
+//! Bones follow the VRM / Unity humanoid naming ([`Bone`]). Each bone has a *segment frame* in
+//! camera space, as [`ArmPose`]'s segments do: its x axis runs along the bone from its head to its
+//! tail, and its y axis is a fixed reference axis, the one it has in a T-pose:
+//!
+//! | bones | x in a T-pose | y in a T-pose |
+//! | --- | --- | --- |
+//! | hips, spine, chest, neck, head | up | forward |
+//! | left shoulder, arm and hand | the user's left | up |
+//! | right shoulder, arm and hand | the user's right | up |
+//! | upper and lower legs | down | forward |
+//! | feet | forward | up |
+//!
+//! [`WholeBody::from_t_pose`] turns a segment frame into the bone's rotation away from the T-pose,
+//! which is what BVH channels and VMC's normalised bones carry.
+//!
+//! ```
+//! use limbfuse::whole_body::{Bone, WholeBody};
+//! use limbfuse::glam::{Quat, Vec3};
+//!
+//! let body = WholeBody::t_pose(Vec3::new(0.0, 0.0, 2.5));
+//! // Standing in a T-pose, facing the camera: every bone is at rest.
+//! for bone in Bone::ALL {
+//!     assert!(body.from_t_pose(bone).angle_between(Quat::from_rotation_y(std::f32::consts::PI)) < 1e-5);
+//! }
+//! ```
+//!
+//! (Facing the camera is half a turn about y from camera space's own axes, which face away from
+//! the sensor; see [`WholeBody::from_t_pose`].)
+
+use glam::{Mat3, Quat, Vec3};
+
+use crate::fusion::ArmPose;
+use crate::skeleton::{JointId, Side, SkeletonFrame};
+
+/// A humanoid bone, named as VRM and Unity's `HumanBodyBones` name it (and VMC sends it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[allow(missing_docs)] // the names are VRM's
+pub enum Bone {
+    Hips,
+    Spine,
+    Chest,
+    Neck,
+    Head,
+    LeftShoulder,
+    LeftUpperArm,
+    LeftLowerArm,
+    LeftHand,
+    RightShoulder,
+    RightUpperArm,
+    RightLowerArm,
+    RightHand,
+    LeftUpperLeg,
+    LeftLowerLeg,
+    LeftFoot,
+    RightUpperLeg,
+    RightLowerLeg,
+    RightFoot,
+}
+
+/// The T-pose axes a bone's segment frame starts from, in the body's frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Kind {
+    Torso,
+    Arm(Side),
+    Leg,
+    Foot,
+}
+
+impl Bone {
+    /// Number of bones.
+    pub const COUNT: usize = 19;
+
+    /// Every bone, parents before children.
+    pub const ALL: [Bone; Bone::COUNT] = [
+        Bone::Hips,
+        Bone::Spine,
+        Bone::Chest,
+        Bone::Neck,
+        Bone::Head,
+        Bone::LeftShoulder,
+        Bone::LeftUpperArm,
+        Bone::LeftLowerArm,
+        Bone::LeftHand,
+        Bone::RightShoulder,
+        Bone::RightUpperArm,
+        Bone::RightLowerArm,
+        Bone::RightHand,
+        Bone::LeftUpperLeg,
+        Bone::LeftLowerLeg,
+        Bone::LeftFoot,
+        Bone::RightUpperLeg,
+        Bone::RightLowerLeg,
+        Bone::RightFoot,
+    ];
+
+    /// The bone's VRM / Unity humanoid name, e.g. `"LeftUpperArm"` (what VMC's
+    /// `/VMC/Ext/Bone/Pos` carries).
+    pub fn name(self) -> &'static str {
+        match self {
+            Bone::Hips => "Hips",
+            Bone::Spine => "Spine",
+            Bone::Chest => "Chest",
+            Bone::Neck => "Neck",
+            Bone::Head => "Head",
+            Bone::LeftShoulder => "LeftShoulder",
+            Bone::LeftUpperArm => "LeftUpperArm",
+            Bone::LeftLowerArm => "LeftLowerArm",
+            Bone::LeftHand => "LeftHand",
+            Bone::RightShoulder => "RightShoulder",
+            Bone::RightUpperArm => "RightUpperArm",
+            Bone::RightLowerArm => "RightLowerArm",
+            Bone::RightHand => "RightHand",
+            Bone::LeftUpperLeg => "LeftUpperLeg",
+            Bone::LeftLowerLeg => "LeftLowerLeg",
+            Bone::LeftFoot => "LeftFoot",
+            Bone::RightUpperLeg => "RightUpperLeg",
+            Bone::RightLowerLeg => "RightLowerLeg",
+            Bone::RightFoot => "RightFoot",
+        }
+    }
+
+    /// The bone this one hangs from (`None` for the hips, the root).
+    pub fn parent(self) -> Option<Bone> {
+        Some(match self {
+            Bone::Hips => return None,
+            Bone::Spine | Bone::LeftUpperLeg | Bone::RightUpperLeg => Bone::Hips,
+            Bone::Chest => Bone::Spine,
+            Bone::Neck | Bone::LeftShoulder | Bone::RightShoulder => Bone::Chest,
+            Bone::Head => Bone::Neck,
+            Bone::LeftUpperArm => Bone::LeftShoulder,
+            Bone::LeftLowerArm => Bone::LeftUpperArm,
+            Bone::LeftHand => Bone::LeftLowerArm,
+            Bone::RightUpperArm => Bone::RightShoulder,
+            Bone::RightLowerArm => Bone::RightUpperArm,
+            Bone::RightHand => Bone::RightLowerArm,
+            Bone::LeftLowerLeg => Bone::LeftUpperLeg,
+            Bone::LeftFoot => Bone::LeftLowerLeg,
+            Bone::RightLowerLeg => Bone::RightUpperLeg,
+            Bone::RightFoot => Bone::RightLowerLeg,
+        })
+    }
+
+    /// The user's side the bone is on (`None` for the torso, neck and head).
+    pub fn side(self) -> Option<Side> {
+        match self.kind() {
+            Kind::Arm(side) => Some(side),
+            _ => match self {
+                Bone::LeftUpperLeg | Bone::LeftLowerLeg | Bone::LeftFoot => Some(Side::Left),
+                Bone::RightUpperLeg | Bone::RightLowerLeg | Bone::RightFoot => Some(Side::Right),
+                _ => None,
+            },
+        }
+    }
+
+    /// The same bone on the other side (itself for the torso, neck and head): what a mirror
+    /// swaps.
+    pub fn mirrored(self) -> Bone {
+        let swap = |bones: [Bone; 2]| {
+            if self == bones[0] {
+                Some(bones[1])
+            } else if self == bones[1] {
+                Some(bones[0])
+            } else {
+                None
+            }
+        };
+        (0..4)
+            .find_map(|i| swap([arm_bones(Side::Left)[i], arm_bones(Side::Right)[i]]))
+            .or_else(|| {
+                (0..3).find_map(|i| swap([leg_bones(Side::Left)[i], leg_bones(Side::Right)[i]]))
+            })
+            .unwrap_or(self)
+    }
+
+    fn kind(self) -> Kind {
+        match self {
+            Bone::Hips | Bone::Spine | Bone::Chest | Bone::Neck | Bone::Head => Kind::Torso,
+            Bone::LeftShoulder | Bone::LeftUpperArm | Bone::LeftLowerArm | Bone::LeftHand => {
+                Kind::Arm(Side::Left)
+            }
+            Bone::RightShoulder | Bone::RightUpperArm | Bone::RightLowerArm | Bone::RightHand => {
+                Kind::Arm(Side::Right)
+            }
+            Bone::LeftFoot | Bone::RightFoot => Kind::Foot,
+            _ => Kind::Leg,
+        }
+    }
+
+    /// The bone's direction, head to tail, in a T-pose, in the body's frame (x the user's left,
+    /// y up, z forward).
+    pub fn t_pose_direction(self) -> Vec3 {
+        self.t_pose_frame() * Vec3::X
+    }
+
+    /// The bone's segment frame in a T-pose, in the body's frame (x the user's left, y up, z
+    /// forward): see the table in the [module docs](self).
+    pub fn t_pose_frame(self) -> Quat {
+        let (x, y) = match self.kind() {
+            Kind::Torso => (Vec3::Y, Vec3::Z),
+            Kind::Arm(Side::Left) => (Vec3::X, Vec3::Y),
+            Kind::Arm(Side::Right) => (-Vec3::X, Vec3::Y),
+            Kind::Leg => (-Vec3::Y, Vec3::Z),
+            Kind::Foot => (Vec3::Z, Vec3::Y),
+        };
+        Quat::from_mat3(&Mat3::from_cols(x, y, x.cross(y)))
+    }
+
+    /// A typical adult's bone length, metres, for a bone the camera did not see.
+    pub fn typical_length_m(self) -> f32 {
+        match self {
+            Bone::Hips => 0.12,
+            Bone::Spine => 0.15,
+            Bone::Chest => 0.15,
+            // The neck's and head's are equal: the camera's head joint is split between them.
+            Bone::Neck => 0.11,
+            Bone::Head => 0.11,
+            Bone::LeftShoulder | Bone::RightShoulder => 0.18,
+            Bone::LeftUpperArm | Bone::RightUpperArm => 0.28,
+            Bone::LeftLowerArm | Bone::RightLowerArm => 0.25,
+            Bone::LeftHand | Bone::RightHand => 0.08,
+            Bone::LeftUpperLeg | Bone::RightUpperLeg => 0.42,
+            Bone::LeftLowerLeg | Bone::RightLowerLeg => 0.4,
+            Bone::LeftFoot | Bone::RightFoot => 0.12,
+        }
+    }
+}
+
+/// Camera space's rotation of the body's frame for a user facing the camera: half a turn about y
+/// (the user's left is camera −x, their forward camera −z).
+fn facing_the_camera() -> Quat {
+    Quat::from_rotation_y(std::f32::consts::PI)
+}
+
+/// The whole body at one instant, camera space.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
+pub struct WholeBody {
+    /// Time of the skeleton frame, s.
+    pub timestamp: f64,
+    heads: [Vec3; Bone::COUNT],
+    tails: [Vec3; Bone::COUNT],
+    frames: [Quat; Bone::COUNT],
+    seen: [bool; Bone::COUNT],
+}
+
+impl WholeBody {
+    /// The whole body from the camera's (corrected) skeleton frame and the fused arms, each arm
+    /// where the method has one (a missing arm is the camera's, with no roll).
+    ///
+    /// `None` when the torso is not in view: the hip centre, spine, shoulder centre and both
+    /// shoulders and hips need positions.
+    pub fn from_parts(frame: &SkeletonFrame, arms: [Option<&ArmPose>; 2]) -> Option<WholeBody> {
+        use JointId as J;
+        let at = |id: J| {
+            let joint = frame.joint(id);
+            (joint.has_position() && joint.position.is_finite()).then_some(joint.position)
+        };
+        let hip_center = at(J::HipCenter)?;
+        let spine = at(J::Spine)?;
+        let shoulder_center = at(J::ShoulderCenter)?;
+        let [shoulder_left, shoulder_right] = [Side::Left, Side::Right].map(|side| {
+            arms[side as usize]
+                .map(|a| a.shoulder)
+                .or_else(|| at(J::shoulder(side)))
+        });
+        let (shoulder_left, shoulder_right) = (shoulder_left?, shoulder_right?);
+        let (hip_left, hip_right) = (at(J::HipLeft)?, at(J::HipRight)?);
+
+        let mut body = WholeBody {
+            timestamp: frame.timestamp,
+            heads: [Vec3::ZERO; Bone::COUNT],
+            tails: [Vec3::ZERO; Bone::COUNT],
+            frames: [Quat::IDENTITY; Bone::COUNT],
+            seen: [false; Bone::COUNT],
+        };
+        let hips_left = hip_left - hip_right;
+        let shoulders_left = shoulder_left - shoulder_right;
+        let chest_mid = spine.lerp(shoulder_center, 0.5);
+        let head = at(J::Head);
+        let neck_top = head.map(|h| shoulder_center.lerp(h, 0.5));
+
+        // The torso: x along the bone, z the user's left.
+        body.place(Bone::Hips, hip_center, Some(spine), hips_left);
+        body.place(
+            Bone::Spine,
+            spine,
+            Some(chest_mid),
+            hips_left.normalize_or_zero() + shoulders_left.normalize_or_zero(),
+        );
+        body.place(
+            Bone::Chest,
+            chest_mid,
+            Some(shoulder_center),
+            shoulders_left,
+        );
+        body.place(Bone::Neck, shoulder_center, neck_top, shoulders_left);
+        body.place(
+            Bone::Head,
+            neck_top.unwrap_or(shoulder_center),
+            head,
+            shoulders_left,
+        );
+
+        let forward = body.frames[Bone::Chest as usize] * Vec3::Y;
+        for side in [Side::Left, Side::Right] {
+            let [shoulder_bone, upper, lower, hand] = arm_bones(side);
+            // An arm's z is forward on the left and backward on the right (its x points outward).
+            let z = match side {
+                Side::Left => forward,
+                Side::Right => -forward,
+            };
+            let shoulder = [shoulder_left, shoulder_right][side as usize];
+            body.place(shoulder_bone, shoulder_center, Some(shoulder), z);
+            match arms[side as usize] {
+                Some(arm) => {
+                    body.set(upper, arm.shoulder, arm.elbow, arm.upper_arm);
+                    body.set(lower, arm.elbow, arm.wrist, arm.forearm);
+                    body.set(hand, arm.wrist, arm.hand, arm.forearm);
+                }
+                None => {
+                    let elbow = at(J::elbow(side));
+                    let wrist = at(J::wrist(side));
+                    body.place(upper, shoulder, elbow, z);
+                    let elbow = body.tails[upper as usize];
+                    body.place(lower, elbow, wrist, z);
+                    let wrist = body.tails[lower as usize];
+                    body.place(hand, wrist, at(J::hand(side)), z);
+                }
+            }
+            let [hip, knee, ankle, foot] = JointId::leg(side).map(at);
+            let [upper_leg, lower_leg, foot_bone] = leg_bones(side);
+            let right = -hips_left;
+            body.place(
+                upper_leg,
+                hip.unwrap_or([hip_left, hip_right][side as usize]),
+                knee,
+                right,
+            );
+            let knee = body.tails[upper_leg as usize];
+            body.place(lower_leg, knee, ankle, right);
+            let ankle = body.tails[lower_leg as usize];
+            body.place(foot_bone, ankle, foot, right);
+        }
+        Some(body)
+    }
+
+    /// A user standing in a T-pose facing the camera with the hip centre at `hips`, typical bone
+    /// lengths: a reference pose for tests and rest skeletons.
+    pub fn t_pose(hips: Vec3) -> WholeBody {
+        let mut body = WholeBody {
+            timestamp: 0.0,
+            heads: [hips; Bone::COUNT],
+            tails: [hips; Bone::COUNT],
+            frames: [Quat::IDENTITY; Bone::COUNT],
+            seen: [true; Bone::COUNT],
+        };
+        for bone in Bone::ALL {
+            let frame = facing_the_camera() * bone.t_pose_frame();
+            let head = match bone {
+                Bone::Hips => hips,
+                Bone::LeftUpperLeg | Bone::RightUpperLeg => {
+                    let out = if bone == Bone::LeftUpperLeg {
+                        1.0
+                    } else {
+                        -1.0
+                    };
+                    hips + facing_the_camera() * Vec3::new(0.09 * out, -0.05, 0.0)
+                }
+                Bone::LeftShoulder | Bone::RightShoulder => body.tails[Bone::Chest as usize],
+                _ => bone.parent().map_or(hips, |p| body.tails[p as usize]),
+            };
+            body.set(
+                bone,
+                head,
+                head + frame * Vec3::X * bone.typical_length_m(),
+                frame,
+            );
+        }
+        body
+    }
+
+    /// Where the bone starts (the joint it turns about), camera space, m.
+    pub fn head(&self, bone: Bone) -> Vec3 {
+        self.heads[bone as usize]
+    }
+
+    /// Where the bone ends (its child's head, or its end), camera space, m.
+    pub fn tail(&self, bone: Bone) -> Vec3 {
+        self.tails[bone as usize]
+    }
+
+    /// The bone's length in this pose, m.
+    pub fn length(&self, bone: Bone) -> f32 {
+        self.head(bone).distance(self.tail(bone))
+    }
+
+    /// The bone's segment frame (x along the bone) to camera space (see the [module
+    /// docs](self)).
+    pub fn segment(&self, bone: Bone) -> Quat {
+        self.frames[bone as usize]
+    }
+
+    /// Whether the camera (or the fused arm) placed both ends of the bone; where it did not, the
+    /// bone keeps its T-pose turn relative to its parent and a typical length.
+    pub fn seen(&self, bone: Bone) -> bool {
+        self.seen[bone as usize]
+    }
+
+    /// The bone's rotation away from its T-pose, camera space: the rotation that takes the bone,
+    /// as a user in a T-pose *facing the camera* holds it, to where it is. A user in a T-pose
+    /// facing the camera has half a turn about y here for every bone (camera space's axes face
+    /// away from the sensor); conjugate by that turn for a frame that faces the user's way (BVH's,
+    /// a character's).
+    pub fn from_t_pose(&self, bone: Bone) -> Quat {
+        (self.segment(bone) * bone.t_pose_frame().inverse()).normalize()
+    }
+
+    fn set(&mut self, bone: Bone, head: Vec3, tail: Vec3, frame: Quat) {
+        let i = bone as usize;
+        self.heads[i] = head;
+        self.tails[i] = tail;
+        self.frames[i] = frame.normalize();
+        self.seen[i] = true;
+    }
+
+    /// Places `bone` from `head` to `tail` with its z axis as near `z_hint` as the bone allows;
+    /// with no tail (or a degenerate one) it keeps its parent's T-pose relation.
+    fn place(&mut self, bone: Bone, head: Vec3, tail: Option<Vec3>, z_hint: Vec3) {
+        let frame = tail.and_then(|tail| segment_frame(tail - head, z_hint));
+        match (tail, frame) {
+            (Some(tail), Some(frame)) => self.set(bone, head, tail, frame),
+            _ => {
+                let rest = bone.t_pose_frame();
+                let frame = match bone.parent() {
+                    Some(parent) => self.segment(parent) * parent.t_pose_frame().inverse() * rest,
+                    None => facing_the_camera() * rest,
+                };
+                self.set(
+                    bone,
+                    head,
+                    head + frame * Vec3::X * bone.typical_length_m(),
+                    frame,
+                );
+                self.seen[bone as usize] = false;
+            }
+        }
+    }
+}
+
+fn arm_bones(side: Side) -> [Bone; 4] {
+    match side {
+        Side::Left => [
+            Bone::LeftShoulder,
+            Bone::LeftUpperArm,
+            Bone::LeftLowerArm,
+            Bone::LeftHand,
+        ],
+        Side::Right => [
+            Bone::RightShoulder,
+            Bone::RightUpperArm,
+            Bone::RightLowerArm,
+            Bone::RightHand,
+        ],
+    }
+}
+
+fn leg_bones(side: Side) -> [Bone; 3] {
+    match side {
+        Side::Left => [Bone::LeftUpperLeg, Bone::LeftLowerLeg, Bone::LeftFoot],
+        Side::Right => [Bone::RightUpperLeg, Bone::RightLowerLeg, Bone::RightFoot],
+    }
+}
+
+/// A right-handed frame with x along `along` and z as near `z_hint` as x allows; `None` when
+/// either is degenerate or they are parallel.
+fn segment_frame(along: Vec3, z_hint: Vec3) -> Option<Quat> {
+    let x = along.try_normalize()?;
+    let y = z_hint.cross(x).try_normalize()?;
+    let z = x.cross(y);
+    Some(Quat::from_mat3(&Mat3::from_cols(x, y, z)).normalize())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::skeleton::Joint;
+
+    /// A frame of the T-pose body (its joints where the bones put them).
+    fn frame_of(body: &WholeBody) -> SkeletonFrame {
+        use JointId as J;
+        let mut frame = SkeletonFrame::empty(1.0, 7);
+        let mut put = |id: J, p: Vec3| *frame.joint_mut(id) = Joint::tracked(p);
+        put(J::HipCenter, body.head(Bone::Hips));
+        put(J::Spine, body.head(Bone::Spine));
+        put(J::ShoulderCenter, body.head(Bone::Neck));
+        put(J::Head, body.tail(Bone::Head));
+        for side in [Side::Left, Side::Right] {
+            let [shoulder, upper, lower, hand] = arm_bones(side);
+            put(J::shoulder(side), body.tail(shoulder));
+            put(J::elbow(side), body.tail(upper));
+            put(J::wrist(side), body.tail(lower));
+            put(J::hand(side), body.tail(hand));
+            let [upper_leg, lower_leg, foot] = leg_bones(side);
+            let [hip, knee, ankle, toe] = JointId::leg(side);
+            put(hip, body.head(upper_leg));
+            put(knee, body.tail(upper_leg));
+            put(ankle, body.tail(lower_leg));
+            put(toe, body.tail(foot));
+        }
+        frame
+    }
+
+    #[test]
+    fn a_t_pose_seen_by_the_camera_is_at_rest_everywhere() {
+        let truth = WholeBody::t_pose(Vec3::new(0.1, -0.2, 2.4));
+        let seen = WholeBody::from_parts(&frame_of(&truth), [None, None]).expect("torso in view");
+        for bone in Bone::ALL {
+            assert!(seen.seen(bone), "{bone:?}");
+            let turn = seen.from_t_pose(bone).angle_between(facing_the_camera());
+            assert!(turn < 1e-3, "{bone:?} is {turn} rad from rest");
+            assert!(
+                seen.tail(bone).distance(truth.tail(bone)) < 1e-5,
+                "{bone:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn turning_the_body_turns_every_bone_by_the_same_rotation() {
+        let hips = Vec3::new(0.0, 0.0, 2.5);
+        let truth = WholeBody::t_pose(hips);
+        let turn = Quat::from_rotation_y(0.6) * Quat::from_rotation_x(0.2);
+        let mut frame = frame_of(&truth);
+        for joint in frame.joints.iter_mut() {
+            joint.position = hips + turn * (joint.position - hips);
+        }
+        let seen = WholeBody::from_parts(&frame, [None, None]).expect("torso in view");
+        for bone in Bone::ALL {
+            let expected = turn * facing_the_camera();
+            let error = seen.from_t_pose(bone).angle_between(expected);
+            assert!(error < 1e-3, "{bone:?}: {error} rad");
+        }
+    }
+
+    #[test]
+    fn fused_arms_keep_their_roll_and_joints() {
+        let truth = WholeBody::t_pose(Vec3::new(0.0, 0.0, 2.5));
+        let frame = frame_of(&truth);
+        // The user's left arm forward with the forearm rolled a quarter turn: what only an IMU
+        // sees.
+        let upper = facing_the_camera() * Quat::from_rotation_y(-std::f32::consts::FRAC_PI_2);
+        let forearm = upper * Quat::from_rotation_x(std::f32::consts::FRAC_PI_2);
+        let shoulder = truth.tail(Bone::LeftShoulder);
+        let elbow = shoulder + upper * Vec3::X * 0.3;
+        let wrist = elbow + forearm * Vec3::X * 0.25;
+        let arm = ArmPose {
+            timestamp: 1.0,
+            shoulder,
+            elbow,
+            wrist,
+            hand: wrist + forearm * Vec3::X * 0.08,
+            upper_arm: upper,
+            forearm,
+            source: crate::fusion::PoseSource::Fused,
+        };
+        let body = WholeBody::from_parts(&frame, [Some(&arm), None]).expect("torso in view");
+        assert_eq!(body.segment(Bone::LeftLowerArm), forearm.normalize());
+        assert_eq!(body.tail(Bone::LeftUpperArm), elbow);
+        // Forward, in camera space, is toward the sensor.
+        let direction = body.segment(Bone::LeftUpperArm) * Vec3::X;
+        assert!(direction.distance(-Vec3::Z) < 1e-5, "{direction}");
+        // The forearm is rolled a quarter turn about the bone against the upper arm.
+        let (upper_y, fore_y) = (
+            body.segment(Bone::LeftUpperArm) * Vec3::Y,
+            body.segment(Bone::LeftLowerArm) * Vec3::Y,
+        );
+        assert!(upper_y.dot(fore_y).abs() < 1e-5, "{upper_y} {fore_y}");
+    }
+
+    #[test]
+    fn missing_limbs_keep_their_parents_turn_and_a_missing_torso_is_none() {
+        let truth = WholeBody::t_pose(Vec3::new(0.0, 0.0, 2.5));
+        let mut frame = frame_of(&truth);
+        *frame.joint_mut(JointId::KneeRight) = Joint::default();
+        let body = WholeBody::from_parts(&frame, [None, None]).expect("torso in view");
+        assert!(!body.seen(Bone::RightUpperLeg));
+        let rest = body.from_t_pose(Bone::RightUpperLeg);
+        assert!(rest.angle_between(facing_the_camera()) < 1e-3);
+        assert!(body.tail(Bone::RightUpperLeg).is_finite());
+        *frame.joint_mut(JointId::Spine) = Joint::default();
+        assert!(WholeBody::from_parts(&frame, [None, None]).is_none());
+    }
+
+    #[test]
+    fn bones_mirror_onto_their_other_side() {
+        for bone in Bone::ALL {
+            let other = bone.mirrored();
+            assert_eq!(other.mirrored(), bone);
+            assert_eq!(other.side().map(Side::other), bone.side());
+            let plain = |b: Bone| {
+                let name = b.name();
+                name.strip_prefix("Left")
+                    .or_else(|| name.strip_prefix("Right"))
+                    .unwrap_or(name)
+            };
+            assert_eq!(plain(other), plain(bone));
+        }
+        assert_eq!(Bone::LeftFoot.mirrored(), Bone::RightFoot);
+        assert_eq!(Bone::RightHand.mirrored(), Bone::LeftHand);
+    }
+}
