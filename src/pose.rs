@@ -7,6 +7,7 @@ use limbfuse::Side;
 
 use limbfuse::fusion::ArmPose;
 pub use limbfuse::fusion::Provenance;
+use limbfuse::whole_body::WholeBody;
 
 /// One joint in the world.
 #[derive(Reflect, Debug, Clone, Copy, PartialEq)]
@@ -84,6 +85,7 @@ pub struct BodyPose {
     pub kinect_reliable: bool,
     arms: [Option<LimbPose>; 2],
     legs: [Option<LegPose>; 2],
+    camera_body: Option<WholeBody>,
 }
 
 impl BodyPose {
@@ -96,6 +98,7 @@ impl BodyPose {
             kinect_reliable: false,
             arms: [None, None],
             legs: [None, None],
+            camera_body: None,
         }
     }
 
@@ -117,6 +120,18 @@ impl BodyPose {
     /// Sets the pose's leg `side`.
     pub fn set_leg(&mut self, side: Side, pose: Option<LegPose>) {
         self.legs[side as usize] = pose;
+    }
+
+    /// Every humanoid bone (torso, neck, head, legs from the camera; arms fused), in the camera's
+    /// frame, the user's sides, never mirrored: for characters and exporters that want the whole
+    /// body. `None` while the camera does not see the torso.
+    pub fn camera_body(&self) -> Option<&WholeBody> {
+        self.camera_body.as_ref()
+    }
+
+    /// Sets the whole body in the camera's frame.
+    pub fn set_camera_body(&mut self, body: Option<WholeBody>) {
+        self.camera_body = body;
     }
 }
 

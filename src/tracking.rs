@@ -7,6 +7,7 @@ use bevy::prelude::*;
 use limbfuse::fusion::{ArmPose, CalibrationWait, LimbTracker, STALE_S};
 use limbfuse::input::InputGuard;
 use limbfuse::people::{ImuSet, People, PeopleChange};
+use limbfuse::whole_body::WholeBody;
 use limbfuse::{
     ImuPlacement, JointId, LimbFuseConfig, SensorEvent, Side, SkeletonFrame, TrackingState,
 };
@@ -452,8 +453,14 @@ fn body_pose(
     pose.calibrated = tracker.is_calibrated();
     pose.facing_deg = decision.alpha_deg;
     pose.kinect_reliable = decision.is_reliable();
+    let arms = [Side::Left, Side::Right].map(|side| tracker.arm(side));
+    pose.set_camera_body(
+        tracker
+            .corrected_frame()
+            .and_then(|frame| WholeBody::from_parts(frame, [arms[0].as_ref(), arms[1].as_ref()])),
+    );
     for side in [Side::Left, Side::Right] {
-        let limb = tracker.arm(side).map(|arm| {
+        let limb = arms[side as usize].map(|arm| {
             limb_pose(
                 &arm,
                 sensor,
