@@ -77,6 +77,7 @@
 #![warn(missing_docs)]
 
 pub mod alert;
+pub mod avatar;
 pub mod bodies;
 pub mod config_asset;
 pub mod pose;

@@ -1,0 +1,583 @@
+//! The avatar plugin retargets by the numbers, headless: on the shipped mannequin (Unreal names,
+//! T-pose, Blender's bone axes) and on a rig built here (Mixamo names, A-pose, Z-up with a 0.01
+//! scale, every bone's local axes turned at random, facing away from its root), each driven
+//! bone's world direction matches the pose's segment within 1° and the forearm roll within 2°.
+
+use std::collections::HashMap;
+
+use bevy::math::{Affine3A, EulerRot};
+use bevy::prelude::*;
+use bevy::transform::TransformPlugin;
+use bevy_limbfuse::avatar::{Avatar, AvatarRig, LimbFuseAvatarPlugin, RigNaming};
+use bevy_limbfuse::prelude::*;
+use bevy_limbfuse::{LegPose, LimbFuseSchedulePlugin};
+use limbfuse::fusion::{ArmPose, PoseSource};
+use limbfuse::whole_body::{Bone, WholeBody};
+use limbfuse::{Joint, JointId, Side, SkeletonFrame};
+
+const DIRECTION_TOLERANCE_DEG: f32 = 1.0;
+const ROLL_TOLERANCE_DEG: f32 = 2.0;
+
+/// Camera space's turn of the body's frame (x left, y up, z forward) for a user facing it.
+fn facing() -> Quat {
+    Quat::from_rotation_y(std::f32::consts::PI)
+}
+
+/// A pose in the body's frame: the torso's turn about the hips, and each arm's upper and lower
+/// segment rotation away from the T-pose.
+#[derive(Clone, Copy)]
+struct PoseSpec {
+    name: &'static str,
+    torso: Quat,
+    arms: [(Quat, Quat); 2],
+}
+
+fn arm_bones(side: Side) -> (Bone, Bone) {
+    match side {
+        Side::Left => (Bone::LeftUpperArm, Bone::LeftLowerArm),
+        Side::Right => (Bone::RightUpperArm, Bone::RightLowerArm),
+    }
+}
+
+/// The body pose a tracker would publish for `spec`: the camera's frame and the fused arms.
+fn body_pose(spec: &PoseSpec, sensor: &SensorPose) -> (BodyPose, WholeBody) {
+    let hips = Vec3::new(0.1, -0.1, 2.5);
+    let to_camera = |b: Vec3| hips + facing() * b;
+    let torso = |b: Vec3| to_camera(spec.torso * b);
+    let mut frame = SkeletonFrame::empty(1.0, 1);
+    let mut put = |id: JointId, p: Vec3| *frame.joint_mut(id) = Joint::tracked(p);
+    put(JointId::HipCenter, to_camera(Vec3::ZERO));
+    put(JointId::Spine, torso(Vec3::Y * 0.12));
+    put(JointId::ShoulderCenter, torso(Vec3::Y * 0.42));
+    put(JointId::Head, torso(Vec3::Y * 0.64));
+    let mut arms = Vec::new();
+    for side in [Side::Left, Side::Right] {
+        let out = if side == Side::Left { 1.0 } else { -1.0 };
+        let shoulder = torso(Vec3::new(0.18 * out, 0.42, 0.0));
+        let (upper_bone, lower_bone) = arm_bones(side);
+        let (upper_d, lower_d) = spec.arms[side as usize];
+        let upper = facing() * upper_d * upper_bone.t_pose_frame();
+        let forearm = facing() * lower_d * lower_bone.t_pose_frame();
+        let elbow = shoulder + upper * Vec3::X * 0.3;
+        let wrist = elbow + forearm * Vec3::X * 0.25;
+        let hand = wrist + forearm * Vec3::X * 0.08;
+        put(JointId::shoulder(side), shoulder);
+        put(JointId::elbow(side), elbow);
+        put(JointId::wrist(side), wrist);
+        put(JointId::hand(side), hand);
+        arms.push(ArmPose {
+            timestamp: 1.0,
+            shoulder,
+            elbow,
+            wrist,
+            hand,
+            upper_arm: upper,
+            forearm,
+            source: PoseSource::Fused,
+        });
+        let [hip, knee, ankle, foot] = JointId::leg(side);
+        let h = to_camera(Vec3::new(0.09 * out, -0.05, 0.0));
+        let k = h + facing() * Vec3::new(0.0, -0.42, 0.03);
+        let a = k + facing() * Vec3::new(0.0, -0.4, -0.02);
+        put(hip, h);
+        put(knee, k);
+        put(ankle, a);
+        put(foot, a + facing() * Vec3::new(0.0, -0.05, 0.12));
+    }
+    let whole = WholeBody::from_parts(&frame, [Some(&arms[0]), Some(&arms[1])]).expect("torso");
+    let mut pose = BodyPose::new(1);
+    pose.calibrated = true;
+    pose.kinect_reliable = true;
+    pose.set_camera_body(Some(whole));
+    let sure = |p: Vec3| JointPose {
+        position: sensor.point(p),
+        confidence: 1.0,
+        provenance: Provenance::Both,
+    };
+    for side in [Side::Left, Side::Right] {
+        let arm = arms[side as usize];
+        pose.set_arm(
+            sensor.arm_of(side),
+            Some(LimbPose {
+                shoulder: sure(arm.shoulder),
+                elbow: sure(arm.elbow),
+                wrist: sure(arm.wrist),
+                hand: sure(arm.hand),
+                upper_arm: sensor.segment_rotation(arm.upper_arm),
+                forearm: sensor.segment_rotation(arm.forearm),
+                hand_rotation: sensor.segment_rotation(arm.forearm),
+                sample_time: 1.0,
+                fresh: true,
+                camera: arm,
+            }),
+        );
+        let [hip, knee, ankle, foot] = JointId::leg(side).map(|j| sure(frame.joint(j).position));
+        pose.set_leg(
+            sensor.arm_of(side),
+            Some(LegPose {
+                hip,
+                knee,
+                ankle,
+                foot,
+                thigh: Quat::IDENTITY,
+                shin: Quat::IDENTITY,
+            }),
+        );
+    }
+    (pose, whole)
+}
+
+/// A rotation of `angle` about the world direction of `bone` in the pose `d` (global).
+fn rolled(d: Quat, bone: Bone, angle_deg: f32) -> Quat {
+    let axis = d * bone.t_pose_direction();
+    Quat::from_axis_angle(axis, angle_deg.to_radians()) * d
+}
+
+fn poses() -> Vec<PoseSpec> {
+    let down = (
+        Quat::from_rotation_z(-90f32.to_radians()),
+        Quat::from_rotation_z(90f32.to_radians()),
+    );
+    let forward = (
+        Quat::from_rotation_y(-90f32.to_radians()),
+        Quat::from_rotation_y(90f32.to_radians()),
+    );
+    let bent = |roll: f32| {
+        let left_upper = Quat::from_rotation_z(-30f32.to_radians());
+        let right_upper = Quat::from_rotation_z(20f32.to_radians());
+        [
+            (
+                left_upper,
+                rolled(
+                    left_upper * Quat::from_rotation_y(-90f32.to_radians()),
+                    Bone::LeftLowerArm,
+                    roll,
+                ),
+            ),
+            (
+                right_upper,
+                rolled(
+                    right_upper * Quat::from_rotation_y(80f32.to_radians()),
+                    Bone::RightLowerArm,
+                    -roll,
+                ),
+            ),
+        ]
+    };
+    let lean =
+        Quat::from_rotation_y(15f32.to_radians()) * Quat::from_rotation_x(20f32.to_radians());
+    vec![
+        PoseSpec {
+            name: "T-pose",
+            torso: Quat::IDENTITY,
+            arms: [(Quat::IDENTITY, Quat::IDENTITY); 2],
+        },
+        PoseSpec {
+            name: "arms down",
+            torso: Quat::IDENTITY,
+            arms: [(down.0, down.0), (down.1, down.1)],
+        },
+        PoseSpec {
+            name: "arms forward",
+            torso: Quat::IDENTITY,
+            arms: [(forward.0, forward.0), (forward.1, forward.1)],
+        },
+        PoseSpec {
+            name: "elbows bent",
+            torso: Quat::IDENTITY,
+            arms: bent(0.0),
+        },
+        PoseSpec {
+            name: "elbows bent, forearms rolled 60°",
+            torso: Quat::IDENTITY,
+            arms: bent(60.0),
+        },
+        PoseSpec {
+            name: "leaning forward and twisted",
+            torso: lean,
+            arms: [(lean, lean); 2],
+        },
+    ]
+}
+
+/// One node of a rig to spawn: name, parent (index), transform relative to the parent.
+struct Node {
+    name: String,
+    parent: Option<usize>,
+    local: Transform,
+}
+
+/// The shipped mannequin's node tree, read from its glTF JSON chunk.
+fn mannequin() -> Vec<Node> {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/models/human-male.glb");
+    let bytes = std::fs::read(path).expect("the shipped mannequin");
+    assert_eq!(&bytes[0..4], b"glTF");
+    let length = u32::from_le_bytes(bytes[12..16].try_into().expect("4 bytes")) as usize;
+    assert_eq!(&bytes[16..20], b"JSON");
+    let json: serde_json::Value = serde_json::from_slice(&bytes[20..20 + length]).expect("JSON");
+    let gltf_nodes = json["nodes"].as_array().expect("nodes");
+    let floats = |v: &serde_json::Value, default: &[f32]| -> Vec<f32> {
+        v.as_array().map_or(default.to_vec(), |a| {
+            a.iter().map(|x| x.as_f64().unwrap_or(0.0) as f32).collect()
+        })
+    };
+    let mut nodes = Vec::new();
+    let mut stack: Vec<(usize, Option<usize>)> = json["scenes"][0]["nodes"]
+        .as_array()
+        .expect("scene nodes")
+        .iter()
+        .map(|n| (n.as_u64().expect("index") as usize, None))
+        .collect();
+    while let Some((index, parent)) = stack.pop() {
+        let n = &gltf_nodes[index];
+        let t = floats(&n["translation"], &[0.0; 3]);
+        let r = floats(&n["rotation"], &[0.0, 0.0, 0.0, 1.0]);
+        let s = floats(&n["scale"], &[1.0; 3]);
+        nodes.push(Node {
+            name: n["name"].as_str().unwrap_or("").to_string(),
+            parent,
+            local: Transform {
+                translation: Vec3::new(t[0], t[1], t[2]),
+                rotation: Quat::from_xyzw(r[0], r[1], r[2], r[3]),
+                scale: Vec3::new(s[0], s[1], s[2]),
+            },
+        });
+        let me = nodes.len() - 1;
+        for c in n["children"].as_array().into_iter().flatten() {
+            stack.push((c.as_u64().expect("index") as usize, Some(me)));
+        }
+    }
+    nodes
+}
+
+/// A Mixamo-named rig in an A-pose, facing −z in its model, Z-up under an armature node scaled
+/// by 0.01 (as Mixamo exports are), each bone's local axes turned by its own odd rotation.
+fn mixamo_a_pose() -> Vec<Node> {
+    // (name, parent name, model position in a Y-up frame facing −z, so the character's left is −x)
+    let a = std::f32::consts::FRAC_1_SQRT_2;
+    let mut joints: Vec<(&str, &str, Vec3)> = vec![
+        ("mixamorig:Hips", "Armature", Vec3::new(0.0, 1.0, 0.0)),
+        (
+            "mixamorig:Spine",
+            "mixamorig:Hips",
+            Vec3::new(0.0, 1.1, 0.01),
+        ),
+        (
+            "mixamorig:Spine1",
+            "mixamorig:Spine",
+            Vec3::new(0.0, 1.25, 0.02),
+        ),
+        (
+            "mixamorig:Spine2",
+            "mixamorig:Spine1",
+            Vec3::new(0.0, 1.35, 0.02),
+        ),
+        (
+            "mixamorig:Neck",
+            "mixamorig:Spine2",
+            Vec3::new(0.0, 1.5, 0.0),
+        ),
+        (
+            "mixamorig:Head",
+            "mixamorig:Neck",
+            Vec3::new(0.0, 1.6, -0.01),
+        ),
+        (
+            "mixamorig:HeadTop_End",
+            "mixamorig:Head",
+            Vec3::new(0.0, 1.8, -0.01),
+        ),
+    ];
+    for (side, x) in [("Left", -1.0f32), ("Right", 1.0)] {
+        let shoulder = Vec3::new(0.05 * x, 1.45, 0.0);
+        let arm = Vec3::new(0.18 * x, 1.45, 0.0);
+        let dir = Vec3::new(a * x, -a, 0.0);
+        let elbow = arm + dir * 0.3;
+        let hand = elbow + dir * 0.25;
+        let names = [
+            format!("mixamorig:{side}Shoulder"),
+            format!("mixamorig:{side}Arm"),
+            format!("mixamorig:{side}ForeArm"),
+            format!("mixamorig:{side}Hand"),
+            format!("mixamorig:{side}HandMiddle1"),
+            format!("mixamorig:{side}UpLeg"),
+            format!("mixamorig:{side}Leg"),
+            format!("mixamorig:{side}Foot"),
+            format!("mixamorig:{side}ToeBase"),
+        ];
+        let names: Vec<&'static str> = names
+            .into_iter()
+            .map(|n| &*Box::leak(n.into_boxed_str()))
+            .collect();
+        joints.extend([
+            (names[0], "mixamorig:Spine2", shoulder),
+            (names[1], names[0], arm),
+            (names[2], names[1], elbow),
+            (names[3], names[2], hand),
+            (names[4], names[3], hand + dir * 0.1),
+            (names[5], "mixamorig:Hips", Vec3::new(0.1 * x, 0.95, 0.0)),
+            (names[6], names[5], Vec3::new(0.1 * x, 0.5, 0.01)),
+            (names[7], names[6], Vec3::new(0.1 * x, 0.08, 0.0)),
+            (names[8], names[7], Vec3::new(0.1 * x, 0.0, -0.12)),
+        ]);
+    }
+    let armature = Transform::from_rotation(Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2))
+        .with_scale(Vec3::splat(0.01));
+    let mut nodes = vec![Node {
+        name: "Armature".into(),
+        parent: None,
+        local: armature,
+    }];
+    let mut model: HashMap<&str, Affine3A> =
+        HashMap::from([("Armature", armature.compute_affine())]);
+    for (i, (name, parent, position)) in joints.iter().enumerate() {
+        // Each bone's own axes: an odd rotation, different for every bone.
+        let k = i as f32 + 1.0;
+        let axes = Quat::from_euler(EulerRot::XYZ, 0.7 * k, -0.4 * k, 1.3 * k);
+        // Every bone keeps the armature's 0.01 scale, so their local offsets are in centimetres.
+        let wanted = Affine3A::from_scale_rotation_translation(Vec3::splat(0.01), axes, *position);
+        let parent_model = model[parent];
+        let local = Transform::from_matrix((parent_model.inverse() * wanted).into());
+        let parent_index = nodes.iter().position(|n| n.name == *parent);
+        model.insert(name, wanted);
+        nodes.push(Node {
+            name: name.to_string(),
+            parent: parent_index,
+            local,
+        });
+    }
+    nodes
+}
+
+struct Scene {
+    app: App,
+    root: Entity,
+    body: Entity,
+    entities: Vec<Entity>,
+    names: Vec<String>,
+}
+
+fn scene(nodes: &[Node], root_transform: Transform, sensor: SensorPose) -> Scene {
+    let mut app = App::new();
+    app.add_plugins((
+        MinimalPlugins,
+        TransformPlugin,
+        LimbFuseSchedulePlugin::default(),
+        LimbFuseAvatarPlugin,
+    ))
+    .insert_resource(sensor);
+    let body = app.world_mut().spawn(BodyPose::new(1)).id();
+    let root = app
+        .world_mut()
+        .spawn((
+            Avatar {
+                ease_s: 0.0,
+                ..Avatar::following(body)
+            },
+            root_transform,
+        ))
+        .id();
+    let mut entities: Vec<Entity> = Vec::new();
+    for node in nodes {
+        let parent = node.parent.map_or(root, |p| entities[p]);
+        let e = app
+            .world_mut()
+            .spawn((Name::new(node.name.clone()), node.local, ChildOf(parent)))
+            .id();
+        entities.push(e);
+    }
+    Scene {
+        app,
+        root,
+        body,
+        entities,
+        names: nodes.iter().map(|n| n.name.clone()).collect(),
+    }
+}
+
+impl Scene {
+    fn show(&mut self, pose: BodyPose) -> &GlobalTransforms {
+        self.app.world_mut().entity_mut(self.body).insert(pose);
+        self.app.update();
+        self.app.update();
+        self.app.world_mut().flush();
+        let transforms: Vec<GlobalTransform> = self
+            .entities
+            .iter()
+            .map(|e| *self.app.world().get::<GlobalTransform>(*e).expect("global"))
+            .collect();
+        self.app.insert_resource(GlobalTransforms(transforms));
+        self.app.world().resource::<GlobalTransforms>()
+    }
+
+    fn rig(&self) -> &AvatarRig {
+        self.app
+            .world()
+            .get::<AvatarRig>(self.root)
+            .expect("the rig was found")
+    }
+
+    fn node(&self, bone: Bone) -> Option<usize> {
+        let entity = self.rig().bone(bone)?;
+        self.entities.iter().position(|e| *e == entity)
+    }
+}
+
+#[derive(Resource, Clone)]
+struct GlobalTransforms(Vec<GlobalTransform>);
+
+/// The next bone along the body's chains, as the rig's tail.
+fn next(bone: Bone) -> Option<Bone> {
+    use Bone as B;
+    Some(match bone {
+        B::Hips => B::Spine,
+        B::Spine => B::Chest,
+        B::Chest => B::Neck,
+        B::Neck => B::Head,
+        B::LeftShoulder => B::LeftUpperArm,
+        B::LeftUpperArm => B::LeftLowerArm,
+        B::LeftLowerArm => B::LeftHand,
+        B::RightShoulder => B::RightUpperArm,
+        B::RightUpperArm => B::RightLowerArm,
+        B::RightLowerArm => B::RightHand,
+        B::LeftUpperLeg => B::LeftLowerLeg,
+        B::LeftLowerLeg => B::LeftFoot,
+        B::RightUpperLeg => B::RightLowerLeg,
+        B::RightLowerLeg => B::RightFoot,
+        _ => return None,
+    })
+}
+
+/// Checks every driven bone of the rig against the poses; returns the worst direction error and
+/// the worst roll error, degrees.
+fn check_rig(
+    nodes: Vec<Node>,
+    root: Transform,
+    sensor: SensorPose,
+    naming: RigNaming,
+) -> (f32, f32) {
+    let mut scene = scene(&nodes, root, sensor);
+    let mut worst_direction = 0.0f32;
+    let mut rotations: HashMap<&str, Vec<Quat>> = HashMap::new();
+    for spec in poses() {
+        let (pose, whole) = body_pose(&spec, &sensor);
+        let globals = scene.show(pose).0.clone();
+        assert_eq!(scene.rig().naming, naming);
+        let position = |i: usize| globals[i].translation();
+        for bone in Bone::ALL {
+            let Some(node) = scene.node(bone) else {
+                continue;
+            };
+            // The rig's tail: the next bone's head, else the mean of the node's children.
+            let tail = next(bone)
+                .and_then(|b| scene.node(b))
+                .map(position)
+                .or_else(|| {
+                    let children: Vec<Vec3> = nodes
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, n)| n.parent == Some(node))
+                        .map(|(i, _)| position(i))
+                        .collect();
+                    (!children.is_empty())
+                        .then(|| children.iter().sum::<Vec3>() / children.len() as f32)
+                });
+            let Some(tail) = tail else { continue };
+            let shown = (tail - position(node)).normalize();
+            let source = if sensor.mirror { bone.mirrored() } else { bone };
+            let expected = sensor
+                .direction(whole.tail(source) - whole.head(source))
+                .normalize();
+            let error = shown.angle_between(expected).to_degrees();
+            assert!(
+                error < DIRECTION_TOLERANCE_DEG,
+                "{}: {} ({}) points {error:.2}° from the pose ({shown} against {expected})",
+                spec.name,
+                bone.name(),
+                scene.names[node]
+            );
+            worst_direction = worst_direction.max(error);
+        }
+        for bone in [Bone::LeftLowerArm, Bone::RightLowerArm] {
+            let node = scene.node(bone).expect("forearm");
+            rotations
+                .entry(bone.name())
+                .or_default()
+                .push(globals[node].rotation());
+        }
+    }
+    // Poses 3 and 4 differ only by each forearm rolled 60° about itself (the right one the other
+    // way): the rig's forearm must turn by that roll about its own direction.
+    let mut worst_roll = 0.0f32;
+    let specs = poses();
+    let (bent, _) = body_pose(&specs[3], &sensor);
+    let user_roll = |bone: Bone| {
+        if bone == Bone::LeftLowerArm {
+            60.0f32
+        } else {
+            -60.0
+        }
+    };
+    for bone in [Bone::LeftLowerArm, Bone::RightLowerArm] {
+        let r = &rotations[bone.name()];
+        let source = if sensor.mirror { bone.mirrored() } else { bone };
+        let roll = user_roll(source);
+        let whole = bent.camera_body().expect("whole body");
+        let axis = sensor
+            .direction(whole.tail(source) - whole.head(source))
+            .normalize();
+        // The mirror shows the user's other forearm, its roll turned the other way.
+        let roll = if sensor.mirror { -roll } else { roll };
+        let expected = Quat::from_axis_angle(axis, roll.to_radians());
+        let shown = r[4] * r[3].inverse();
+        let error = shown.angle_between(expected).to_degrees();
+        assert!(
+            error < ROLL_TOLERANCE_DEG,
+            "{}: the forearm roll is {error:.2}° off",
+            bone.name()
+        );
+        worst_roll = worst_roll.max(error);
+    }
+    (worst_direction, worst_roll)
+}
+
+fn plain() -> SensorPose {
+    SensorPose {
+        mirror: false,
+        ..SensorPose::default()
+    }
+}
+
+#[test]
+fn the_shipped_mannequin_follows_every_pose() {
+    let (direction, roll) = check_rig(
+        mannequin(),
+        Transform::default(),
+        plain(),
+        RigNaming::Unreal,
+    );
+    println!("mannequin: worst bone direction {direction:.3}°, worst forearm roll {roll:.3}°");
+}
+
+#[test]
+fn the_mannequin_mirrors_the_user() {
+    let (direction, roll) = check_rig(
+        mannequin(),
+        Transform::default(),
+        SensorPose::default(),
+        RigNaming::Unreal,
+    );
+    println!(
+        "mannequin, mirrored: worst bone direction {direction:.3}°, worst forearm roll {roll:.3}°"
+    );
+}
+
+#[test]
+fn a_mixamo_rig_in_an_a_pose_with_odd_bone_axes_follows_every_pose() {
+    // The rig faces −z in its model; turned half a turn, the character faces +z like the user.
+    let root = Transform::from_rotation(Quat::from_rotation_y(std::f32::consts::PI));
+    let (direction, roll) = check_rig(mixamo_a_pose(), root, plain(), RigNaming::Mixamo);
+    println!(
+        "Mixamo A-pose rig: worst bone direction {direction:.3}°, worst forearm roll {roll:.3}°"
+    );
+}
