@@ -163,6 +163,8 @@ pub struct AvatarRig {
     #[reflect(ignore)]
     weights: [f32; Bone::COUNT],
     #[reflect(ignore)]
+    targets: [f32; Bone::COUNT],
+    #[reflect(ignore)]
     last_time: Option<f64>,
 }
 
@@ -273,6 +275,7 @@ fn find_rigs(
                     rig: Some(rig),
                     entities: order.iter().map(|(e, _)| *e).collect(),
                     weights: [0.0; Bone::COUNT],
+                    targets: [0.0; Bone::COUNT],
                     last_time: None,
                 });
             }
@@ -387,13 +390,15 @@ fn drive_avatars(
         } else {
             1.0
         };
-        for (weight, c) in rig.weights.iter_mut().zip(confidence) {
-            let target = if c >= avatar.min_confidence { 1.0 } else { 0.0 };
-            *weight = if target >= *weight {
-                (*weight + step).min(1.0)
+        // Each bone moves toward the target it had since the last frame, so a change eases from
+        // the frame it is seen, whatever the frame rate.
+        for ((weight, target), c) in rig.weights.iter_mut().zip(&mut rig.targets).zip(confidence) {
+            *weight = if *target >= *weight {
+                (*weight + step).min(*target)
             } else {
-                (*weight - step).max(0.0)
+                (*weight - step).max(*target)
             };
+            *target = if c >= avatar.min_confidence { 1.0 } else { 0.0 };
         }
         let Some(solver) = rig.rig.as_ref() else {
             continue;

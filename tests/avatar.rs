@@ -358,6 +358,15 @@ struct Scene {
 }
 
 fn scene(nodes: &[Node], root_transform: Transform, sensor: SensorPose) -> Scene {
+    scene_easing(nodes, root_transform, sensor, 0.0)
+}
+
+fn scene_easing(
+    nodes: &[Node],
+    root_transform: Transform,
+    sensor: SensorPose,
+    ease_s: f32,
+) -> Scene {
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins,
@@ -371,7 +380,7 @@ fn scene(nodes: &[Node], root_transform: Transform, sensor: SensorPose) -> Scene
         .world_mut()
         .spawn((
             Avatar {
-                ease_s: 0.0,
+                ease_s,
                 ..Avatar::following(body)
             },
             root_transform,
@@ -580,4 +589,80 @@ fn a_mixamo_rig_in_an_a_pose_with_odd_bone_axes_follows_every_pose() {
     println!(
         "Mixamo A-pose rig: worst bone direction {direction:.3}°, worst forearm roll {roll:.3}°"
     );
+}
+
+/// The left arm's confidence drops at 1.5 s: it eases back to rest over `ease_s` of session time,
+/// the same whatever the frame rate.
+fn ease_out(step_s: f64) -> Vec<(f64, f32, f32)> {
+    let sensor = plain();
+    let mut scene = scene_easing(&mannequin(), Transform::default(), sensor, 0.3);
+    let arms_down = poses()[1];
+    let (sure, whole) = body_pose(&arms_down, &sensor);
+    let mut unsure = sure.clone();
+    if let Some(mut arm) = unsure.arm(Side::Left).copied() {
+        arm.elbow.confidence = 0.1;
+        unsure.set_arm(Side::Left, Some(arm));
+    }
+    let expected = sensor
+        .direction(whole.tail(Bone::LeftUpperArm) - whole.head(Bone::LeftUpperArm))
+        .normalize();
+    let mut trace = Vec::new();
+    let steps = (1.0 / step_s).round() as usize;
+    for i in 0..=steps {
+        let t = 1.0 + i as f64 * step_s;
+        scene.app.insert_resource(FusedLimbPoses {
+            session_time: t,
+            ..FusedLimbPoses::default()
+        });
+        let pose = if t < 1.5 - 1e-9 {
+            sure.clone()
+        } else {
+            unsure.clone()
+        };
+        let globals = scene.show(pose).0.clone();
+        let (upper, lower) = (
+            scene.node(Bone::LeftUpperArm).expect("upper arm"),
+            scene.node(Bone::LeftLowerArm).expect("forearm"),
+        );
+        let shown = (globals[lower].translation() - globals[upper].translation()).normalize();
+        let weight = scene.rig().weight(Bone::LeftUpperArm);
+        trace.push((t, weight, shown.angle_between(expected).to_degrees()));
+    }
+    trace
+}
+
+#[test]
+fn a_bone_that_loses_confidence_eases_back_to_rest_at_any_frame_rate() {
+    let coarse = ease_out(0.05);
+    let fine = ease_out(0.025);
+    let at = |trace: &[(f64, f32, f32)], t: f64| {
+        *trace
+            .iter()
+            .find(|(time, ..)| (time - t).abs() < 1e-6)
+            .expect("a frame at t")
+    };
+    // Eased in from rest by 1.3 s, posed exactly.
+    let (_, w, error) = at(&coarse, 1.45);
+    assert_eq!(w, 1.0);
+    assert!(error < DIRECTION_TOLERANCE_DEG, "{error}");
+    // Half-way back 0.15 s after the drop, at both frame rates.
+    for trace in [&coarse, &fine] {
+        let (_, w, error) = at(trace, 1.65);
+        assert!((w - 0.5).abs() < 1e-3, "weight {w}");
+        assert!(
+            error > 20.0 && error < 70.0,
+            "half-way is {error}° from the pose"
+        );
+    }
+    // Back at rest by 0.3 s after it: the rig's own upper arm is horizontal, 90° from the arm
+    // down, turned a few degrees by the clavicle it hangs from, which is still driven.
+    let (_, w, error) = at(&coarse, 1.8);
+    assert!(w < 1e-4, "weight {w}");
+    assert!(
+        error > 80.0 && error < 100.0,
+        "rest is {error}° from the pose"
+    );
+    for (c, f) in coarse.iter().zip(fine.iter().step_by(2)) {
+        assert!((c.1 - f.1).abs() < 1e-4, "{c:?} against {f:?}");
+    }
 }

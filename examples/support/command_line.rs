@@ -18,6 +18,7 @@ sources (default: the built-in simulator playing the paper's protocol, looping):
                       and out), down (arms down), raises (the right arm raised to the side
                       and lowered, again and again), turned (turning 70 degrees away)
 tests that look:
+  --primitives        draw the figure of primitives instead of the mannequin
   --screenshot FILE   save the window as FILE (.png) once the scene is ready, and exit
   --frames N          frames rendered after the scene is ready before the screenshot (60);
                       with --screenshot, every frame advances the clock by 1/30 s";
@@ -107,6 +108,8 @@ pub struct Options {
     pub screenshot: Option<PathBuf>,
     /// `--frames N`.
     pub frames: u32,
+    /// `--primitives`: the figure of primitives instead of the mannequin.
+    pub primitives: bool,
 }
 
 impl Options {
@@ -120,6 +123,7 @@ impl Options {
             source: SourceChoice::Simulator,
             screenshot: None,
             frames: 60,
+            primitives: false,
         };
         let mut serial = Vec::new();
         let mut udp = None;
@@ -136,6 +140,7 @@ impl Options {
                         .ok_or_else(|| format!("--pose {name}: expected raised, down or raises"))?;
                     options.source = SourceChoice::Pose(pose);
                 }
+                "--primitives" => options.primitives = true,
                 "--screenshot" => options.screenshot = Some(value()?.into()),
                 "--frames" => {
                     let n = value()?;

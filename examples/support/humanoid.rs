@@ -1,6 +1,7 @@
-//! A humanoid built from Bevy primitives (no downloaded model), following the first tracked
-//! body of [`FusedLimbPoses`], and the gizmo overlays: raw Kinect joints, fused joints coloured by
-//! provenance, IMU axes, and the facing angle α with the gate's state.
+//! The stage (floor, light, camera), the figure built from Bevy primitives that the examples drew
+//! before the mannequin (`--primitives`), following the player of [`FusedLimbPoses`], and the
+//! gizmo overlays: raw Kinect joints, fused joints coloured by provenance, IMU axes, and the
+//! facing angle α with the gate's state.
 
 use bevy::prelude::*;
 use bevy_limbfuse::prelude::*;
@@ -16,21 +17,28 @@ pub const SKIN: Color = Color::srgb(0.93, 0.76, 0.62);
 /// Legs.
 pub const LEG_GREY: Color = Color::srgb(0.25, 0.27, 0.33);
 
-/// Spawns the humanoid, the floor and the lights, and keeps the humanoid on the pose.
-pub struct HumanoidPlugin;
+/// Spawns the floor, the lights and the camera, and with `primitives` the figure of primitives
+/// kept on the pose.
+pub struct HumanoidPlugin {
+    /// Draw the figure of primitives (instead of the mannequin).
+    pub primitives: bool,
+}
 
 impl Plugin for HumanoidPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<Overlay>()
             .init_resource::<RawSkeleton>()
-            .add_systems(Startup, (spawn_scene, overlay_on_top))
-            .add_systems(
-                PreUpdate,
-                keep_raw_skeleton
-                    .after(LimbFuseSystems::Correct)
-                    .before(LimbFuseSystems::Fuse),
-            )
-            .add_systems(Update, (pose_humanoid, toggle_overlay, draw_overlay));
+            .add_systems(Startup, (spawn_scene, overlay_on_top));
+        if self.primitives {
+            app.add_systems(Startup, spawn_figure);
+        }
+        app.add_systems(
+            PreUpdate,
+            keep_raw_skeleton
+                .after(LimbFuseSystems::Correct)
+                .before(LimbFuseSystems::Fuse),
+        )
+        .add_systems(Update, (pose_humanoid, toggle_overlay, draw_overlay));
     }
 }
 
@@ -77,16 +85,7 @@ fn spawn_scene(
             ..default()
         })
     };
-    let (blue, orange, skin, grey) = (
-        material(BODY_BLUE),
-        material(ARM_ORANGE),
-        material(SKIN),
-        material(LEG_GREY),
-    );
     let floor = material(Color::srgb(0.55, 0.58, 0.55));
-    let cube = meshes.add(Cuboid::new(1.0, 1.0, 1.0));
-    let cylinder = meshes.add(Cylinder::new(1.0, 1.0));
-    let ball = meshes.add(Sphere::new(1.0).mesh().uv(24, 16));
 
     commands.spawn((
         Mesh3d(meshes.add(Plane3d::default().mesh().size(8.0, 8.0))),
@@ -112,7 +111,29 @@ fn spawn_scene(
         Msaa::Off,
         Transform::from_xyz(0.0, 1.3, 1.4).looking_at(Vec3::new(0.0, 1.0, -2.0), Vec3::Y),
     ));
+}
 
+fn spawn_figure(
+    mut commands: Commands,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut materials: ResMut<Assets<StandardMaterial>>,
+) {
+    let mut material = |color: Color| {
+        materials.add(StandardMaterial {
+            base_color: color,
+            perceptual_roughness: 0.7,
+            ..default()
+        })
+    };
+    let (blue, orange, skin, grey) = (
+        material(BODY_BLUE),
+        material(ARM_ORANGE),
+        material(SKIN),
+        material(LEG_GREY),
+    );
+    let cube = meshes.add(Cuboid::new(1.0, 1.0, 1.0));
+    let cylinder = meshes.add(Cylinder::new(1.0, 1.0));
+    let ball = meshes.add(Sphere::new(1.0).mesh().uv(24, 16));
     let mut part = |part: BodyPart, mesh: &Handle<Mesh>, material: &Handle<StandardMaterial>| {
         commands.spawn((
             part,

@@ -1,12 +1,13 @@
-//! What the windowed examples share: the command line (sources, `--screenshot`), the window, a
-//! humanoid built from Bevy primitives that follows the fused pose with its overlays, and the
-//! paper's turn-back alert.
+//! What the windowed examples share: the command line (sources, `--screenshot`), the window, the
+//! shipped mannequin driven by the fused pose (or, with `--primitives`, a figure of Bevy
+//! primitives) with the overlays, and the paper's turn-back alert.
 //!
 //! Each example declares `mod support;`; nothing here is part of the library's API, but every
 //! piece is small enough to copy into a game.
 
 pub mod command_line;
 pub mod humanoid;
+pub mod mannequin;
 pub mod screenshot;
 
 use bevy::prelude::*;
@@ -61,10 +62,15 @@ pub fn windowed_app(
                 ..default()
             }),
         plugin,
-        HumanoidPlugin,
+        HumanoidPlugin {
+            primitives: options.primitives,
+        },
     ))
     .init_resource::<TurnBack>()
     .add_systems(PreUpdate, follow_alerts.after(LimbFuseSystems::Publish));
+    if !options.primitives {
+        app.add_plugins(mannequin::MannequinPlugin);
+    }
     if let Some(path) = &options.screenshot {
         app.add_plugins(ScreenshotPlugin {
             path: path.clone(),

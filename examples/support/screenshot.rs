@@ -6,10 +6,14 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
+use bevy::mesh::skinning::SkinnedMesh;
 use bevy::prelude::*;
 use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured};
 use bevy::time::TimeUpdateStrategy;
+use bevy_limbfuse::avatar::{Avatar, AvatarRig};
 use bevy_limbfuse::prelude::*;
+
+use super::mannequin::Painted;
 
 /// Captures attempted before giving up on a window that stays black.
 const MAX_ATTEMPTS: u32 = 300;
@@ -51,13 +55,18 @@ impl Plugin for ScreenshotPlugin {
 }
 
 /// The scene is ready once a body is tracked and calibrated.
+#[allow(clippy::type_complexity)]
 fn capture_when_ready(
     mut commands: Commands,
     poses: Res<FusedLimbPoses>,
+    unrigged: Query<(), (With<Avatar>, Without<AvatarRig>)>,
+    unpainted: Query<(), (With<SkinnedMesh>, Without<Painted>)>,
     mut plan: ResMut<Plan>,
     mut exit: MessageWriter<AppExit>,
 ) {
-    if poses.player().is_some_and(|b| b.calibrated) {
+    // The character's rig found and painted, the player calibrated.
+    let character_ready = unrigged.is_empty() && unpainted.is_empty();
+    if character_ready && poses.player().is_some_and(|b| b.calibrated) {
         plan.ready_frames = plan.ready_frames.saturating_add(1);
     }
     debug!(
