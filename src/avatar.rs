@@ -35,6 +35,7 @@ mod bone_map;
 mod naming;
 pub mod retarget;
 
+use bevy::asset::LoadState;
 use bevy::platform::collections::HashSet;
 use bevy::prelude::*;
 use limbfuse::Side;
@@ -190,6 +191,7 @@ fn find_rigs(
     children: Query<&Children>,
     nodes: Query<(&Transform, Option<&Name>)>,
     maps: Option<Res<Assets<AvatarBoneMap>>>,
+    server: Option<Res<AssetServer>>,
     mut reported: Local<HashSet<Entity>>,
 ) {
     for (root, avatar) in &avatars {
@@ -222,6 +224,12 @@ fn find_rigs(
         let (naming, bones) = match &avatar.bone_map {
             Some(handle) => {
                 let Some(map) = maps.as_ref().and_then(|m| m.get(handle)) else {
+                    if let Some(LoadState::Failed(error)) =
+                        server.as_ref().and_then(|s| s.get_load_state(handle.id()))
+                        && reported.insert(root)
+                    {
+                        error!("limbfuse: avatar {root}: its bone map did not load: {error}");
+                    }
                     continue; // not loaded yet
                 };
                 let bones: Vec<(Bone, usize)> = Bone::ALL

@@ -666,3 +666,123 @@ fn a_bone_that_loses_confidence_eases_back_to_rest_at_any_frame_rate() {
         assert!((c.1 - f.1).abs() < 1e-4, "{c:?} against {f:?}");
     }
 }
+
+/// Updates until `done` holds: the asset server loads on its own threads, so a deadline of wall
+/// time generous for a loaded machine, not a count of frames.
+fn update_until(app: &mut App, what: &str, done: impl Fn(&World) -> bool) {
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    loop {
+        app.update();
+        if done(app.world()) {
+            return;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "timed out waiting for {what}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+}
+
+#[test]
+fn a_rig_no_scheme_knows_is_driven_through_a_bone_map_file() {
+    use bevy_limbfuse::avatar::AvatarBoneMap;
+    let dir = std::env::temp_dir().join(format!("limbfuse-avatar-map-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("scratch assets");
+    // The Mixamo rig renamed as 3ds Max's Biped names its bones.
+    let rename = |name: &str| name.replace("mixamorig:", "Bip01 ");
+    let nodes: Vec<Node> = mixamo_a_pose()
+        .into_iter()
+        .map(|n| Node {
+            name: rename(&n.name),
+            ..n
+        })
+        .collect();
+    let pairs = [
+        (Bone::Hips, "Hips"),
+        (Bone::Spine, "Spine"),
+        (Bone::Chest, "Spine1"),
+        (Bone::Neck, "Neck"),
+        (Bone::Head, "Head"),
+        (Bone::LeftUpperArm, "LeftArm"),
+        (Bone::LeftLowerArm, "LeftForeArm"),
+        (Bone::RightUpperArm, "RightArm"),
+        (Bone::RightLowerArm, "RightForeArm"),
+    ];
+    let entries: Vec<String> = pairs
+        .iter()
+        .map(|(bone, name)| format!("        {:?}: \"Bip01 {name}\",", bone.name()))
+        .collect();
+    std::fs::write(
+        dir.join("biped.bones.ron"),
+        format!(
+            "// Our bones to the rig's nodes.\n(\n    bones: {{\n{}\n    }},\n)\n",
+            entries.join("\n")
+        ),
+    )
+    .expect("the map");
+    std::fs::write(
+        dir.join("typo.bones.ron"),
+        "(\n    bones: {\n        \"LeftUperArm\": \"x\",\n    },\n)\n",
+    )
+    .expect("the bad map");
+
+    let sensor = plain();
+    let root = Transform::from_rotation(Quat::from_rotation_y(std::f32::consts::PI));
+    let mut scene = scene(&nodes, root, sensor);
+    scene.app.add_plugins(bevy::asset::AssetPlugin {
+        file_path: dir.display().to_string(),
+        ..default()
+    });
+    // The plugin was added before the asset server here: register the loader as it would.
+    scene
+        .app
+        .init_asset::<AvatarBoneMap>()
+        .init_asset_loader::<bevy_limbfuse::avatar::AvatarBoneMapLoader>();
+    let server = scene.app.world().resource::<AssetServer>().clone();
+    let map = server.load::<AvatarBoneMap>("biped.bones.ron");
+    let typo = server.load::<AvatarBoneMap>("typo.bones.ron");
+    let mut avatar = scene
+        .app
+        .world_mut()
+        .get_mut::<Avatar>(scene.root)
+        .expect("avatar");
+    avatar.bone_map = Some(map);
+    let root_entity = scene.root;
+    update_until(&mut scene.app, "the rig", |w| {
+        w.get::<AvatarRig>(root_entity).is_some()
+    });
+    assert_eq!(scene.rig().naming, RigNaming::Custom);
+    assert!(
+        scene.rig().bone(Bone::LeftShoulder).is_none(),
+        "not in the map"
+    );
+
+    let (pose, whole) = body_pose(&poses()[2], &sensor);
+    let globals = scene.show(pose).0.clone();
+    let (upper, lower) = (
+        scene.node(Bone::LeftUpperArm).expect("mapped"),
+        scene.node(Bone::LeftLowerArm).expect("mapped"),
+    );
+    let shown = (globals[lower].translation() - globals[upper].translation()).normalize();
+    let expected = sensor
+        .direction(whole.tail(Bone::LeftUpperArm) - whole.head(Bone::LeftUpperArm))
+        .normalize();
+    let error = shown.angle_between(expected).to_degrees();
+    assert!(error < DIRECTION_TOLERANCE_DEG, "{error}°");
+
+    update_until(&mut scene.app, "the bad map to fail", |w| {
+        matches!(
+            w.resource::<AssetServer>().get_load_state(typo.id()),
+            Some(bevy::asset::LoadState::Failed(_))
+        )
+    });
+    let Some(bevy::asset::LoadState::Failed(error)) = server.get_load_state(typo.id()) else {
+        unreachable!("waited for it");
+    };
+    let message = error.to_string();
+    assert!(
+        message.contains("typo.bones.ron") && message.contains("LeftUperArm"),
+        "{message}"
+    );
+}
