@@ -1,11 +1,18 @@
 //! The plugin's cost per frame: one body, two IMUs at 1 kHz and Kinect at 30 Hz, 60 frames per
-//! second; and two bodies (two players side by side), two IMUs each. `cargo bench --bench plugin`.
+//! second; and two bodies (two players side by side), two IMUs each; and the avatar's systems
+//! alone posing the shipped mannequin from that body. `cargo bench --bench plugin`.
+
+#[path = "../tests/support/rigs.rs"]
+mod rigs;
 
 use std::time::{Duration, Instant};
 
+use bevy::ecs::schedule::ScheduleLabel;
 use bevy::prelude::*;
 use bevy::time::TimeUpdateStrategy;
+use bevy_limbfuse::LimbFuseSchedule;
 use bevy_limbfuse::ScriptedSource;
+use bevy_limbfuse::avatar::{Avatar, AvatarRig, LimbFuseAvatarPlugin};
 use bevy_limbfuse::prelude::*;
 use criterion::{Criterion, criterion_group, criterion_main};
 use limbfuse::{ImuPlacement, SensorEvent};
@@ -105,6 +112,53 @@ fn plugin_frame(c: &mut Criterion) {
     ] {
         bench_scene(c, bodies, name);
     }
+    bench_avatar(c);
+}
+
+/// The avatar's systems, in a schedule of their own so that they are timed alone.
+#[derive(ScheduleLabel, Debug, Clone, PartialEq, Eq, Hash)]
+struct AvatarOnly;
+
+/// The one-body scene with the mannequin following the player: each iteration tracks a frame
+/// (not timed), then runs the avatar's systems (timed).
+fn bench_avatar(c: &mut Criterion) {
+    let (events, sets) = scene(1);
+    let end = events.last().map_or(0.0, |e| e.timestamp()) - 1.0;
+    let with_mannequin = || {
+        let mut app = app(&events, &sets);
+        let stages = app.world().resource::<LimbFuseSchedule>().0;
+        app.insert_resource(LimbFuseSchedule(AvatarOnly.intern()))
+            .init_schedule(AvatarOnly)
+            .add_plugins(LimbFuseAvatarPlugin)
+            .insert_resource(LimbFuseSchedule(stages));
+        let root = app
+            .world_mut()
+            .spawn((Avatar::default(), Transform::default()))
+            .id();
+        rigs::spawn(app.world_mut(), root, &rigs::mannequin());
+        app.world_mut().run_schedule(AvatarOnly);
+        assert!(
+            app.world().get::<AvatarRig>(root).is_some(),
+            "the rig was found"
+        );
+        app
+    };
+    c.bench_function("avatar/drive/mannequin_1body", |b| {
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            let mut app = with_mannequin();
+            for _ in 0..iters {
+                if app.world().resource::<FusedLimbPoses>().session_time > end {
+                    app = with_mannequin();
+                }
+                app.update();
+                let start = Instant::now();
+                app.world_mut().run_schedule(AvatarOnly);
+                total += start.elapsed();
+            }
+            total
+        });
+    });
 }
 
 fn bench_scene(c: &mut Criterion, bodies: u32, name: &str) {
