@@ -1,6 +1,7 @@
-//! The avatar: a humanoid of Bevy primitives whose arms follow the fused pose, mirrored like a
-//! mirror, with a HUD (sources, rates, the method, the facing angle and the paper's turn-back
-//! alert) and gizmo overlays.
+//! The avatar: the shipped mannequin driven by the fused pose through `bevy_limbfuse::avatar`
+//! (arms with the IMU's forearm roll, torso and legs from the camera), mirrored like a mirror
+//! (`--primitives`: the figure of Bevy primitives instead), with a HUD (sources, rates, the
+//! method, the facing angle and the paper's turn-back alert) and gizmo overlays.
 //!
 //! ```sh
 //! cargo run --release --features render --example avatar                      # the simulator

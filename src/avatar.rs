@@ -39,9 +39,9 @@ use bevy::asset::LoadState;
 use bevy::platform::collections::HashSet;
 use bevy::prelude::*;
 use limbfuse::Side;
-use limbfuse::whole_body::Bone;
 
 pub use bone_map::{AvatarBoneMap, AvatarBoneMapLoader, BoneMapError};
+pub use limbfuse::whole_body::Bone;
 pub use naming::{REQUIRED_BONES, RigNaming};
 use retarget::{RestNode, Rig};
 

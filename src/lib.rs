@@ -65,7 +65,8 @@
 //! [`LimbFusePlugins`] is a plugin group (as avian's is): [`LimbFuseSchedulePlugin`] (the sets),
 //! [`LimbFuseTrackingPlugin`] (sources, trackers, publication) and [`LimbFuseConfigAssetPlugin`]
 //! (the RON config file). Optional parts: [`record::LimbFuseCsvRecorderPlugin`] writes the pose as
-//! CSV while the app runs; `vmc::LimbFuseVmcPlugin` (feature `vmc`) sends it to VMC receivers.
+//! CSV while the app runs; `vmc::LimbFuseVmcPlugin` (feature `vmc`) sends it to VMC receivers;
+//! [`avatar::LimbFuseAvatarPlugin`] drives a skinned glTF humanoid from a body's pose.
 //! Disable or replace any with
 //! `LimbFusePlugins::default().build().disable::<…>()`.
 //!
