@@ -9,8 +9,10 @@ use limbfuse::fusion::{FusionMethod, LimbTracker};
 use limbfuse::glam::Vec3;
 use limbfuse::input::InputGuard;
 use limbfuse::people::PeopleChange;
+use limbfuse::whole_body::{Bone, WholeBody};
 use limbfuse::{ImuPlacement, LimbFuseConfig, SensorEvent, Side};
 use limbfuse_eval::session::{UserEvaluation, evaluate, has_several_people, router};
+use limbfuse_io::character::GroundSource;
 use limbfuse_io::serial::SerialImuConfig;
 use limbfuse_io::session::{
     ArmTruth, SessionHeader, SessionRecord, SessionWriter, TruthRecord, read_session,
@@ -767,13 +769,22 @@ pub fn write_imported(
     ))
 }
 
+/// The tracker's whole body (the camera's torso and legs, the fused arms), camera space, where the
+/// camera sees the torso.
+fn whole_body(tracker: &LimbTracker) -> Option<WholeBody> {
+    let arms = [Side::Left, Side::Right].map(|side| tracker.arm(side));
+    tracker
+        .corrected_frame()
+        .and_then(|frame| WholeBody::from_parts(frame, [arms[0].as_ref(), arms[1].as_ref()]))
+}
+
 /// Where `replay --export` writes, by the file's extension.
 enum Exporter {
     Csv(limbfuse_io::export::CsvExporter, String),
     Bvh {
         path: std::path::PathBuf,
         frame_time_s: f64,
-        frames: Vec<(limbfuse::fusion::ArmPose, limbfuse::fusion::ArmPose)>,
+        frames: Vec<WholeBody>,
     },
 }
 
@@ -823,8 +834,9 @@ impl Exporter {
                 csv.write(&row).map_err(|e| e.to_string())
             }
             Exporter::Bvh { frames, .. } => {
-                if let (Some(l), Some(r)) = (left, right) {
-                    frames.push((l, r));
+                // A frame without the torso holds the last pose, so the file keeps time.
+                if let Some(body) = whole_body(tracker).or_else(|| frames.last().copied()) {
+                    frames.push(body);
                 }
                 Ok(())
             }
@@ -872,19 +884,21 @@ impl Exporter {
                 frame_time_s,
                 frames,
             } => {
-                let Some((l, r)) = frames.first() else {
-                    return Err(format!(
-                        "{}: no frame with both arms to export",
-                        path.display()
-                    ));
-                };
-                let body = limbfuse_io::export::BvhBody::from_poses(l, r);
-                limbfuse_io::export::write_bvh(&path, &body, frame_time_s, &frames)
+                // Session files carry no floor plane: the floor is the feet's.
+                let bvh = limbfuse_io::export::write_bvh(&path, &frames, frame_time_s, None)
                     .map_err(|e| e.to_string())?;
+                let hips = frames
+                    .first()
+                    .map_or(Vec3::ZERO, |body| bvh.stage.point(body.head(Bone::Hips)));
                 Ok(format!(
-                    "exported {} frames to {}",
-                    frames.len(),
-                    path.display()
+                    "exported {} frames to {} (floor from {}; hips start at {:.2} m above it)",
+                    bvh.frames,
+                    path.display(),
+                    match bvh.ground_source {
+                        GroundSource::FloorPlane => "the camera's floor plane",
+                        GroundSource::Feet => "the feet",
+                    },
+                    hips.y
                 ))
             }
         }

@@ -6,7 +6,7 @@ mod common;
 use common::{limbfuse, ok, scratch};
 use std::path::PathBuf;
 
-use limbfuse::glam::{DVec3, EulerRot, Quat};
+use limbfuse::glam::{DQuat, DVec3, EulerRot, Quat};
 use limbfuse_io::session::read_session;
 use limbfuse_io::table::parse_columns;
 
@@ -113,44 +113,79 @@ fn csv_read_back_gives_the_errors_eval_session_reports() {
     );
 }
 
+/// One joint of a BVH hierarchy as the file gives it.
+struct BvhJoint {
+    name: String,
+    parent: Option<usize>,
+    offset: [f64; 3],
+    channels: usize,
+    end_site: Option<[f64; 3]>,
+}
+
 struct Bvh {
-    joints: Vec<(String, [f64; 3], usize)>,
+    joints: Vec<BvhJoint>,
     frame_time: f64,
     frames: Vec<Vec<f64>>,
 }
 
-/// A BVH reader from the format's description: HIERARCHY of ROOT/JOINT blocks with OFFSET and
-/// CHANNELS, End Site blocks, then MOTION with Frames, Frame Time and one line of values a frame.
+/// A BVH reader from the format's description: HIERARCHY of nested ROOT/JOINT blocks with OFFSET
+/// and CHANNELS, End Site blocks, then MOTION with Frames, Frame Time and one line of values a
+/// frame.
 fn parse_bvh(text: &str) -> Bvh {
     let mut tokens = text.split_whitespace().peekable();
-    let mut joints = Vec::new();
+    let mut joints: Vec<BvhJoint> = Vec::new();
     let mut frames = Vec::new();
     let mut frame_time = 0.0;
-    let mut end_site = false;
+    // The open blocks: a joint's index, or None for an End Site.
+    let mut open: Vec<Option<usize>> = Vec::new();
+    let mut pending: Option<Option<usize>> = None;
     while let Some(token) = tokens.next() {
         match token {
-            "ROOT" | "JOINT" => joints.push((tokens.next().unwrap().to_string(), [0.0; 3], 0)),
+            "ROOT" | "JOINT" => {
+                let parent = open.iter().rev().find_map(|b| *b);
+                assert_eq!(token == "ROOT", parent.is_none(), "one root, at the top");
+                joints.push(BvhJoint {
+                    name: tokens.next().unwrap().to_string(),
+                    parent,
+                    offset: [0.0; 3],
+                    channels: 0,
+                    end_site: None,
+                });
+                pending = Some(Some(joints.len() - 1));
+            }
             "End" => {
                 assert_eq!(tokens.next(), Some("Site"));
-                end_site = true;
+                pending = Some(None);
+            }
+            "{" => open.push(pending.take().expect("a block opens after its name")),
+            "}" => {
+                open.pop().expect("balanced braces");
             }
             "OFFSET" => {
                 let v: Vec<f64> = (0..3)
                     .map(|_| tokens.next().unwrap().parse().unwrap())
                     .collect();
-                if end_site {
-                    end_site = false;
-                } else {
-                    joints.last_mut().unwrap().1 = [v[0], v[1], v[2]];
+                let v = [v[0], v[1], v[2]];
+                match open.last().copied().flatten() {
+                    Some(joint) => joints[joint].offset = v,
+                    None => {
+                        let owner = open.iter().rev().find_map(|b| *b).unwrap();
+                        joints[owner].end_site = Some(v);
+                    }
                 }
             }
             "CHANNELS" => {
                 let n: usize = tokens.next().unwrap().parse().unwrap();
                 let names: Vec<&str> = (0..n).map(|_| tokens.next().unwrap()).collect();
                 assert_eq!(&names[n - 3..], ["Zrotation", "Xrotation", "Yrotation"]);
-                joints.last_mut().unwrap().2 = n;
+                if n == 6 {
+                    assert_eq!(&names[..3], ["Xposition", "Yposition", "Zposition"]);
+                }
+                let joint = open.last().copied().flatten().unwrap();
+                joints[joint].channels = n;
             }
             "MOTION" => {
+                assert!(open.is_empty(), "the hierarchy is closed");
                 assert_eq!(tokens.next(), Some("Frames:"));
                 let count: usize = tokens.next().unwrap().parse().unwrap();
                 assert_eq!(
@@ -158,7 +193,7 @@ fn parse_bvh(text: &str) -> Bvh {
                     (Some("Frame"), Some("Time:"))
                 );
                 frame_time = tokens.next().unwrap().parse().unwrap();
-                let width: usize = joints.iter().map(|j| j.2).sum();
+                let width: usize = joints.iter().map(|j| j.channels).sum();
                 for _ in 0..count {
                     frames.push(
                         (0..width)
@@ -178,11 +213,57 @@ fn parse_bvh(text: &str) -> Bvh {
     }
 }
 
+fn length(v: [f64; 3]) -> f64 {
+    DVec3::from_array(v).length()
+}
+
+/// The median by nearest rank (of an even count, the upper of the middle two).
+fn median(mut values: Vec<f32>) -> f64 {
+    values.sort_by(f32::total_cmp);
+    let rank = ((values.len() - 1) as f64 * 0.5).round() as usize;
+    f64::from(values[rank])
+}
+
+/// The lower foot's end height of one frame: forward kinematics over the file's own hierarchy,
+/// as a reader does it, m.
+fn lower_foot(bvh: &Bvh, values: &[f64]) -> f64 {
+    let mut heads = vec![DVec3::ZERO; bvh.joints.len()];
+    let mut turns = vec![DQuat::IDENTITY; bvh.joints.len()];
+    let mut at = 0;
+    for (i, joint) in bvh.joints.iter().enumerate() {
+        let position = (joint.channels == 6).then(|| DVec3::new(values[0], values[1], values[2]));
+        at += joint.channels - 3;
+        let [z, x, y] = [values[at], values[at + 1], values[at + 2]].map(f64::to_radians);
+        at += 3;
+        let local = DQuat::from_euler(EulerRot::ZXY, z, x, y);
+        match joint.parent {
+            None => {
+                heads[i] = position.unwrap() + DVec3::from_array(joint.offset);
+                turns[i] = local;
+            }
+            Some(p) => {
+                heads[i] = heads[p] + turns[p] * DVec3::from_array(joint.offset);
+                turns[i] = turns[p] * local;
+            }
+        }
+    }
+    ["LeftFoot", "RightFoot"]
+        .map(|name| {
+            let i = bvh.joints.iter().position(|j| j.name == name).unwrap();
+            let end = DVec3::from_array(bvh.joints[i].end_site.unwrap());
+            (heads[i] + turns[i] * end).y / 100.0
+        })
+        .into_iter()
+        .fold(f64::INFINITY, f64::min)
+}
+
 #[test]
-fn bvh_reads_back_the_same_rotations() {
+fn bvh_reads_back_the_whole_body_standing_on_its_ground() {
+    use limbfuse::whole_body::{Bone, WholeBody};
+
     let session_file = simulated_session("12");
     let bvh_file = scratch("sim.bvh");
-    ok(&limbfuse(&[
+    let out = ok(&limbfuse(&[
         "replay",
         session_file.to_str().unwrap(),
         "--export",
@@ -190,19 +271,55 @@ fn bvh_reads_back_the_same_rotations() {
         "--rate",
         "30",
     ]));
+    assert!(out.contains("floor from the feet"), "{out}");
     let bvh = parse_bvh(&std::fs::read_to_string(&bvh_file).unwrap());
-    let names: Vec<&str> = bvh.joints.iter().map(|j| j.0.as_str()).collect();
-    assert_eq!(names, limbfuse_io::export::BVH_JOINTS);
-    assert!((bvh.frame_time - 1.0 / 30.0).abs() < 1e-9);
-    // Rest offsets from the calibrated bone lengths, centimetres, left arm along +X.
-    assert!(
-        bvh.joints[2].1[0] > 25.0 && bvh.joints[2].1[0] < 35.0,
-        "{:?}",
-        bvh.joints[2]
+    let names: Vec<&str> = bvh.joints.iter().map(|j| j.name.as_str()).collect();
+    let bones: Vec<&str> = limbfuse_io::export::BVH_JOINTS
+        .iter()
+        .map(|b| b.name())
+        .collect();
+    assert_eq!(names, bones);
+    assert_eq!(names.len(), 19);
+    for required in [
+        "Hips",
+        "Spine",
+        "Chest",
+        "Neck",
+        "Head",
+        "LeftUpperArm",
+        "RightLowerArm",
+        "LeftHand",
+        "RightUpperLeg",
+        "LeftLowerLeg",
+        "RightFoot",
+    ] {
+        assert!(names.contains(&required), "{required}");
+    }
+    assert_eq!(bvh.joints[0].channels, 6);
+    assert_eq!(
+        bvh.joints.iter().map(|j| j.channels).sum::<usize>(),
+        6 + 18 * 3
     );
-    assert!(bvh.joints[5].1[0] < -25.0);
+    assert!((bvh.frame_time - 1.0 / 30.0).abs() < 1e-9);
+    let ends: Vec<&str> = bvh
+        .joints
+        .iter()
+        .filter(|j| j.end_site.is_some())
+        .map(|j| j.name.as_str())
+        .collect();
+    assert_eq!(
+        ends,
+        ["Head", "LeftHand", "RightHand", "LeftFoot", "RightFoot"]
+    );
+    let parent = |name: &str| {
+        let j = bvh.joints.iter().find(|j| j.name == name).unwrap();
+        j.parent.map(|p| bvh.joints[p].name.as_str())
+    };
+    assert_eq!(parent("LeftUpperLeg"), Some("Hips"));
+    assert_eq!(parent("RightShoulder"), Some("Chest"));
+    assert_eq!(parent("LeftFoot"), Some("LeftLowerLeg"));
 
-    // The same fusion, run here, gives the rotations the file holds.
+    // The same fusion, run here, gives every row: the frames, the lengths and the rotations.
     let session = read_session(&session_file).unwrap();
     let mut tracker = limbfuse::fusion::LimbTracker::new(
         limbfuse::fusion::FusionMethod::Limbfuse,
@@ -210,37 +327,117 @@ fn bvh_reads_back_the_same_rotations() {
         &session.header.devices,
     );
     let first = session.events[0].timestamp();
-    let mut frame = 0;
+    let mut bodies: Vec<WholeBody> = Vec::new();
     for event in &session.events {
-        while frame < bvh.frames.len() && first + frame as f64 / 30.0 < event.timestamp() {
-            let (l, r) = (
-                tracker.arm(limbfuse::Side::Left),
-                tracker.arm(limbfuse::Side::Right),
-            );
-            if let (Some(l), Some(r)) = (l, r) {
-                let (root, rotations) = limbfuse_io::export::bvh_local_rotations(&l, &r);
-                let values = &bvh.frames[frame];
-                assert!((values[0] - f64::from(root.x)).abs() < 1e-3);
-                let mut at = 3;
-                for expected in rotations {
-                    let [z, x, y] = [values[at], values[at + 1], values[at + 2]]
-                        .map(|d| (d as f32).to_radians());
-                    let read = Quat::from_euler(EulerRot::ZXY, z, x, y);
-                    let dot = f64::from(read.dot(expected).abs()).min(1.0);
-                    assert!(
-                        1.0 - dot < 1e-4,
-                        "frame {frame} at {at}: {read} vs {expected}"
-                    );
-                    at += 3;
-                }
-                frame += 1;
-            } else {
+        while first + bodies.len() as f64 / 30.0 < event.timestamp() {
+            let arms = [limbfuse::Side::Left, limbfuse::Side::Right].map(|s| tracker.arm(s));
+            if arms.iter().all(Option::is_none) {
                 break;
+            }
+            let body = tracker
+                .corrected_frame()
+                .and_then(|f| WholeBody::from_parts(f, [arms[0].as_ref(), arms[1].as_ref()]))
+                .or_else(|| bodies.last().copied());
+            match body {
+                Some(body) => bodies.push(body),
+                None => break,
             }
         }
         tracker.process(event);
     }
-    assert!(frame > 300, "{frame} frames compared");
+    assert_eq!(bvh.frames.len(), bodies.len());
+    assert!(bodies.len() > 300, "{} frames", bodies.len());
+
+    // Offsets: a chain's child sits the parent's median length along the T-pose direction, and
+    // each leaf's End Site its own length.
+    let index = |bone: Bone| {
+        bvh.joints
+            .iter()
+            .position(|j| j.name == bone.name())
+            .unwrap()
+    };
+    for bone in Bone::ALL {
+        let lengths: Vec<f32> = bodies
+            .iter()
+            .filter(|b| b.seen(bone))
+            .map(|b| b.length(bone))
+            .collect();
+        let median_cm = median(lengths) * 100.0;
+        let children: Vec<Bone> = Bone::ALL
+            .into_iter()
+            .filter(|c| {
+                c.parent() == Some(bone) && !matches!(c, Bone::LeftUpperLeg | Bone::RightUpperLeg)
+            })
+            .collect();
+        let offsets: Vec<[f64; 3]> = match bvh.joints[index(bone)].end_site {
+            Some(end) => vec![end],
+            None => children
+                .iter()
+                .map(|&c| bvh.joints[index(c)].offset)
+                .collect(),
+        };
+        for offset in offsets {
+            assert!(
+                (length(offset) - median_cm).abs() < 1e-3,
+                "{bone:?}: offset {offset:?} against a median length of {median_cm} cm"
+            );
+            let direction = DVec3::from_array(offset) / length(offset);
+            let expected = bone.t_pose_direction().as_dvec3();
+            assert!(direction.distance(expected) < 1e-6, "{bone:?}: {direction}");
+        }
+    }
+    // The hips' children, the legs, hang at the hip joints: below and to either side.
+    let [left_hip, right_hip] =
+        [Bone::LeftUpperLeg, Bone::RightUpperLeg].map(|b| bvh.joints[index(b)].offset);
+    assert!(
+        left_hip[0] > 5.0 && right_hip[0] < -5.0 && left_hip[1] < 0.0,
+        "{left_hip:?} {right_hip:?}"
+    );
+
+    // Rotations: each joint's against its parent's; the hips' is the body's on a level floor
+    // (half a turn about y from camera space, as a user faces the camera).
+    let half_turn = Quat::from_rotation_y(std::f32::consts::PI);
+    for (k, (values, body)) in bvh.frames.iter().zip(&bodies).enumerate() {
+        for (j, bone) in Bone::ALL.into_iter().enumerate() {
+            let expected = match bone.parent() {
+                None => half_turn * body.from_t_pose(bone),
+                Some(p) => body.from_t_pose(p).inverse() * body.from_t_pose(bone),
+            };
+            let at = 3 + 3 * j;
+            let [z, x, y] =
+                [values[at], values[at + 1], values[at + 2]].map(|d| (d as f32).to_radians());
+            let read = Quat::from_euler(EulerRot::ZXY, z, x, y);
+            let dot = f64::from(read.dot(expected).abs()).min(1.0);
+            assert!(
+                1.0 - dot < 1e-6,
+                "frame {k}, {bone:?}: {read} against {expected}"
+            );
+        }
+        // The root moves as the hips do, mirrored into the character's frame, from the origin.
+        let moved = half_turn * (body.head(Bone::Hips) - bodies[0].head(Bone::Hips)) * 100.0;
+        assert!(
+            (values[0] - f64::from(moved.x)).abs() < 1e-2
+                && (values[2] - f64::from(moved.z)).abs() < 1e-2,
+            "frame {k}: root {:?} against {moved}",
+            &values[..3]
+        );
+    }
+
+    // The character stands on its ground: the lower foot within 5 cm of y = 0 at every frame.
+    let worst = bvh
+        .frames
+        .iter()
+        .map(|values| lower_foot(&bvh, values))
+        .fold(
+            0.0f64,
+            |worst, h| if h.abs() > worst.abs() { h } else { worst },
+        );
+    assert!(
+        worst.abs() < 0.05,
+        "the lower foot is {worst} m from the ground"
+    );
+    let hips_height = bvh.frames[0][1] / 100.0;
+    assert!((0.7..1.2).contains(&hips_height), "hips {hips_height} m up");
 }
 
 #[test]

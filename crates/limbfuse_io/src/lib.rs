@@ -3,9 +3,11 @@
 //! Sources and sinks for [limbfuse]: everything that touches a file, a port or a socket,
 //! so the core crate never does.
 //!
+//! - [`character`]: the whole body as a character tool wants it: the floor at height 0, a rest
+//!   skeleton, each bone's rotation against its parent (what BVH and VMC share).
 //! - [`config`]: read a [`limbfuse::LimbFuseConfig`] from RON, with errors that name the file, line
 //!   and field.
-//! - [`export`]: fused poses as CSV and BVH.
+//! - [`export`]: fused poses as CSV, and the whole body as BVH.
 //! - [`import`]: UTD-MHAD, KERAAL and BROAD recordings as session files.
 //! - [`plot`]: line charts as SVG or PNG, with no system library.
 //! - [`serial`]: serial IMUs: line dialects, device clocks, a reader that survives unplugging.
@@ -23,6 +25,7 @@
 //! join this crate as they are built (see the project's issues).
 #![warn(missing_docs)]
 
+pub mod character;
 pub mod config;
 pub mod exercise;
 pub mod export;
