@@ -136,17 +136,22 @@ fn vmc_bundles_arrive_on_a_real_socket() {
             other => panic!("{other:?}"),
         })
         .collect();
-    assert_eq!(
-        bones,
-        [
-            "LeftUpperArm",
-            "LeftLowerArm",
-            "LeftHand",
-            "RightUpperArm",
-            "RightLowerArm",
-            "RightHand"
-        ]
-    );
+    // Every humanoid bone, parents first: the camera's torso, head and legs, the fused arms.
+    let expected: Vec<&str> = limbfuse::whole_body::Bone::ALL
+        .iter()
+        .map(|b| b.name())
+        .collect();
+    assert_eq!(bones, expected);
+    for name in [
+        "Hips",
+        "Chest",
+        "Head",
+        "LeftUpperArm",
+        "RightHand",
+        "LeftFoot",
+    ] {
+        assert!(bones.iter().any(|b| b == name), "{name}");
+    }
     for m in messages.iter().filter(|m| m.addr == "/VMC/Ext/Bone/Pos") {
         assert_eq!(m.args.len(), 8);
         let q: Vec<f32> = m.args[4..8]
@@ -159,5 +164,14 @@ fn vmc_bundles_arrive_on_a_real_socket() {
         let norm = q.iter().map(|v| v * v).sum::<f32>().sqrt();
         assert!((norm - 1.0).abs() < 1e-4, "{q:?}");
     }
+    // The hips stand above the floor the simulated user's feet are on.
+    let hips = messages
+        .iter()
+        .find(|m| m.args[0] == OscType::String("Hips".into()))
+        .unwrap();
+    let OscType::Float(height) = hips.args[2] else {
+        panic!("{hips:?}")
+    };
+    assert!((0.6..1.3).contains(&height), "hips {height} m up");
     assert_eq!(messages.last().unwrap().addr, "/VMC/Ext/OK");
 }

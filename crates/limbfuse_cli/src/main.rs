@@ -11,7 +11,7 @@
 //! limbfuse eval keraal --data DIR [--json]
 //! limbfuse exercise --exercise FILE --session FILE [--method NAME] [--report-csv F] [--plot F] [--json]
 //! limbfuse record (--simulate [--seed N] [--reidentify-at S [--reidentify-gap S]] [--passer-by START_S] [--two-users [SPACING_M]] | --imu-serial PATH[,PATH…] [--baud N] [--skeleton-udp ADDR]) [--seconds S] --out FILE
-//! limbfuse replay FILE [--speed X | --as-fast-as-possible] [--method NAME] [--export OUT.csv|OUT.bvh] [--rate HZ]
+//! limbfuse replay FILE [--speed X | --as-fast-as-possible] [--method NAME] [--export OUT.csv|OUT.bvh] [--vmc HOST:PORT] [--rate HZ]
 //! limbfuse send FILE [--to ADDR] [--speed X]
 //! limbfuse import utd-mhad --skeleton FILE --inertial FILE --out FILE
 //! limbfuse import keraal --kinect FILE [--vicon FILE] --out FILE
@@ -148,7 +148,7 @@ enum Command {
         /// Play at this multiple of real time.
         #[arg(long, conflicts_with = "as_fast_as_possible")]
         speed: Option<f64>,
-        /// Play as fast as the machine can (the default).
+        /// Play as fast as the machine can (the default, except with `--vmc`: real time).
         #[arg(long = "as-fast-as-possible")]
         as_fast_as_possible: bool,
         /// The fusion method.
@@ -157,7 +157,11 @@ enum Command {
         /// Write the fused pose to this file: `.csv` (every Kinect frame, or at `--rate`) or `.bvh`.
         #[arg(long)]
         export: Option<PathBuf>,
-        /// Export at this rate, Hz, instead of at every Kinect frame (BVH: default 30).
+        /// Send the whole body to a VMC receiver (VSeeFace, EVMC4U, …) at HOST:PORT, e.g.
+        /// 127.0.0.1:39539, at every Kinect frame or at `--rate`.
+        #[arg(long, value_name = "HOST:PORT")]
+        vmc: Option<String>,
+        /// Export (and send VMC) at this rate, Hz, instead of at every Kinect frame (BVH: default 30).
         #[arg(long)]
         rate: Option<f64>,
     },
@@ -454,11 +458,28 @@ fn main() -> ExitCode {
         Command::Replay {
             file,
             speed,
-            as_fast_as_possible: _,
+            as_fast_as_possible,
             method,
             export,
+            vmc,
             rate,
-        } => sessions::replay(&file, speed, &method, export.as_deref(), rate),
+        } => {
+            // A VMC receiver shows the motion as it arrives: play in real time unless told.
+            let speed = match (speed, vmc.is_some() && !as_fast_as_possible) {
+                (None, true) => Some(1.0),
+                (speed, _) => speed,
+            };
+            sessions::replay(
+                &file,
+                speed,
+                &method,
+                sessions::ReplayOutputs {
+                    export: export.as_deref(),
+                    vmc: vmc.as_deref(),
+                    rate,
+                },
+            )
+        }
         Command::Send { file, to, speed } => sessions::send(&file, &to, speed),
         Command::Import(command) => {
             let (imported, out) = match command {

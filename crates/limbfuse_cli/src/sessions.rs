@@ -1,7 +1,7 @@
 //! `limbfuse record`, `replay`, `send` and `eval session`: session files made, played and measured.
 
 use std::io::Write as _;
-use std::net::UdpSocket;
+use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -19,6 +19,7 @@ use limbfuse_io::session::{
 };
 use limbfuse_io::source::{SourceSet, SourceState, serial_imu, udp_skeletons};
 use limbfuse_io::udp::encode_skeleton;
+use limbfuse_io::vmc::VmcStream;
 use limbfuse_sim::body::Subject;
 use limbfuse_sim::scene::{PasserBy, Reidentification, SecondUser};
 use limbfuse_sim::{SimConfig, simulate};
@@ -375,14 +376,24 @@ impl PoseDigest {
     }
 }
 
+/// Where `limbfuse replay` sends the fused pose, and how often.
+pub struct ReplayOutputs<'a> {
+    /// `--export`: a `.csv` or `.bvh` file.
+    pub export: Option<&'a Path>,
+    /// `--vmc`: a VMC receiver's `HOST:PORT`.
+    pub vmc: Option<&'a str>,
+    /// `--rate`: rows (and VMC bundles) a second instead of one per Kinect frame.
+    pub rate: Option<f64>,
+}
+
 /// `limbfuse replay`.
 pub fn replay(
     file: &Path,
     speed: Option<f64>,
     method: &str,
-    export: Option<&Path>,
-    rate: Option<f64>,
+    outputs: ReplayOutputs,
 ) -> Result<String, String> {
+    let ReplayOutputs { export, vmc, rate } = outputs;
     if let Some(r) = rate
         && !(r > 0.0 && r <= 10_000.0)
     {
@@ -391,6 +402,10 @@ pub fn replay(
     let mut exporter = match export {
         None => None,
         Some(path) => Some(Exporter::new(path, rate)?),
+    };
+    let mut vmc = match vmc {
+        None => None,
+        Some(address) => Some(VmcOut::new(address)?),
     };
     let method = parse_method(method)?;
     if let Some(s) = speed
@@ -426,6 +441,10 @@ pub fn replay(
         {
             ex.rows_until(event.timestamp(), first, rate, tracker)?;
         }
+        if let (Some(out), Some(rate), Some(tracker)) = (vmc.as_mut(), rate, people.set_tracker(0))
+        {
+            out.send_until(event.timestamp(), first, rate, tracker);
+        }
         // Only the counts matter here; the router and its trackers check the event themselves.
         let _ = match event {
             SensorEvent::Imu(sample) => guard.check_imu(*sample).map(drop),
@@ -455,6 +474,9 @@ pub fn replay(
         if let (Some(ex), None) = (exporter.as_mut(), rate) {
             ex.row(event.timestamp(), tracker)?;
         }
+        if let (Some(out), None) = (vmc.as_mut(), rate) {
+            out.send(event.timestamp() - first, tracker);
+        }
         for side in [Side::Left, Side::Right] {
             if let Some(arm) = tracker.arm(side) {
                 for p in [arm.shoulder, arm.elbow, arm.wrist, arm.hand] {
@@ -463,10 +485,13 @@ pub fn replay(
             }
         }
     }
-    let exported = match exporter {
+    let mut exported = match exporter {
         Some(ex) => format!("\n{}", ex.finish()?),
         None => String::new(),
     };
+    if let Some(out) = vmc {
+        exported += &format!("\n{}", out.finish());
+    }
     let player = people.set_tracker(0);
     let wrist = |side| {
         player
@@ -776,6 +801,88 @@ fn whole_body(tracker: &LimbTracker) -> Option<WholeBody> {
     tracker
         .corrected_frame()
         .and_then(|frame| WholeBody::from_parts(frame, [arms[0].as_ref(), arms[1].as_ref()]))
+}
+
+/// `replay --vmc`: the whole body to a VMC receiver, through the encoder the plugin uses.
+struct VmcOut {
+    socket: UdpSocket,
+    target: SocketAddr,
+    address: String,
+    stream: VmcStream,
+    /// Bundles made (at `--rate`, the clock of the rows), sent or not.
+    bundles: u64,
+    /// Bundles the socket took.
+    sent: u64,
+    /// The first send error, if any (a receiver not listening is not one, on most systems).
+    error: Option<String>,
+}
+
+impl VmcOut {
+    fn new(address: &str) -> Result<VmcOut, String> {
+        let bad = |why: String| format!("--vmc {address}: {why}");
+        let target = address
+            .to_socket_addrs()
+            .map_err(|e| bad(format!("not a HOST:PORT address ({e})")))?
+            .next()
+            .ok_or_else(|| bad("the host has no address".into()))?;
+        let socket = UdpSocket::bind(if target.is_ipv4() {
+            "0.0.0.0:0"
+        } else {
+            "[::]:0"
+        })
+        .map_err(|e| bad(format!("cannot open a UDP socket: {e}")))?;
+        Ok(VmcOut {
+            socket,
+            target,
+            address: address.to_string(),
+            stream: VmcStream::new(),
+            bundles: 0,
+            sent: 0,
+            error: None,
+        })
+    }
+
+    /// Sends the tracker's whole body, stamped `t` (session seconds from the first event); false
+    /// when the camera does not see the torso (nothing sent).
+    fn send(&mut self, t: f64, tracker: &LimbTracker) -> bool {
+        let Some(body) = whole_body(tracker) else {
+            return false;
+        };
+        self.bundles += 1;
+        let sent = self.stream.datagram(&body, t).and_then(|bytes| {
+            self.socket
+                .send_to(&bytes, self.target)
+                .map_err(|e| format!("cannot send: {e}"))
+        });
+        match sent {
+            Ok(_) => self.sent += 1,
+            Err(e) => {
+                self.error.get_or_insert(e);
+            }
+        }
+        true
+    }
+
+    /// Bundles at `first + k / rate` for every such time before `until`.
+    fn send_until(&mut self, until: f64, first: f64, rate: f64, tracker: &LimbTracker) {
+        loop {
+            let t = first + self.bundles as f64 / rate;
+            if t >= until || !self.send(t - first, tracker) {
+                return;
+            }
+        }
+    }
+
+    fn finish(self) -> String {
+        let mut out = format!(
+            "sent {} VMC bundles to {} ({})",
+            self.sent, self.address, self.target
+        );
+        if let Some(e) = self.error {
+            out += &format!("; {} not sent: {e}", self.bundles - self.sent);
+        }
+        out
+    }
 }
 
 /// Where `replay --export` writes, by the file's extension.

@@ -341,6 +341,12 @@ impl SkeletonEstimate {
         }
     }
 
+    /// Bodies the estimate holds (at most the window's length).
+    pub fn frames(&self) -> usize {
+        // Every body adds its hip joints.
+        self.hip_joints[0].len()
+    }
+
     /// Adds a body's lengths.
     pub fn add(&mut self, body: &WholeBody) {
         for bone in Bone::ALL {

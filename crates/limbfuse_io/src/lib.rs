@@ -18,6 +18,8 @@
 //!   stable ids, drained together in time order, with their drops and malformed input counted;
 //!   the Bevy plugin and `limbfuse record` both read devices through them.
 //! - [`udp`]: Kinect skeletons over UDP from a bridge: the datagram, a receiver.
+//! - `vmc` (feature `vmc`): the whole body as VMC bundles (OSC over UDP), one encoder for the Bevy
+//!   plugin's sender and `limbfuse replay --vmc`.
 //! - [`table`]: read named numeric columns from a CSV file (calibration sweeps, recordings), with
 //!   errors that name the file, line and column.
 //!
@@ -37,6 +39,8 @@ pub mod slimevr;
 pub mod source;
 pub mod table;
 pub mod udp;
+#[cfg(feature = "vmc")]
+pub mod vmc;
 
 /// A file that could not be written: which, and why.
 #[derive(Debug, Clone, PartialEq, Eq)]
