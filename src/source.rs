@@ -206,6 +206,7 @@ fn shifted_script(session: &SimSession, offset_s: f64) -> ScriptedSource {
         match &mut e {
             SensorEvent::Skeleton(frame) => frame.timestamp += offset_s,
             SensorEvent::Imu(sample) => sample.timestamp += offset_s,
+            SensorEvent::Orientation(sample) => sample.timestamp += offset_s,
         }
         e
     });

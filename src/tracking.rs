@@ -9,7 +9,8 @@ use limbfuse::input::InputGuard;
 use limbfuse::people::{ImuSet, People, PeopleChange};
 use limbfuse::whole_body::WholeBody;
 use limbfuse::{
-    ImuPlacement, JointId, LimbFuseConfig, SensorEvent, Side, SkeletonFrame, TrackingState,
+    ImuPlacement, ImuSample, JointId, LimbFuseConfig, OrientationSample, SensorEvent, Side,
+    SkeletonFrame, TrackingState,
 };
 
 use crate::alert::TrackingAlert;
@@ -271,6 +272,13 @@ fn guard_samples(mut queue: ResMut<SampleQueue>, mut state: ResMut<Trackers>) {
             }
             Err(_) => false,
         },
+        SensorEvent::Orientation(sample) => match guard.check_orientation(*sample) {
+            Ok(clean) => {
+                *sample = clean;
+                true
+            }
+            Err(_) => false,
+        },
         SensorEvent::Skeleton(frame) => match guard.check_skeleton((**frame).clone()) {
             Ok(clean) => {
                 **frame = clean;
@@ -297,20 +305,28 @@ fn fuse(
                 state.kinect_times.push_back(frame.timestamp);
                 state.fresh.insert(frame.body_id, [true; 2]);
             }
-            SensorEvent::Imu(sample) => {
+            SensorEvent::Imu(ImuSample {
+                device_id,
+                timestamp,
+                ..
+            })
+            | SensorEvent::Orientation(OrientationSample {
+                device_id,
+                timestamp,
+                ..
+            }) => {
+                let (device_id, timestamp) = (*device_id, *timestamp);
                 // Rates and "lost" alerts for at most MAX_DEVICES ids: a stream inventing ids
                 // cannot grow these.
-                if state.imu_last.len() < MAX_DEVICES
-                    || state.imu_last.contains_key(&sample.device_id)
-                {
-                    state.imu_last.insert(sample.device_id, sample.timestamp);
+                if state.imu_last.len() < MAX_DEVICES || state.imu_last.contains_key(&device_id) {
+                    state.imu_last.insert(device_id, timestamp);
                     state
                         .imu_times
-                        .entry(sample.device_id)
+                        .entry(device_id)
                         .or_default()
-                        .push_back(sample.timestamp);
+                        .push_back(timestamp);
                 }
-                if let Some((set, placement)) = state.people.placement_of(sample.device_id)
+                if let Some((set, placement)) = state.people.placement_of(device_id)
                     && let Some(body_id) = state.people.wearer(set)
                 {
                     state.fresh.entry(body_id).or_default()[placement.side as usize] = true;

@@ -1,11 +1,11 @@
-//! The two kinds of sample that enter the pipeline, in one stream ordered by time.
+//! The kinds of sample that enter the pipeline, in one stream ordered by time.
 
 use serde::{Deserialize, Serialize};
 
-use crate::imu::ImuSample;
+use crate::imu::{ImuSample, OrientationSample};
 use crate::skeleton::{Side, SkeletonFrame};
 
-/// A skeleton frame or an IMU sample.
+/// A skeleton frame, an IMU sample or an orientation fused by a device.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum SensorEvent {
     /// A skeleton frame from the camera (boxed: a frame is seven times the size of an IMU
@@ -13,6 +13,8 @@ pub enum SensorEvent {
     Skeleton(Box<SkeletonFrame>),
     /// A sample from one IMU.
     Imu(ImuSample),
+    /// An orientation from a device that fuses its own (a SlimeVR tracker).
+    Orientation(OrientationSample),
 }
 
 impl SensorEvent {
@@ -21,6 +23,16 @@ impl SensorEvent {
         match self {
             SensorEvent::Skeleton(frame) => frame.timestamp,
             SensorEvent::Imu(sample) => sample.timestamp,
+            SensorEvent::Orientation(sample) => sample.timestamp,
+        }
+    }
+
+    /// The device an IMU or orientation sample came from; `None` for a skeleton frame.
+    pub fn device_id(&self) -> Option<u32> {
+        match self {
+            SensorEvent::Skeleton(_) => None,
+            SensorEvent::Imu(sample) => Some(sample.device_id),
+            SensorEvent::Orientation(sample) => Some(sample.device_id),
         }
     }
 }
@@ -43,7 +55,7 @@ pub enum Segment {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub struct ImuPlacement {
-    /// The IMU's [`ImuSample::device_id`].
+    /// The IMU's [`ImuSample::device_id`] (or [`crate::imu::OrientationSample::device_id`]).
     pub device_id: u32,
     /// Which arm.
     pub side: Side,

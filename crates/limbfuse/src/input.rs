@@ -3,13 +3,14 @@
 //! Every sample from outside passes an [`InputGuard`] first. A NaN or infinite reading, or a
 //! timestamp that is not after the last one from the same device, is rejected with a counted
 //! [`Rejection`] and never passed on. A skeleton joint with a non-finite position is demoted to
-//! `NotTracked` (the rest of the frame is still good) and counted.
+//! `NotTracked` (the rest of the frame is still good) and counted. An orientation from a device
+//! that fuses its own is also rejected when its quaternion is not of unit length.
 
 use std::fmt;
 
 use glam::Vec3;
 
-use crate::imu::ImuSample;
+use crate::imu::{ImuSample, OrientationSample};
 use crate::skeleton::{SkeletonFrame, TrackingState};
 
 /// Why a sample was rejected.
@@ -17,8 +18,14 @@ use crate::skeleton::{SkeletonFrame, TrackingState};
 pub enum Rejection {
     /// A field held NaN or an infinity.
     NonFinite {
-        /// The field: `"timestamp"`, `"accel"` or `"gyro"`.
+        /// The field: `"timestamp"`, `"accel"` or `"gyro"`; for an orientation sample
+        /// `"orientation"`, `"acceleration"` or `"rotation_rate"`.
         field: &'static str,
+    },
+    /// An orientation's quaternion is too far from unit length to be a rotation.
+    NotUnit {
+        /// Its length.
+        length: f32,
     },
     /// The timestamp is not after the last accepted one from the same device.
     TimestampNotIncreasing {
@@ -33,6 +40,9 @@ impl fmt::Display for Rejection {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Rejection::NonFinite { field } => write!(f, "{field} is not a finite number"),
+            Rejection::NotUnit { length } => {
+                write!(f, "the orientation's length is {length}, not 1")
+            }
             Rejection::TimestampNotIncreasing { last, got } => write!(
                 f,
                 "timestamp {got} s is not after the last accepted one, {last} s"
@@ -53,12 +63,14 @@ pub struct RejectionCounts {
     pub non_finite_joints: u64,
     /// IMU temperatures dropped (set to `None`) for being non-finite.
     pub non_finite_temperatures: u64,
+    /// Orientation samples dropped for a quaternion not of unit length.
+    pub non_unit_orientations: u64,
 }
 
 impl RejectionCounts {
     /// Samples and frames dropped altogether.
     pub fn dropped(&self) -> u64 {
-        self.non_finite + self.timestamp_not_increasing
+        self.non_finite + self.timestamp_not_increasing + self.non_unit_orientations
     }
 }
 
@@ -126,6 +138,49 @@ impl InputGuard {
         Ok(())
     }
 
+    /// A quaternion's length may be off 1 by this much, for the rounding of a device's `f32`
+    /// arithmetic and encoding (SlimeVR sends `f32`; its trackers' lengths are within 1e-6);
+    /// beyond it the sample is no rotation. Accepted ones are normalised.
+    pub const UNIT_TOLERANCE: f32 = 1e-3;
+
+    /// Accepts an orientation sample, its quaternion normalised, or rejects it: a non-finite
+    /// field, a quaternion whose length is off 1 by more than [`InputGuard::UNIT_TOLERANCE`], or
+    /// a timestamp not after the device's last (orientation and IMU samples share the order
+    /// check of their device id).
+    pub fn check_orientation(
+        &mut self,
+        mut sample: OrientationSample,
+    ) -> Result<OrientationSample, Rejection> {
+        let non_finite = if !sample.timestamp.is_finite() {
+            Some("timestamp")
+        } else if !sample.orientation.is_finite() {
+            Some("orientation")
+        } else if sample.acceleration.is_some_and(|a| !a.is_finite()) {
+            Some("acceleration")
+        } else if sample.rotation_rate.is_some_and(|w| !w.is_finite()) {
+            Some("rotation_rate")
+        } else {
+            None
+        };
+        if let Some(field) = non_finite {
+            self.counts.non_finite += 1;
+            return Err(Rejection::NonFinite { field });
+        }
+        let length = sample.orientation.length();
+        if !((length - 1.0).abs() <= Self::UNIT_TOLERANCE) {
+            self.counts.non_unit_orientations += 1;
+            return Err(Rejection::NotUnit { length });
+        }
+        check_order(
+            &mut self.last_imu,
+            &mut self.counts,
+            sample.device_id,
+            sample.timestamp,
+        )?;
+        sample.orientation = sample.orientation.normalize();
+        Ok(sample)
+    }
+
     /// Accepts a skeleton frame, with non-finite joints demoted to `NotTracked`, or rejects it.
     pub fn check_skeleton(&mut self, mut frame: SkeletonFrame) -> Result<SkeletonFrame, Rejection> {
         if !frame.timestamp.is_finite() {
@@ -189,6 +244,7 @@ fn check_order(
 mod tests {
     use super::*;
     use crate::skeleton::{Joint, JointId};
+    use glam::Quat;
 
     fn imu(t: f64, device: u32) -> ImuSample {
         ImuSample {
@@ -247,6 +303,64 @@ mod tests {
         assert!(guard.check_imu(imu(2.0, 0)).is_err());
         assert!(guard.check_imu(imu(2.01, 0)).is_ok());
         assert_eq!(guard.counts().timestamp_not_increasing, 2);
+    }
+
+    fn orientation(t: f64, q: Quat) -> OrientationSample {
+        OrientationSample {
+            timestamp: t,
+            device_id: 7,
+            orientation: q,
+            acceleration: None,
+            rotation_rate: None,
+        }
+    }
+
+    #[test]
+    fn orientations_must_be_finite_unit_and_in_order() {
+        let mut guard = InputGuard::default();
+        let turned = Quat::from_rotation_z(0.5);
+        // Slightly off unit (f32 rounding): accepted, normalised.
+        let ok = guard
+            .check_orientation(orientation(1.0, turned * 1.0005))
+            .unwrap();
+        assert!((ok.orientation.length() - 1.0).abs() < 1e-6);
+        assert!(ok.orientation.angle_between(turned) < 1e-3);
+        let err = guard.check_orientation(orientation(2.0, turned * 1.01));
+        assert!(matches!(err, Err(Rejection::NotUnit { .. })), "{err:?}");
+        let zero = guard.check_orientation(orientation(2.0, Quat::from_xyzw(0.0, 0.0, 0.0, 0.0)));
+        assert!(matches!(zero, Err(Rejection::NotUnit { .. })));
+        let nan = Quat::from_xyzw(f32::NAN, 0.0, 0.0, 1.0);
+        assert_eq!(
+            guard.check_orientation(orientation(2.0, nan)),
+            Err(Rejection::NonFinite {
+                field: "orientation"
+            })
+        );
+        let mut s = orientation(2.0, turned);
+        s.rotation_rate = Some(Vec3::new(0.0, f32::INFINITY, 0.0));
+        assert_eq!(
+            guard.check_orientation(s),
+            Err(Rejection::NonFinite {
+                field: "rotation_rate"
+            })
+        );
+        s.rotation_rate = None;
+        s.acceleration = Some(Vec3::NAN);
+        assert_eq!(
+            guard.check_orientation(s),
+            Err(Rejection::NonFinite {
+                field: "acceleration"
+            })
+        );
+        // The device's clock is shared with its IMU samples.
+        assert!(guard.check_imu(imu(3.0, 7)).is_ok());
+        assert!(guard.check_orientation(orientation(2.5, turned)).is_err());
+        assert!(guard.check_orientation(orientation(3.5, turned)).is_ok());
+        let counts = guard.counts();
+        assert_eq!(counts.non_unit_orientations, 2);
+        assert_eq!(counts.non_finite, 3);
+        assert_eq!(counts.timestamp_not_increasing, 1);
+        assert_eq!(counts.dropped(), 6);
     }
 
     #[test]

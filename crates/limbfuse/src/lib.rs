@@ -75,7 +75,7 @@ pub use glam;
 
 pub use config::{ConfigError, LimbFuseConfig};
 pub use event::{ImuPlacement, Segment, SensorEvent};
-pub use imu::ImuSample;
+pub use imu::{ImuSample, OrientationSample};
 pub use skeleton::{Joint, JointId, Side, SkeletonFrame, TrackingState};
 
 /// Standard gravity in m/s², the magnitude an accelerometer at rest reads.

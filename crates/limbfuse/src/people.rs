@@ -56,7 +56,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::LimbFuseConfig;
 use crate::event::{ImuPlacement, SensorEvent};
 use crate::fusion::{FusionMethod, LimbTracker};
-use crate::imu::ImuSample;
+use crate::imu::{ImuSample, OrientationSample};
 use crate::skeleton::{JointId, SkeletonFrame};
 use motion_match::{BoneTurn, ImuSwing};
 
@@ -329,6 +329,7 @@ impl People {
         match event {
             SensorEvent::Skeleton(frame) => self.on_skeleton(frame),
             SensorEvent::Imu(sample) => self.on_imu(sample),
+            SensorEvent::Orientation(sample) => self.on_orientation(sample),
         }
     }
 
@@ -359,6 +360,25 @@ impl People {
         let wearing = &mut self.sets[set];
         wearing.swing.update(sample);
         wearing.tracker.on_imu(sample);
+    }
+
+    /// Takes one orientation from a device that fuses its own, as [`People::on_imu`] takes an
+    /// IMU sample: to the tracker of the set the device belongs to.
+    pub fn on_orientation(&mut self, sample: &OrientationSample) {
+        if !sample.timestamp.is_finite() {
+            return;
+        }
+        self.clock(sample.timestamp);
+        if self.bodies.values().any(|b| self.is_lost(b, self.now)) {
+            self.drop_lost(self.now);
+        }
+        let Some(&set) = self.device_set.get(&sample.device_id) else {
+            self.unknown_devices += 1;
+            return;
+        };
+        let wearing = &mut self.sets[set];
+        wearing.swing.update_orientation(sample);
+        wearing.tracker.on_orientation(sample);
     }
 
     /// Takes one skeleton frame.

@@ -448,6 +448,7 @@ pub fn replay(
         // Only the counts matter here; the router and its trackers check the event themselves.
         let _ = match event {
             SensorEvent::Imu(sample) => guard.check_imu(*sample).map(drop),
+            SensorEvent::Orientation(sample) => guard.check_orientation(*sample).map(drop),
             SensorEvent::Skeleton(frame) => guard.check_skeleton((**frame).clone()).map(drop),
         };
         people.process(event);

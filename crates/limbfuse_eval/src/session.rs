@@ -83,12 +83,13 @@ pub fn needs_imus(method: FusionMethod) -> bool {
     )
 }
 
-/// Which arms (left, right) have at least one sample from an IMU of `set` placed on them.
+/// Which arms (left, right) have at least one sample (raw or an orientation) from an IMU of
+/// `set` placed on them.
 pub fn arms_with_imu_samples(session: &Session, set: &[ImuPlacement]) -> [bool; 2] {
     let mut arms = [false; 2];
     for event in &session.events {
-        if let SensorEvent::Imu(sample) = event
-            && let Some(p) = set.iter().find(|p| p.device_id == sample.device_id)
+        if let Some(device_id) = event.device_id()
+            && let Some(p) = set.iter().find(|p| p.device_id == device_id)
         {
             arms[p.side as usize] = true;
         }
@@ -106,7 +107,8 @@ pub fn not_applicable(
     set: &[ImuPlacement],
 ) -> Option<NotApplicable> {
     let any_imu = session.events.iter().any(|e| {
-        matches!(e, SensorEvent::Imu(sample) if set.iter().any(|p| p.device_id == sample.device_id))
+        e.device_id()
+            .is_some_and(|id| set.iter().any(|p| p.device_id == id))
     });
     if needs_imus(method) && !any_imu {
         return Some(NotApplicable::NoImuSamples);
@@ -123,7 +125,7 @@ pub fn several_bodies(session: &Session) -> bool {
     let mut first = None;
     session.events.iter().any(|e| match e {
         SensorEvent::Skeleton(frame) => *first.get_or_insert(frame.body_id) != frame.body_id,
-        SensorEvent::Imu(_) => false,
+        SensorEvent::Imu(_) | SensorEvent::Orientation(_) => false,
     })
 }
 

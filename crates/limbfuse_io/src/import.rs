@@ -57,6 +57,7 @@ fn sort(records: &mut [SessionRecord]) {
         SessionRecord::Truth(t) => t.timestamp,
         SessionRecord::Mocap(m) => m.timestamp,
         SessionRecord::Orientation(o) => o.timestamp,
+        SessionRecord::DeviceOrientation(o) => o.timestamp,
     };
     records.sort_by(|a, b| t(a).total_cmp(&t(b)));
 }

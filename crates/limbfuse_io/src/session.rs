@@ -26,20 +26,42 @@
 //! version 2 (so a limbfuse that reads only version 1 refuses it rather than scoring one person
 //! against another's truth), a file with one of each as version 1, byte for byte what it was
 //! before version 2 existed.
+//!
+//! # Devices that fuse their own orientation
+//!
+//! A SlimeVR tracker sends an orientation, not raw readings: its samples are
+//! [`SessionRecord::DeviceOrientation`] lines ([`OrientationSample`]s, in limbfuse's frame, as
+//! fusion took them), and the header names those devices in
+//! [`SessionHeader::orientation_devices`]. Version 3 of the format is version 2 with these; a file
+//! with no such device is written as before (version 1 or 2), and a file with one as version 3,
+//! which an older limbfuse refuses rather than skipping every sample of the device.
+//!
+//! ```text
+//! (format:"limbfuse-session",version:3,…,devices:[(device_id:0,side:Left,segment:Forearm)],orientation_devices:[0],…)
+//! DeviceOrientation((timestamp:0.51,device_id:0,orientation:(0.0,0.0,0.38268343,0.9238795),acceleration:Some((0.0,0.1,0.0))))
+//! ```
 
 use std::fmt;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
-use limbfuse::{ImuPlacement, ImuSample, LimbFuseConfig, SensorEvent, SkeletonFrame};
+use limbfuse::{
+    ImuPlacement, ImuSample, LimbFuseConfig, OrientationSample, SensorEvent, SkeletonFrame,
+};
 use serde::{Deserialize, Serialize};
 
 /// The format's name, in every header.
 pub const FORMAT: &str = "limbfuse-session";
-/// The newest format version this crate reads, and the one it writes for a session with several
-/// people or IMU sets (see the module docs).
-pub const VERSION: u32 = 2;
+/// The newest format version this crate reads, and the one it writes for a session with devices
+/// that fuse their own orientation (see the module docs).
+pub const VERSION: u32 = ORIENTATION_VERSION;
+/// The version that added devices fusing their own orientation
+/// ([`SessionHeader::orientation_devices`], [`SessionRecord::DeviceOrientation`]).
+pub const ORIENTATION_VERSION: u32 = 3;
+/// The version it writes for a session with several people or IMU sets and no device fusing its
+/// own orientation.
+pub const SEVERAL_PEOPLE_VERSION: u32 = 2;
 /// The version it writes for a session with one person and at most one IMU set.
 pub const SINGLE_PERSON_VERSION: u32 = 1;
 
@@ -65,6 +87,11 @@ pub struct SessionHeader {
     /// when more than 1.
     #[serde(default = "one", skip_serializing_if = "is_one")]
     pub people: u32,
+    /// The devices (of any IMU set) that send their own fused orientation rather than raw
+    /// samples: their samples are [`SessionRecord::DeviceOrientation`] lines. Version 3 when not
+    /// empty.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub orientation_devices: Vec<u32>,
     /// The config in force while recording.
     pub config: LimbFuseConfig,
     /// Whether `Truth` records follow (simulated sessions).
@@ -91,6 +118,7 @@ impl SessionHeader {
             devices,
             extra_imu_sets: Vec::new(),
             people: 1,
+            orientation_devices: Vec::new(),
             config,
             has_truth: false,
             notes: String::new(),
@@ -110,10 +138,20 @@ impl SessionHeader {
         self
     }
 
+    /// Declares the devices that send their own fused orientation, and sets the version these
+    /// need (3 when there is one).
+    pub fn with_orientation_devices(mut self, devices: Vec<u32>) -> SessionHeader {
+        self.orientation_devices = devices;
+        self.version = self.version.max(self.version_needed());
+        self
+    }
+
     /// The oldest format version that can carry what this header declares.
     pub fn version_needed(&self) -> u32 {
-        if self.people > 1 || !self.extra_imu_sets.is_empty() {
-            VERSION
+        if !self.orientation_devices.is_empty() {
+            ORIENTATION_VERSION
+        } else if self.people > 1 || !self.extra_imu_sets.is_empty() {
+            SEVERAL_PEOPLE_VERSION
         } else {
             SINGLE_PERSON_VERSION
         }
@@ -217,6 +255,8 @@ pub enum SessionRecord {
     Mocap(MocapRecord),
     /// A reference orientation of an IMU (imported datasets).
     Orientation(OrientationRecord),
+    /// An orientation a device fused itself (a SlimeVR tracker), as fusion took it. Version 3.
+    DeviceOrientation(OrientationSample),
 }
 
 impl SessionRecord {
@@ -225,6 +265,7 @@ impl SessionRecord {
         match self {
             SessionRecord::Skeleton(frame) => Some(SensorEvent::Skeleton(Box::new(frame))),
             SessionRecord::Imu(sample) => Some(SensorEvent::Imu(sample)),
+            SessionRecord::DeviceOrientation(sample) => Some(SensorEvent::Orientation(sample)),
             SessionRecord::Truth(_) | SessionRecord::Mocap(_) | SessionRecord::Orientation(_) => {
                 None
             }
@@ -236,6 +277,7 @@ impl SessionRecord {
         match event {
             SensorEvent::Skeleton(frame) => SessionRecord::Skeleton((**frame).clone()),
             SensorEvent::Imu(sample) => SessionRecord::Imu(*sample),
+            SensorEvent::Orientation(sample) => SessionRecord::DeviceOrientation(*sample),
         }
     }
 }
@@ -390,6 +432,8 @@ pub struct SessionWriter {
     out: BufWriter<File>,
     path: String,
     records: u64,
+    /// The header's version: what the file may carry.
+    version: u32,
 }
 
 impl SessionWriter {
@@ -414,6 +458,7 @@ impl SessionWriter {
             out: BufWriter::new(file),
             path: name.clone(),
             records: 0,
+            version: header.version,
         };
         let line =
             ron::to_string(header).map_err(|e| fail(format!("cannot write the header: {e}")))?;
@@ -427,7 +472,11 @@ impl SessionWriter {
     ///
     /// # Errors
     ///
-    /// A message naming the file when it cannot be written (disk full, removed).
+    /// A message naming the file when it cannot be written (disk full, removed), or when the
+    /// record is an orientation sample and the header's version is older than
+    /// [`ORIENTATION_VERSION`] (declare the device with
+    /// [`SessionHeader::with_orientation_devices`]): an older limbfuse would read the file
+    /// without a word and lose the device.
     pub fn write(&mut self, record: &SessionRecord) -> Result<(), SessionError> {
         let path = self.path.clone();
         let fail = move |e: String| SessionError {
@@ -435,6 +484,15 @@ impl SessionWriter {
             line: None,
             message: e,
         };
+        if matches!(record, SessionRecord::DeviceOrientation(_))
+            && self.version < ORIENTATION_VERSION
+        {
+            return Err(fail(format!(
+                "an orientation sample needs format version {ORIENTATION_VERSION}, and this file's \
+                 header is version {}: declare the device in orientation_devices",
+                self.version
+            )));
+        }
         let line = match ron::to_string(record) {
             Ok(line) => line,
             Err(e) => return Err(fail(format!("cannot encode a record: {e}"))),
@@ -563,10 +621,10 @@ mod tests {
         let err = parse_session("(format: \"other\", version: 1)\n", "a.session").unwrap_err();
         assert!(err.message.contains("\"other\""));
         let err =
-            parse_session("(format: \"limbfuse-session\", version: 3)\n", "a.session").unwrap_err();
+            parse_session("(format: \"limbfuse-session\", version: 4)\n", "a.session").unwrap_err();
         assert!(
             err.to_string()
-                .starts_with("a.session:1: format version 3 is newer"),
+                .starts_with("a.session:1: format version 4 is newer"),
             "{err}"
         );
         let good = ron::to_string(&header()).unwrap();
@@ -644,12 +702,74 @@ mod tests {
         let s = read_session(&path).unwrap();
         assert_eq!(s.header, two);
         assert_eq!(s.truth, vec![t]);
-        // A reader of version 1 only refuses it (as this one refuses version 3).
+        // A reader of version 1 only refuses it (as this one refuses version 4).
         let text = std::fs::read_to_string(&path).unwrap();
         assert!(text.starts_with("(format:\"limbfuse-session\",version:2,"));
-        let newer = text.replacen("version:2,", "version:3,", 1);
+        let newer = text.replacen("version:2,", "version:4,", 1);
         let err = parse_session(&newer, "newer.session").unwrap_err();
-        assert!(err.message.contains("version 3 is newer"), "{err}");
+        assert!(err.message.contains("version 4 is newer"), "{err}");
+    }
+
+    #[test]
+    fn orientation_samples_round_trip_in_version_3_and_older_files_still_read() {
+        use limbfuse::glam::Quat;
+        let sample = |t: f64, acceleration| OrientationSample {
+            timestamp: t,
+            device_id: 1,
+            orientation: Quat::from_xyzw(0.1, -0.2, 0.3, 0.927_361_8).normalize(),
+            acceleration,
+            rotation_rate: None,
+        };
+        let samples = [
+            sample(0.5, Some(Vec3::new(0.0, -0.25, 1e-7))),
+            sample(0.51, None),
+        ];
+        let v3 = header().with_orientation_devices(vec![1]);
+        assert_eq!(v3.version, 3);
+        assert_eq!(header().with_people(2, Vec::new()).version_needed(), 2);
+        let path = scratch("orientations");
+        let mut w = SessionWriter::create(&path, &v3).unwrap();
+        for s in samples {
+            w.write(&SessionRecord::DeviceOrientation(s)).unwrap();
+        }
+        w.write(&records()[0]).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(
+            text.starts_with("(format:\"limbfuse-session\",version:3,"),
+            "{text}"
+        );
+        assert!(text.contains("orientation_devices:[1]"), "{text}");
+        // The absent acceleration is not written.
+        assert!(
+            text.lines()
+                .nth(2)
+                .is_some_and(|l| !l.contains("acceleration")),
+            "{text}"
+        );
+        let s = read_session(&path).unwrap();
+        assert_eq!(s.header, v3);
+        assert_eq!(
+            s.events[..2],
+            samples.map(SensorEvent::Orientation),
+            "bit for bit"
+        );
+        assert!(matches!(s.events[2], SensorEvent::Imu(_)));
+
+        // A file declaring no such device cannot take one: an older reader would drop it unseen.
+        let path = scratch("orientations-v1");
+        let mut w = SessionWriter::create(&path, &header()).unwrap();
+        let err = w
+            .write(&SessionRecord::DeviceOrientation(samples[0]))
+            .unwrap_err();
+        assert!(err.message.contains("version 3"), "{err}");
+        assert_eq!(w.records(), 0);
+        // Without one, a one-person file is still version 1, a several-people one version 2.
+        assert_eq!(header().version, 1);
+        assert!(
+            !ron::to_string(&header())
+                .unwrap()
+                .contains("orientation_devices")
+        );
     }
 
     #[test]

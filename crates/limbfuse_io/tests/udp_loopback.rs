@@ -59,7 +59,7 @@ fn frames_arrive_and_garbage_is_counted_not_fatal() {
         let left = deadline.saturating_duration_since(Instant::now());
         match rx.recv_timeout(left).expect("frames did not arrive") {
             SensorEvent::Skeleton(f) => frames.push(*f),
-            SensorEvent::Imu(_) => panic!("only frames"),
+            SensorEvent::Imu(_) | SensorEvent::Orientation(_) => panic!("only frames"),
         }
     }
     stop.store(true, Ordering::Relaxed);

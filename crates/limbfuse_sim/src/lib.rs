@@ -196,6 +196,7 @@ impl SimSession {
                     theirs
                 }
                 SensorEvent::Imu(sample) => worn(sample.device_id),
+                SensorEvent::Orientation(sample) => worn(sample.device_id),
             })
             .cloned()
             .collect();

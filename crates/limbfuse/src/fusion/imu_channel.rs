@@ -3,6 +3,10 @@
 //! temperature gain (eq. 4) → gyro bias removal (§3) → Madgwick (§4.2) or VQF (ours) → alignment
 //! to camera space and to the segment (from the T-pose calibration) → heading correction (ours,
 //! optional).
+//!
+//! A device that fuses its own orientation ([`OrientationSample`]) enters after the filter: its
+//! orientation is taken as the filter's would be ([`ImuChannel::update_orientation`]), and
+//! everything after it is the same.
 
 use std::collections::VecDeque;
 
@@ -11,7 +15,7 @@ use glam::{Quat, Vec3};
 use crate::config::LimbFuseConfig;
 use crate::event::ImuPlacement;
 use crate::gyro_bias::GyroBiasEstimator;
-use crate::imu::ImuSample;
+use crate::imu::{ImuSample, OrientationSample};
 use crate::madgwick::Madgwick;
 use crate::temperature::TemperatureCompensation;
 use crate::vqf::Vqf;
@@ -318,13 +322,59 @@ impl ImuChannel {
                 .filter
                 .update(gyro, accel, (sample.timestamp - last) as f32),
         };
-        self.last_timestamp = Some(sample.timestamp);
+        self.take(sample.timestamp, orientation);
+    }
+
+    /// Takes one (already guarded) orientation from a device that fuses its own, in place of this
+    /// channel's filter: the temperature, bias and filter stages are skipped, and the orientation
+    /// goes where the filter's would. Rest is told from the device's rotation rate (or, where
+    /// it sends none, the turn since its last sample) and its linear acceleration; a silence
+    /// longer than [`ImuChannel::GAP_S`] starts over as for raw samples, the heading found anew
+    /// from Kinect (a device's earth frame may have turned while it was away).
+    pub fn update_orientation(&mut self, sample: &OrientationSample) {
+        let orientation = sample.orientation;
+        let dt = self
+            .last_timestamp
+            .map_or(0.0, |last| sample.timestamp - last);
+        match self.last_timestamp {
+            None => self.stillness.moving_at = sample.timestamp,
+            Some(last) if sample.timestamp - last > Self::GAP_S => {
+                self.start_over(sample.timestamp)
+            }
+            Some(_) => {}
+        }
+        let rotation_rate = sample.rotation_rate.unwrap_or_else(|| {
+            match (self.history.back(), dt > 0.0) {
+                (Some(&(_, previous)), true) => {
+                    let (axis, angle) = (previous.inverse() * orientation).to_axis_angle();
+                    // The short way round: q and -q are the same rotation.
+                    let angle = if angle > std::f32::consts::PI {
+                        angle - std::f32::consts::TAU
+                    } else {
+                        angle
+                    };
+                    axis * (angle / dt as f32)
+                }
+                _ => Vec3::ZERO,
+            }
+        });
+        // What a 6-axis sensor would read: the linear acceleration plus gravity, sensor frame.
+        let specific_force = sample.acceleration.unwrap_or(Vec3::ZERO)
+            + orientation.inverse() * Vec3::new(0.0, 0.0, 9.81);
+        self.stillness
+            .update(sample.timestamp, dt, specific_force, rotation_rate);
+        self.take(sample.timestamp, orientation);
+    }
+
+    /// Records the orientation of a sample taken at `t`.
+    fn take(&mut self, t: f64, orientation: Quat) {
+        self.last_timestamp = Some(t);
         self.samples += 1;
-        self.history.push_back((sample.timestamp, orientation));
+        self.history.push_back((t, orientation));
         while self
             .history
             .front()
-            .is_some_and(|(t, _)| sample.timestamp - t > Self::HISTORY_S)
+            .is_some_and(|(past, _)| t - past > Self::HISTORY_S)
         {
             self.history.pop_front();
         }

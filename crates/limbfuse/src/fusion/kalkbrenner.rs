@@ -274,7 +274,7 @@ mod tests {
                 SensorEvent::Skeleton(frame) => {
                     frame.joints.iter_mut().for_each(|j| j.position += away)
                 }
-                SensorEvent::Imu(_) => {}
+                SensorEvent::Imu(_) | SensorEvent::Orientation(_) => {}
             }
         }
         events.retain(|e| !matches!(e, SensorEvent::Imu(s) if s.device_id >= 2));

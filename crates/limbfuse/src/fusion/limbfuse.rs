@@ -689,6 +689,61 @@ mod tests {
     }
 
     #[test]
+    fn orientations_fused_by_the_devices_track_the_arm_as_raw_samples_do() {
+        // The forearms are lowered 60° from 3 s to 4.5 s. Each device sends its own orientation,
+        // with its own heading, in place of raw samples; the left forearm's sends no acceleration.
+        let session = Synthetic::new(|t| {
+            let deg = 60.0 * synthetic::ramp(t, 3.0, 4.5);
+            [Side::Left, Side::Right].map(|side| ArmTruth {
+                forearm: synthetic::lowered(side, deg),
+                ..ArmTruth::t_pose(side)
+            })
+        });
+        let events: Vec<SensorEvent> = session
+            .events(6.0)
+            .into_iter()
+            .map(|e| match e {
+                SensorEvent::Imu(raw) => {
+                    let placement = ImuPlacement::both_arms()[raw.device_id as usize];
+                    let heading = 0.7 * raw.device_id as f32 - 1.0;
+                    let mut sample = session.orientation(placement, raw.timestamp, heading);
+                    if raw.device_id == 1 {
+                        sample.acceleration = None;
+                    }
+                    SensorEvent::Orientation(sample)
+                }
+                other => other,
+            })
+            .collect();
+        let mut last_t = 0.0;
+        run(&events, |tracker, event| {
+            last_t = event.timestamp();
+            if last_t != 6.0 {
+                return;
+            }
+            assert_eq!(tracker.rejections().dropped(), 0);
+            assert_eq!(tracker.unknown_device_samples(), 0);
+            for side in [Side::Left, Side::Right] {
+                let pose = tracker.arm(side).expect("tracked");
+                let truth = ArmTruth {
+                    forearm: synthetic::lowered(side, 60.0),
+                    ..ArmTruth::t_pose(side)
+                };
+                let [_, elbow, wrist, _] = truth.joints(side);
+                // From the devices' orientations: the forearm's IMU channel is the pose's.
+                let channel = &tracker.imus[2 * side as usize + 1];
+                assert_eq!(pose.forearm, channel.segment_orientation().unwrap());
+                assert!(
+                    synthetic::angle_deg(pose.forearm * Vec3::X, truth.forearm * Vec3::X) < 1.0
+                );
+                assert!(pose.elbow.distance(elbow) < 0.01, "{side:?} {}", pose.elbow);
+                assert!(pose.wrist.distance(wrist) < 0.01, "{side:?} {}", pose.wrist);
+            }
+        });
+        assert_eq!(last_t, 6.0);
+    }
+
+    #[test]
     fn other_methods_estimate_no_latency() {
         let session = Synthetic::new(synthetic::still);
         let mut tracker = LimbTracker::new(

@@ -41,7 +41,7 @@ use crate::config::LimbFuseConfig;
 use crate::depth::DepthCorrection;
 use crate::event::{ImuPlacement, Segment, SensorEvent};
 use crate::facing::{FacingDecision, FacingGate};
-use crate::imu::ImuSample;
+use crate::imu::{ImuSample, OrientationSample};
 use crate::input::{InputGuard, RejectionCounts};
 use crate::joint_filter::SkeletonFilter;
 use crate::skeleton::{JointId, Side, SkeletonFrame};
@@ -622,7 +622,7 @@ impl LimbTracker {
         self.guard.counts()
     }
 
-    /// IMU samples from devices no placement names.
+    /// IMU and orientation samples from devices no placement names.
     pub fn unknown_device_samples(&self) -> u64 {
         self.unknown_devices
     }
@@ -637,6 +637,7 @@ impl LimbTracker {
         match event {
             SensorEvent::Skeleton(frame) => self.on_skeleton(frame),
             SensorEvent::Imu(sample) => self.on_imu(sample),
+            SensorEvent::Orientation(sample) => self.on_orientation(sample),
         }
     }
 
@@ -655,6 +656,31 @@ impl LimbTracker {
             return;
         };
         self.imus[index].update(&sample);
+        self.after_imu_sample(index, sample.timestamp);
+    }
+
+    /// Takes one orientation from a device that fuses its own: the device's channel takes it in
+    /// place of its filter's (see [`ImuChannel::update_orientation`]), and the method goes on
+    /// as after an IMU sample. Rejected by the input guard like a bad IMU sample when it is not
+    /// finite, not a unit quaternion or not after the device's last sample.
+    pub fn on_orientation(&mut self, sample: &OrientationSample) {
+        let Ok(sample) = self.guard.check_orientation(*sample) else {
+            return;
+        };
+        let Some(index) = self
+            .imus
+            .iter()
+            .position(|c| c.placement.device_id == sample.device_id)
+        else {
+            self.unknown_devices += 1;
+            return;
+        };
+        self.imus[index].update_orientation(&sample);
+        self.after_imu_sample(index, sample.timestamp);
+    }
+
+    /// What the method does once channel `index` has taken a sample stamped `timestamp`.
+    fn after_imu_sample(&mut self, index: usize, timestamp: f64) {
         if self.stages.back_end == BackEnd::ImuOnly {
             imu_only::go_on_after_gap(&mut self.imus[index]);
         }
@@ -665,14 +691,12 @@ impl LimbTracker {
         }
         match self.stages.back_end {
             BackEnd::KinectOnly => {}
-            BackEnd::Kalkbrenner if arm.has_both_imus() => {
-                self.predict_joints(side, sample.timestamp)
-            }
+            BackEnd::Kalkbrenner if arm.has_both_imus() => self.predict_joints(side, timestamp),
             BackEnd::Kalkbrenner => {}
             // The chain pose is computed when asked for ([`LimbTracker::arm`]) or at the next
             // frame, not on every sample: at 1 kHz most would never be read.
             BackEnd::ImuOnly | BackEnd::Limbfuse => {
-                self.arms[side as usize].chain_due = Some(sample.timestamp);
+                self.arms[side as usize].chain_due = Some(timestamp);
             }
         }
     }

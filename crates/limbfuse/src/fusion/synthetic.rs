@@ -10,7 +10,8 @@ use glam::{Mat3, Quat, Vec3};
 
 use crate::STANDARD_GRAVITY;
 use crate::event::{ImuPlacement, Segment, SensorEvent};
-use crate::imu::ImuSample;
+use crate::fusion::imu_channel::earth_to_camera_tilt;
+use crate::imu::{ImuSample, OrientationSample};
 use crate::skeleton::{Joint, JointId, Side, SkeletonFrame};
 
 /// The true bone lengths, m.
@@ -196,6 +197,32 @@ impl<M: Fn(f64) -> [ArmTruth; 2]> Synthetic<M> {
             accel: sensor_to_camera.inverse() * specific_force,
             gyro: axis * (angle / dt as f32),
             temperature_c: None,
+        }
+    }
+
+    /// What a device that fuses its own orientation would send for `placement` at `t`: the true
+    /// sensor orientation in a z-up earth frame whose heading is the device's own (turned
+    /// `device_heading_rad` from the camera's), and the linear acceleration in the sensor frame.
+    pub fn orientation(
+        &self,
+        placement: ImuPlacement,
+        t: f64,
+        device_heading_rad: f32,
+    ) -> OrientationSample {
+        let raw = self.sample(placement, t, 1.0 / self.imu_hz);
+        let (side, segment) = (placement.side, placement.segment);
+        let strap = Quat::from_rotation_x(strap_roll(placement.device_id));
+        let sensor_to_camera = (self.motion)(t)[side as usize].segment(segment) * strap;
+        let sensor_to_earth = Quat::from_rotation_z(device_heading_rad)
+            * earth_to_camera_tilt().inverse()
+            * sensor_to_camera;
+        let gravity_in_sensor = sensor_to_camera.inverse() * Vec3::Y * STANDARD_GRAVITY;
+        OrientationSample {
+            timestamp: t,
+            device_id: placement.device_id,
+            orientation: sensor_to_earth.normalize(),
+            acceleration: Some(raw.accel - gravity_in_sensor),
+            rotation_rate: None,
         }
     }
 

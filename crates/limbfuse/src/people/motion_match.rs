@@ -15,10 +15,10 @@
 
 use std::collections::VecDeque;
 
-use glam::Vec3;
+use glam::{Quat, Vec3};
 
 use crate::event::{ImuPlacement, Segment};
-use crate::imu::ImuSample;
+use crate::imu::{ImuSample, OrientationSample};
 use crate::skeleton::{JointId, Side, SkeletonFrame};
 
 /// Bin length, s: long enough that a moving bone turns well beyond the camera's jitter within a
@@ -91,6 +91,8 @@ impl Series {
 pub struct ImuSwing {
     placements: Vec<ImuPlacement>,
     last_sample: Vec<Option<f64>>,
+    /// The last orientation of each device that sends orientations, not rates.
+    last_orientation: Vec<Option<Quat>>,
     series: Vec<Series>,
 }
 
@@ -100,33 +102,70 @@ impl ImuSwing {
         ImuSwing {
             placements: placements.to_vec(),
             last_sample: vec![None; placements.len()],
+            last_orientation: vec![None; placements.len()],
             series: vec![Series::default(); placements.len()],
         }
     }
 
     /// Takes one sample (of any device: others are ignored).
     pub fn update(&mut self, sample: &ImuSample) {
-        let Some(i) = self
-            .placements
+        self.add_turn(sample.device_id, sample.timestamp, |dt| {
+            sample
+                .gyro
+                .is_finite()
+                .then(|| sample.gyro.length() * dt as f32)
+        });
+    }
+
+    /// Takes one orientation from a device that fuses its own (of any device: others are
+    /// ignored): the turn since the device's last orientation, or its rotation rate where it
+    /// sends one.
+    pub fn update_orientation(&mut self, sample: &OrientationSample) {
+        let Some(i) = self.index_of(sample.device_id) else {
+            return;
+        };
+        let q = sample.orientation;
+        let previous = if q.is_finite() {
+            self.last_orientation[i].replace(q)
+        } else {
+            None
+        };
+        self.add_turn(sample.device_id, sample.timestamp, |dt| {
+            match sample.rotation_rate {
+                Some(rate) => rate.is_finite().then(|| rate.length() * dt as f32),
+                None => previous
+                    .map(|p| p.angle_between(q))
+                    .filter(|a| a.is_finite()),
+            }
+        });
+    }
+
+    fn index_of(&self, device_id: u32) -> Option<usize> {
+        self.placements
             .iter()
-            .position(|p| p.device_id == sample.device_id)
-        else {
+            .position(|p| p.device_id == device_id)
+    }
+
+    /// Adds what `turn` makes of the time since the device's last sample (its angle turned, rad)
+    /// to the device's series.
+    fn add_turn(&mut self, device_id: u32, timestamp: f64, turn: impl FnOnce(f64) -> Option<f32>) {
+        let Some(i) = self.index_of(device_id) else {
             return;
         };
         // Only a newer sample moves the device on: an older one would count its span twice.
         let previous = self.last_sample[i];
-        if previous.is_some_and(|p| sample.timestamp <= p) {
+        if previous.is_some_and(|p| timestamp <= p) {
             return;
         }
-        self.last_sample[i] = Some(sample.timestamp);
+        self.last_sample[i] = Some(timestamp);
         let Some(dt) = previous
-            .map(|p| sample.timestamp - p)
+            .map(|p| timestamp - p)
             .filter(|dt| *dt <= MAX_SAMPLE_GAP_S)
         else {
             return;
         };
-        if sample.gyro.is_finite() {
-            self.series[i].add(bin_of(sample.timestamp), sample.gyro.length() * dt as f32);
+        if let Some(angle) = turn(dt) {
+            self.series[i].add(bin_of(timestamp), angle);
         }
     }
 
