@@ -12,9 +12,10 @@
 //!   ECS through a bounded channel, so a stalled frame never blocks the device and a flood never
 //!   grows memory without bound: when the channel is full the newest sample is dropped and counted.
 //!
-//! Serial IMUs ([`serial_imu`]), UDP skeleton streams ([`udp_skeletons`]) and recorded sessions
-//! ([`session_file`]) are built on these. The [`Sources`] resource holds the app's sources, each
-//! under a stable [`SourceId`]: add and remove them while the app runs.
+//! Serial IMUs ([`serial_imu`]), UDP skeleton streams ([`udp_skeletons`]), SlimeVR trackers
+//! ([`slimevr_trackers`]) and recorded sessions ([`session_file`]) are built on these. The
+//! [`Sources`] resource holds the app's sources, each under a stable [`SourceId`]: add and remove
+//! them while the app runs.
 //!
 //! ```
 //! use bevy::prelude::*;
@@ -40,7 +41,7 @@ use limbfuse_sim::{SimConfig, SimSession, simulate};
 
 pub use limbfuse_io::source::{
     SampleSender, SampleSource, ScriptedSource, SourceId, SourceSet, SourceState, SourceStatus,
-    ThreadSource, serial_imu, session_file, udp_skeletons,
+    ThreadSource, serial_imu, session_file, slimevr_trackers, udp_skeletons,
 };
 
 use crate::alert::TrackingAlert;

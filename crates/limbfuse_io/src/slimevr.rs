@@ -26,10 +26,34 @@
 //!
 //! # Frames
 //!
-//! Rotations are the tracker's own quaternions, `x, y, z, w` as sent, in the tracker's frame: no
-//! conversion to limbfuse's convention is made here. (The SlimeVR server turns them a quarter turn
-//! about x into its own axes; where limbfuse's frame sits relative to the tracker's is for the
-//! source that feeds these into fusion to decide.)
+//! Rotations are the tracker's own quaternions, `x, y, z, w` as sent, in the tracker's frame, in
+//! everything the server yields. One function, [`to_limbfuse_orientation`], turns them into
+//! limbfuse's convention, where [`TrackerSamples`] makes [`OrientationSample`]s of them for
+//! fusion (the source [`crate::source::slimevr_trackers`]).
+//!
+//! # Trackers on segments
+//!
+//! A [`SlimeVrConfig`] (RON, [`load_slimevr_config`]) maps each tracker's sensor, by MAC address
+//! and sensor id, to a segment, and gives it a device id:
+//!
+//! ```
+//! use limbfuse::{Segment, Side};
+//! use limbfuse_io::slimevr::parse_slimevr_config;
+//!
+//! let config = parse_slimevr_config(r#"(
+//!     trackers: [
+//!         (mac: "0A:BB:00:01:FF:10", side: Left, segment: UpperArm),
+//!         (mac: "0A:BB:00:01:FF:11", side: Left, segment: Forearm),
+//!         // The extension sensor on the same tracker's second port.
+//!         (mac: "0A:BB:00:01:FF:11", sensor: 1, side: Right, segment: Forearm, device_id: 7),
+//!     ],
+//! )"#, "trackers.ron")?;
+//! assert_eq!(config.address, "0.0.0.0:6969");
+//! let placements = config.placements();
+//! assert_eq!((placements[1].device_id, placements[1].segment), (1, Segment::Forearm));
+//! assert_eq!((placements[2].device_id, placements[2].side), (7, Side::Right));
+//! # Ok::<(), limbfuse_io::config::ConfigFileError>(())
+//! ```
 //!
 //! Nothing a sender does can panic the codec or stop the server: a datagram that is too short,
 //! truncated or oversized is counted as malformed, a packet type not read here is counted as
@@ -42,6 +66,10 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use limbfuse::glam::{Quat, Vec3};
+use limbfuse::{ConfigError, ImuPlacement, OrientationSample, Segment, SensorEvent, Side};
+use serde::{Deserialize, Serialize};
+
+use crate::config::{ConfigFileError, parse_validated, read_text};
 
 /// The port SlimeVR trackers send to unless told otherwise.
 pub const DEFAULT_PORT: u16 = 6969;
@@ -97,6 +125,21 @@ impl std::fmt::Display for MacAddress {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let [a, b, c, d, e, g] = self.0;
         write!(f, "{a:02X}:{b:02X}:{c:02X}:{d:02X}:{e:02X}:{g:02X}")
+    }
+}
+
+impl serde::Serialize for MacAddress {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_str(self)
+    }
+}
+
+/// Written in a config as the text `"AA:BB:CC:DD:EE:FF"`; a malformed one is an error at its
+/// place in the file.
+impl<'de> serde::Deserialize<'de> for MacAddress {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<MacAddress, D::Error> {
+        let text = String::deserialize(deserializer)?;
+        text.parse().map_err(serde::de::Error::custom)
     }
 }
 
@@ -1037,6 +1080,108 @@ impl SlimeVrServer {
     }
 }
 
+/// A tracker's side of the protocol over UDP, as the firmware behaves: it shakes hands until the
+/// server answers, then sends packets numbered up from its handshake. For tests, demos and
+/// simulators: no real tracker needed to exercise a server.
+#[derive(Debug)]
+pub struct EmulatedTracker {
+    socket: UdpSocket,
+    server: SocketAddr,
+    number: u64,
+}
+
+impl EmulatedTracker {
+    /// A tracker on a fresh socket of this machine's loopback interface, sending to `server`.
+    ///
+    /// # Errors
+    ///
+    /// The socket cannot be bound or configured.
+    pub fn new(server: SocketAddr) -> std::io::Result<EmulatedTracker> {
+        let socket = UdpSocket::bind("127.0.0.1:0")?;
+        socket.set_read_timeout(Some(Duration::from_millis(5)))?;
+        Ok(EmulatedTracker {
+            socket,
+            server,
+            number: 0,
+        })
+    }
+
+    /// The address it sends from.
+    pub fn local_addr(&self) -> Option<SocketAddr> {
+        self.socket.local_addr().ok()
+    }
+
+    /// Sends `handshake` (packet number 0) until the server's reply comes, every `retry`, for at
+    /// most `wait`; returns how long the reply took after the handshake it followed (the last
+    /// one sent: a reply to an earlier one would make this shorter, never longer). Packet numbers
+    /// start over.
+    ///
+    /// # Errors
+    ///
+    /// No reply within `wait`, or the socket fails.
+    pub fn shake_hands(
+        &mut self,
+        handshake: &Handshake,
+        retry: Duration,
+        wait: Duration,
+    ) -> Result<Duration, String> {
+        let deadline = Instant::now() + wait;
+        let datagram = encode(0, &TrackerPacket::Handshake(handshake.clone()));
+        while Instant::now() < deadline {
+            let sent = Instant::now();
+            self.socket
+                .send_to(&datagram, self.server)
+                .map_err(|e| format!("cannot send the handshake: {e}"))?;
+            let until = (sent + retry).min(deadline);
+            while let Some(left) = until.checked_duration_since(Instant::now()) {
+                if self.receive(left).is_some_and(|d| is_handshake_reply(&d)) {
+                    self.number = 0;
+                    return Ok(sent.elapsed());
+                }
+            }
+        }
+        Err(format!(
+            "no handshake reply from {} within {wait:?}",
+            self.server
+        ))
+    }
+
+    /// Sends one packet, numbered after the last.
+    ///
+    /// # Errors
+    ///
+    /// The socket fails.
+    pub fn send(&mut self, packet: &TrackerPacket) -> std::io::Result<()> {
+        self.number += 1;
+        self.socket
+            .send_to(&encode(self.number, packet), self.server)
+            .map(drop)
+    }
+
+    /// Sends raw bytes from the tracker's socket (garbage, for tests).
+    ///
+    /// # Errors
+    ///
+    /// The socket fails.
+    pub fn send_raw(&self, datagram: &[u8]) -> std::io::Result<()> {
+        self.socket.send_to(datagram, self.server).map(drop)
+    }
+
+    /// The next datagram from anywhere within `wait`, if any.
+    pub fn receive(&self, wait: Duration) -> Option<Vec<u8>> {
+        let deadline = Instant::now() + wait;
+        let mut buf = [0u8; MAX_DATAGRAM];
+        loop {
+            if let Ok((n, _)) = self.socket.recv_from(&mut buf) {
+                return Some(buf[..n].to_vec());
+            }
+            if Instant::now() >= deadline {
+                return None;
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1195,5 +1340,254 @@ mod tests {
         assert!("0A:BB:00:01:FF:1G".parse::<MacAddress>().is_err());
         assert!("0A:BB:00:01:FF:100".parse::<MacAddress>().is_err());
         assert!("0A:BB:00:01:FF:+1".parse::<MacAddress>().is_err());
+    }
+}
+
+/// A SlimeVR rotation (sensor to the tracker's world, as the tracker sends it) in limbfuse's
+/// convention: sensor frame to a z-up earth frame, the sensor's x along the bone.
+///
+/// The earth side needs no turn. The SlimeVR server takes a tracker's quaternion into its own
+/// y-up world by premultiplying a −90° turn about x (`docs/slimevr.md`, the axes offset in
+/// `TrackersUDPServer.kt`): that is the turn from a z-up frame to a y-up one, the very turn
+/// limbfuse makes from its earth frame to camera space. So the tracker's world is z-up, as
+/// limbfuse's earth frame is; its heading is the tracker's own, which calibration finds from the
+/// camera as it does for a 6-axis filter's.
+///
+/// The sensor side: limbfuse takes a sensor's x axis to lie along the bone. `bone_axis` is the
+/// direction along the bone (away from the body) in the tracker's sensor frame, `Vec3::X` for a
+/// tracker strapped that way; otherwise the rotation is turned so that limbfuse's sensor x is that
+/// axis. The roll about the bone is free either way (calibration finds it).
+///
+/// This has been reasoned from the server's source and checked against the protocol test tracker
+/// only, not against a real tracker.
+///
+/// ```
+/// use limbfuse::glam::{Quat, Vec3};
+/// use limbfuse_io::slimevr::to_limbfuse_orientation;
+///
+/// let q = Quat::from_rotation_z(0.5);
+/// assert_eq!(to_limbfuse_orientation(q, Vec3::X), q);
+/// // A tracker strapped with its y axis along the bone: limbfuse's x is the tracker's y.
+/// let turned = to_limbfuse_orientation(Quat::IDENTITY, Vec3::Y);
+/// assert!((turned * Vec3::X).distance(Vec3::Y) < 1e-6);
+/// ```
+pub fn to_limbfuse_orientation(rotation: Quat, bone_axis: Vec3) -> Quat {
+    rotation * limbfuse_sensor_to_tracker_sensor(bone_axis)
+}
+
+/// The sensor side of [`to_limbfuse_orientation`]: limbfuse's sensor frame (x along the bone) to
+/// the tracker's.
+fn limbfuse_sensor_to_tracker_sensor(bone_axis: Vec3) -> Quat {
+    Quat::from_rotation_arc(Vec3::X, bone_axis.normalize_or(Vec3::X))
+}
+
+fn default_address() -> String {
+    DEFAULT_ADDRESS.to_string()
+}
+
+fn is_x(axis: &[f32; 3]) -> bool {
+    *axis == [1.0, 0.0, 0.0]
+}
+
+fn x_axis() -> [f32; 3] {
+    [1.0, 0.0, 0.0]
+}
+
+/// One tracker sensor on one segment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrackerPlacement {
+    /// The tracker's MAC address, as its handshake (and the SlimeVR server's tracker list) shows
+    /// it.
+    pub mac: MacAddress,
+    /// The sensor on the tracker: 0 the main IMU, 1 an extension (0 when left out).
+    #[serde(default)]
+    pub sensor: u8,
+    /// Which arm.
+    pub side: Side,
+    /// Which segment of it.
+    pub segment: Segment,
+    /// The device id its samples carry; its index in [`SlimeVrConfig::trackers`] when left out.
+    #[serde(default)]
+    pub device_id: Option<u32>,
+    /// The direction along the bone, away from the body, in the tracker's sensor frame (see
+    /// [`to_limbfuse_orientation`]); its x axis when left out.
+    #[serde(default = "x_axis", skip_serializing_if = "is_x")]
+    pub bone_axis: [f32; 3],
+}
+
+/// Where to listen for SlimeVR trackers and which sensor sits on which segment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlimeVrConfig {
+    /// The address to listen on ([`DEFAULT_ADDRESS`] when left out).
+    #[serde(default = "default_address")]
+    pub address: String,
+    /// The tracker sensors in use; readings of any other are counted
+    /// ([`crate::source::slimevr_trackers`]) and dropped.
+    pub trackers: Vec<TrackerPlacement>,
+}
+
+impl SlimeVrConfig {
+    /// Listening on `address` for the given trackers.
+    pub fn new(address: impl Into<String>, trackers: Vec<TrackerPlacement>) -> SlimeVrConfig {
+        SlimeVrConfig {
+            address: address.into(),
+            trackers,
+        }
+    }
+
+    /// The device id of tracker entry `index`.
+    fn device_id(&self, index: usize) -> u32 {
+        self.trackers[index].device_id.unwrap_or(index as u32)
+    }
+
+    /// Every tracker sensor as an IMU placement, in the config's order.
+    pub fn placements(&self) -> Vec<ImuPlacement> {
+        self.trackers
+            .iter()
+            .enumerate()
+            .map(|(i, t)| ImuPlacement {
+                device_id: self.device_id(i),
+                side: t.side,
+                segment: t.segment,
+            })
+            .collect()
+    }
+
+    /// The entry for a tracker's sensor, with its device id.
+    pub fn find(&self, mac: MacAddress, sensor: u8) -> Option<(u32, &TrackerPlacement)> {
+        self.index_of(mac, sensor)
+            .map(|i| (self.device_id(i), &self.trackers[i]))
+    }
+
+    fn index_of(&self, mac: MacAddress, sensor: u8) -> Option<usize> {
+        self.trackers
+            .iter()
+            .position(|t| t.mac == mac && t.sensor == sensor)
+    }
+
+    /// Checks the map: one entry per sensor, one device id per entry, bone axes that are
+    /// directions.
+    ///
+    /// # Errors
+    ///
+    /// The field concerned and what is wrong.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let fail = |field: &str, reason| {
+            Err(ConfigError {
+                field: field.to_string(),
+                reason,
+            })
+        };
+        for (i, t) in self.trackers.iter().enumerate() {
+            let earlier = &self.trackers[..i];
+            if earlier
+                .iter()
+                .any(|e| e.mac == t.mac && e.sensor == t.sensor)
+            {
+                return fail(
+                    "trackers.mac",
+                    "two entries name the same tracker and sensor",
+                );
+            }
+            if (0..i).any(|j| self.device_id(j) == self.device_id(i)) {
+                return fail("trackers.device_id", "two entries have the same device id");
+            }
+            let axis = Vec3::from_array(t.bone_axis);
+            if !axis.is_finite() || axis.length() < 1e-3 {
+                return fail("trackers.bone_axis", "must be a direction, not zero");
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Parses and validates a [`SlimeVrConfig`] from RON; `origin` names it in errors.
+///
+/// # Errors
+///
+/// A [`ConfigFileError`] naming the line and field: RON that does not parse, an unknown field, a
+/// malformed MAC address, or what [`SlimeVrConfig::validate`] refuses.
+pub fn parse_slimevr_config(text: &str, origin: &str) -> Result<SlimeVrConfig, ConfigFileError> {
+    parse_validated(text, origin, SlimeVrConfig::validate)
+}
+
+/// Reads, parses and validates the [`SlimeVrConfig`] file at `path`.
+///
+/// # Errors
+///
+/// As [`parse_slimevr_config`], or a [`ConfigFileError`] naming the file when it cannot be read.
+pub fn load_slimevr_config(
+    path: impl AsRef<std::path::Path>,
+) -> Result<SlimeVrConfig, ConfigFileError> {
+    let path = path.as_ref();
+    parse_slimevr_config(&read_text(path)?, &path.display().to_string())
+}
+
+/// Turns the server's readings into limbfuse's samples: one [`OrientationSample`] per rotation of
+/// a sensor the config maps, in limbfuse's frame ([`to_limbfuse_orientation`]), carrying the
+/// sensor's acceleration when one arrived since its previous rotation (the tracker sends them in
+/// separate packets).
+#[derive(Debug, Clone)]
+pub struct TrackerSamples {
+    config: SlimeVrConfig,
+    /// The acceleration waiting for its sensor's next rotation, by config entry.
+    pending_accel: Vec<Option<Vec3>>,
+    /// Readings from sensors the config does not map.
+    unmapped: u64,
+}
+
+impl TrackerSamples {
+    /// For the trackers of `config`.
+    pub fn new(config: SlimeVrConfig) -> TrackerSamples {
+        TrackerSamples {
+            pending_accel: vec![None; config.trackers.len()],
+            config,
+            unmapped: 0,
+        }
+    }
+
+    /// The sample a server event makes, if any.
+    pub fn sample(&mut self, event: &TrackerEvent) -> Option<SensorEvent> {
+        let TrackerEvent::Reading(reading) = event else {
+            return None;
+        };
+        let found = match reading.tracker {
+            TrackerKey::Mac(mac) => self.config.index_of(mac, reading.sensor_id),
+            // Without a MAC address the tracker cannot be told from another across restarts.
+            TrackerKey::Address(_) => None,
+        };
+        let Some(index) = found else {
+            self.unmapped += 1;
+            return None;
+        };
+        let device_id = self.config.device_id(index);
+        let bone_axis = Vec3::from_array(self.config.trackers[index].bone_axis);
+        if let Some(accel) = reading.accel {
+            // Linear acceleration in the sensor frame (believed; unverified on a real tracker),
+            // into limbfuse's sensor frame as the orientation is.
+            self.pending_accel[index] =
+                Some(limbfuse_sensor_to_tracker_sensor(bone_axis).inverse() * accel);
+        }
+        let rotation = reading.rotation?;
+        Some(SensorEvent::Orientation(OrientationSample {
+            timestamp: reading.timestamp,
+            device_id,
+            orientation: to_limbfuse_orientation(rotation, bone_axis),
+            acceleration: self.pending_accel[index].take(),
+            rotation_rate: None,
+        }))
+    }
+
+    /// Readings from sensors the config does not map (or from trackers that report no MAC
+    /// address), dropped.
+    pub fn unmapped(&self) -> u64 {
+        self.unmapped
+    }
+
+    /// The config.
+    pub fn config(&self) -> &SlimeVrConfig {
+        &self.config
     }
 }

@@ -6,9 +6,9 @@
 //! - [`ThreadSource`]: a device read on its own thread (reads block), its samples crossing to the
 //!   consumer through a bounded channel, so a stalled consumer never blocks the device and a flood
 //!   never grows memory without bound: when the channel is full the newest sample is dropped and
-//!   counted. Serial IMUs ([`serial_imu`]) and UDP skeleton streams ([`udp_skeletons`]) are built
-//!   on it; what they receive that is no sample (garbage lines, malformed datagrams) is counted
-//!   too ([`SampleSource::malformed`]).
+//!   counted. Serial IMUs ([`serial_imu`]), UDP skeleton streams ([`udp_skeletons`]) and SlimeVR
+//!   trackers ([`slimevr_trackers`]) are built on it; what they receive that is no sample
+//!   (garbage lines, malformed datagrams) is counted too ([`SampleSource::malformed`]).
 //! - [`SourceSet`]: several sources under stable ids ([`SourceId`]), started, polled and merged in
 //!   time order together; sources can be added and removed while the others run.
 //!
@@ -507,6 +507,48 @@ pub fn udp_skeletons(address: &str) -> Result<ThreadSource, String> {
     .with_malformed_count(move || {
         bad.malformed.load(Ordering::Relaxed) + bad.oversized.load(Ordering::Relaxed)
     }))
+}
+
+/// SlimeVR trackers ([`crate::slimevr`]) as a source: the server side of their protocol on
+/// `config.address`, bound at once so a bad or busy address (another SlimeVR server running?) is
+/// an error here. It answers handshakes so trackers stream, and hands on each rotation of a
+/// tracker sensor the config maps as an [`limbfuse::OrientationSample`] in limbfuse's frame
+/// ([`crate::slimevr::to_limbfuse_orientation`]), with the sensor's acceleration where one came.
+/// The source declares the config's placements ([`SampleSource::placements`]).
+///
+/// Counted as [`SampleSource::malformed`] and dropped: datagrams that are no tracker packet,
+/// packet types not read, packets from addresses that never shook hands, repeated or reordered
+/// packets ([`crate::slimevr::SlimeVrCounters::rejected`]), and readings from sensors the config
+/// does not map (a count that climbs with trackers streaming says a MAC address is missing from
+/// the config).
+///
+/// # Errors
+///
+/// The address cannot be parsed or bound; the message names it.
+pub fn slimevr_trackers(config: crate::slimevr::SlimeVrConfig) -> Result<ThreadSource, String> {
+    let mut server = crate::slimevr::SlimeVrServer::bind(&config.address)?;
+    let name = format!(
+        "slimevr {}",
+        server
+            .local_addr()
+            .map_or(config.address.clone(), |a| a.to_string())
+    );
+    let placements = config.placements();
+    let counters = server.counters();
+    let unmapped = Arc::new(AtomicU64::new(0));
+    let unmapped_seen = unmapped.clone();
+    Ok(ThreadSource::new(name, 4096, move |sender, epoch| {
+        sender.set_state(SourceState::Running);
+        let mut samples = crate::slimevr::TrackerSamples::new(config);
+        server.run(epoch, sender.stop_flag(), |event| {
+            let sample = samples.sample(&event);
+            unmapped.store(samples.unmapped(), Ordering::Relaxed);
+            sample.is_none_or(|sample| sender.send(sample))
+        });
+        Ok(())
+    })
+    .with_placements(placements)
+    .with_malformed_count(move || counters.rejected() + unmapped_seen.load(Ordering::Relaxed)))
 }
 
 /// A recorded session file ([`crate::session`]) as a source, played at the consumer's pace.

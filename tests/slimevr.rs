@@ -1,0 +1,268 @@
+//! A SlimeVR tracker driving the plugin over a real UDP socket on loopback: an emulated tracker
+//! (the protocol as `docs/slimevr.md` describes it) with two sensors on the left arm streams the
+//! arm's orientations, a scripted camera sees the body, the arm calibrates in a T-pose, and once
+//! the camera loses sight of the arm the tracker alone turns the forearm down: the wrist follows.
+//! A flood of garbage on the tracker port is counted in the source's status and changes nothing
+//! else.
+
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use bevy::prelude::*;
+use bevy_limbfuse::SensorPose;
+use bevy_limbfuse::io::slimevr::{
+    EmulatedTracker, Handshake, MacAddress, RotationKind, SlimeVrConfig, TrackerPacket,
+    TrackerPlacement,
+};
+use bevy_limbfuse::prelude::*;
+use bevy_limbfuse::source::{ScriptedSource, slimevr_trackers};
+use limbfuse::glam::{Mat3, Quat, Vec3};
+use limbfuse::{Joint, JointId, Segment, SensorEvent, Side, SkeletonFrame, TrackingState};
+
+const MAC: MacAddress = MacAddress([0x24, 0x0a, 0xc4, 0x11, 0x22, 0x33]);
+/// The camera sees the whole arm until then, s; the body stays in view.
+const ARM_HIDDEN_AT: f64 = 3.6;
+/// The tracker turns the forearm down 60° from then, s, over 0.6 s.
+const TURN_AT: f64 = 4.0;
+/// The end of the run, s.
+const END: f64 = 5.2;
+const TURN_DEG: f32 = 60.0;
+
+fn left_shoulder() -> Vec3 {
+    Vec3::new(-0.19, 0.45, 2.0)
+}
+
+/// The left arm's T-pose segment frame in camera space: x outward along the bone, y up.
+fn t_pose_segment() -> Quat {
+    Quat::from_mat3(&Mat3::from_cols(Vec3::NEG_X, Vec3::Y, Vec3::NEG_Z))
+}
+
+/// How far the forearm is turned down at `t`, degrees.
+fn forearm_down_deg(t: f64) -> f32 {
+    let x = ((t - TURN_AT) / 0.6).clamp(0.0, 1.0) as f32;
+    TURN_DEG * x * x * (3.0 - 2.0 * x)
+}
+
+/// The left forearm's segment frame at `t`: turned down in the frontal plane.
+fn forearm(t: f64) -> Quat {
+    Quat::from_rotation_z(forearm_down_deg(t).to_radians()) * t_pose_segment()
+}
+
+/// What the camera sees at `t`: both arms in T-pose (the left forearm as the tracker turns it),
+/// the left elbow, wrist and hand out of sight from `ARM_HIDDEN_AT`.
+fn frame(t: f64) -> SkeletonFrame {
+    let mut frame = SkeletonFrame::empty(t, 1);
+    let centre = Vec3::new(0.0, 0.45, 2.0);
+    let shoulder = left_shoulder();
+    let elbow = shoulder + Vec3::NEG_X * 0.30;
+    let wrist = elbow + forearm(t) * Vec3::X * 0.25;
+    let hand = wrist + forearm(t) * Vec3::X * 0.08;
+    let right = |x: f32| Joint::tracked(Vec3::new(x, 0.45, 2.0));
+    let hidden = t >= ARM_HIDDEN_AT;
+    let arm_joint = |p: Vec3| {
+        let mut joint = Joint::tracked(p);
+        if hidden {
+            joint.state = TrackingState::NotTracked;
+        }
+        joint
+    };
+    *frame.joint_mut(JointId::ShoulderCenter) = Joint::tracked(centre);
+    *frame.joint_mut(JointId::Head) = Joint::tracked(centre + Vec3::Y * 0.2);
+    *frame.joint_mut(JointId::Spine) = Joint::tracked(centre - Vec3::Y * 0.3);
+    *frame.joint_mut(JointId::ShoulderLeft) = Joint::tracked(shoulder);
+    *frame.joint_mut(JointId::ElbowLeft) = arm_joint(elbow);
+    *frame.joint_mut(JointId::WristLeft) = arm_joint(wrist);
+    *frame.joint_mut(JointId::HandLeft) = arm_joint(hand);
+    *frame.joint_mut(JointId::ShoulderRight) = right(0.19);
+    *frame.joint_mut(JointId::ElbowRight) = right(0.49);
+    *frame.joint_mut(JointId::WristRight) = right(0.74);
+    *frame.joint_mut(JointId::HandRight) = right(0.82);
+    frame
+}
+
+/// What the tracker's sensor on `segment` sends at `t`: its orientation in a z-up world of the
+/// tracker's own heading, strapped x along the bone and rolled about it.
+fn sensor_rotation(segment: Segment, t: f64) -> Quat {
+    let (segment_frame, roll) = match segment {
+        Segment::UpperArm => (t_pose_segment(), 0.4),
+        Segment::Forearm => (forearm(t), 1.3),
+    };
+    let camera_to_tracker_world =
+        Quat::from_rotation_z(-0.8) * Quat::from_rotation_x(std::f32::consts::FRAC_PI_2);
+    (camera_to_tracker_world * segment_frame * Quat::from_rotation_x(roll)).normalize()
+}
+
+/// The tracker: shakes hands, then streams both sensors at 100 Hz on the app's clock until `stop`.
+fn stream(server: SocketAddr, startup: Instant, stop: Arc<AtomicBool>) -> Duration {
+    let mut tracker = EmulatedTracker::new(server).unwrap();
+    let handshake = Handshake {
+        board: 4,
+        imu: 10,
+        mcu: 2,
+        protocol_version: 19,
+        firmware: "0.5.3".into(),
+        mac: Some(MAC),
+    };
+    let delay = tracker
+        .shake_hands(&handshake, Duration::from_secs(1), Duration::from_secs(30))
+        .unwrap();
+    let mut next = Instant::now();
+    while !stop.load(Ordering::Relaxed) {
+        let t = startup.elapsed().as_secs_f64();
+        for (sensor_id, segment) in [(0, Segment::UpperArm), (1, Segment::Forearm)] {
+            tracker
+                .send(&TrackerPacket::Rotation {
+                    sensor_id,
+                    kind: RotationKind::Normal,
+                    rotation: sensor_rotation(segment, t),
+                    accuracy: 0,
+                })
+                .unwrap();
+        }
+        next += Duration::from_millis(10);
+        std::thread::sleep(next.saturating_duration_since(Instant::now()));
+    }
+    delay
+}
+
+/// Deterministic garbage (xorshift).
+fn garbage(state: &mut u64, len: usize) -> Vec<u8> {
+    (0..len)
+        .map(|_| {
+            *state ^= *state << 13;
+            *state ^= *state >> 7;
+            *state ^= *state << 17;
+            (*state >> 24) as u8
+        })
+        .collect()
+}
+
+fn left_arm(app: &App) -> Option<LimbPose> {
+    let poses = app.world().resource::<FusedLimbPoses>();
+    poses.player()?.arm(Side::Left).cloned()
+}
+
+#[test]
+fn a_slimevr_tracker_calibrates_and_turns_the_forearm() {
+    let trackers = SlimeVrConfig::new(
+        "127.0.0.1:0",
+        [(0, Segment::UpperArm), (1, Segment::Forearm)]
+            .into_iter()
+            .map(|(sensor, segment)| TrackerPlacement {
+                mac: MAC,
+                sensor,
+                side: Side::Left,
+                segment,
+                device_id: Some(u32::from(sensor)),
+                bone_axis: [1.0, 0.0, 0.0],
+            })
+            .collect(),
+    );
+    let frames = (0..=(END * 30.0) as u32)
+        .map(|k| SensorEvent::Skeleton(Box::new(frame(f64::from(k) / 30.0))))
+        .collect();
+    let mut app = App::new();
+    app.add_plugins((
+        MinimalPlugins,
+        LimbFusePlugins::default()
+            // The user's own left arm, not its mirror image.
+            .with_sensor(SensorPose {
+                mirror: false,
+                ..SensorPose::default()
+            })
+            .with_source(slimevr_trackers(trackers).unwrap())
+            .with_source(ScriptedSource::new("camera", frames)),
+    ));
+    app.update();
+    let name = app.world().resource::<TrackingStatus>().sources[0]
+        .name
+        .clone();
+    let server: SocketAddr = name.trim_start_matches("slimevr ").parse().unwrap();
+    let startup = app.world().resource::<Time<Real>>().startup();
+    let stop = Arc::new(AtomicBool::new(false));
+    let tracker = {
+        let stop = stop.clone();
+        std::thread::spawn(move || stream(server, startup, stop))
+    };
+
+    let session_time = |app: &App| app.world().resource::<FusedLimbPoses>().session_time;
+    let mut flooded = false;
+    let mut before_turn = None;
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while session_time(&app) < END {
+        assert!(Instant::now() < deadline, "the app's clock stalled");
+        app.update();
+        let t = session_time(&app);
+        if !flooded && t > 1.0 {
+            // Garbage from a stranger on the tracker port, while the arm calibrates.
+            let stranger = UdpSocket::bind("127.0.0.1:0").unwrap();
+            let mut state = 0x9e37_79b9_7f4a_7c15u64;
+            for i in 0..200 {
+                stranger
+                    .send_to(&garbage(&mut state, 1 + i % 64), server)
+                    .unwrap();
+            }
+            flooded = true;
+        }
+        if t > ARM_HIDDEN_AT && t < TURN_AT && before_turn.is_none() {
+            before_turn = left_arm(&app);
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    stop.store(true, Ordering::Relaxed);
+    let delay = tracker.join().unwrap();
+    println!(
+        "plugin: SlimeVR handshake answered in {:.3} ms (the issue asks under 100 ms)",
+        delay.as_secs_f64() * 1e3
+    );
+
+    let status = app.world().resource::<TrackingStatus>();
+    let slimevr = &status.sources[0];
+    assert!(slimevr.name.starts_with("slimevr "), "{status:?}");
+    assert_eq!(slimevr.malformed, 200, "every garbage datagram counted");
+    assert_eq!(slimevr.dropped, 0);
+    assert!(slimevr.events > 500, "{slimevr:?}");
+    assert_eq!(status.rejections.dropped(), 0, "{:?}", status.rejections);
+    assert_eq!(status.unknown_devices, 0);
+    assert!(
+        status.imu_rates_hz.get(&1).is_some_and(|hz| *hz > 50.0),
+        "{status:?}"
+    );
+
+    let before = before_turn.expect("the arm was tracked before the turn");
+    let after = left_arm(&app).expect("the arm is tracked");
+    let poses = app.world().resource::<FusedLimbPoses>();
+    assert!(poses.player().is_some_and(|b| b.calibrated));
+    for pose in [&before, &after] {
+        for joint in [&pose.shoulder, &pose.elbow, &pose.wrist, &pose.hand] {
+            assert!(joint.position.is_finite(), "{pose:?}");
+        }
+    }
+    // The camera no longer sees the forearm, only the body: the wrist rests on the tracker.
+    assert!(
+        matches!(after.wrist.provenance, Provenance::Imu | Provenance::Both),
+        "{after:?}"
+    );
+    let bone = |p: &LimbPose| (p.wrist.position - p.elbow.position).normalize();
+    let turned = bone(&before).angle_between(bone(&after)).to_degrees();
+    let elbow_moved = before.elbow.position.distance(after.elbow.position);
+    let wrist_moved = before.wrist.position.distance(after.wrist.position);
+    println!(
+        "plugin: the tracker turned the forearm {TURN_DEG}°; the fused forearm turned {turned:.2}°, \
+         the wrist moved {:.1} cm, the elbow {:.1} cm",
+        wrist_moved * 100.0,
+        elbow_moved * 100.0
+    );
+    // Within the 5° the limbfuse method lets its strap-axis refinement move
+    // (`ImuChannel::MAX_AXIS_REFINEMENT_RAD`): it goes on refining toward the last bone the camera
+    // saw while the arm is out of sight (55.7° here; see the branch's report).
+    assert!(
+        turned > TURN_DEG - 5.5 && turned < TURN_DEG + 1.0,
+        "{turned}"
+    );
+    // A 25 cm forearm turned 60° moves the wrist 25 cm (55°: 23 cm).
+    assert!(wrist_moved > 0.22 && wrist_moved < 0.26, "{wrist_moved}");
+    assert!(elbow_moved < 0.02, "{elbow_moved}");
+}
