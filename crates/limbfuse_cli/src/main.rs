@@ -10,7 +10,7 @@
 //! limbfuse eval broad --data DIR [--filter NAME|all] [--json]
 //! limbfuse eval keraal --data DIR [--json]
 //! limbfuse exercise --exercise FILE --session FILE [--method NAME] [--report-csv F] [--plot F] [--json]
-//! limbfuse record (--simulate [--seed N] [--reidentify-at S [--reidentify-gap S]] [--passer-by START_S] [--two-users [SPACING_M]] | --imu-serial PATH[,PATH…] [--baud N] [--skeleton-udp ADDR]) [--seconds S] --out FILE
+//! limbfuse record (--simulate [--seed N] [--reidentify-at S [--reidentify-gap S]] [--passer-by START_S] [--two-users [SPACING_M]] | (--imu-serial PATH[,PATH…] [--baud N] | --slimevr [ADDR] --trackers FILE.ron) [--skeleton-udp ADDR]) [--seconds S] --out FILE
 //! limbfuse replay FILE [--speed X | --as-fast-as-possible] [--method NAME] [--export OUT.csv|OUT.bvh] [--vmc HOST:PORT] [--rate HZ]
 //! limbfuse send FILE [--to ADDR] [--speed X]
 //! limbfuse import utd-mhad --skeleton FILE --inertial FILE --out FILE
@@ -81,7 +81,7 @@ enum Command {
     /// Record serial IMUs and a UDP skeleton stream (or the simulator) into a session file.
     Record {
         /// Record the simulated protocol instead of devices.
-        #[arg(long, conflicts_with_all = ["imu_serial", "skeleton_udp"])]
+        #[arg(long, conflicts_with_all = ["imu_serial", "skeleton_udp", "slimevr"])]
         simulate: bool,
         /// Seed of the simulation.
         #[arg(long, default_value_t = 1, requires = "simulate")]
@@ -134,6 +134,21 @@ enum Command {
         /// Address to receive skeleton datagrams on, e.g. 127.0.0.1:7300.
         #[arg(long = "skeleton-udp")]
         skeleton_udp: Option<String>,
+        /// Listen for SlimeVR trackers (the SlimeVR server's side of their UDP protocol) on this
+        /// address (default: the trackers file's, else 0.0.0.0:6969); needs --trackers.
+        #[arg(
+            long,
+            value_name = "ADDR",
+            num_args = 0..=1,
+            default_missing_value = "",
+            requires = "trackers",
+            conflicts_with = "imu_serial"
+        )]
+        slimevr: Option<String>,
+        /// The SlimeVR trackers file (RON): each tracker's MAC address and sensor mapped to a
+        /// segment (see `limbfuse_io::slimevr::SlimeVrConfig`).
+        #[arg(long, value_name = "FILE.ron", requires = "slimevr")]
+        trackers: Option<PathBuf>,
         /// Stop after this many seconds (devices: of wall time; the simulator: of session time).
         #[arg(long)]
         seconds: Option<f64>,
@@ -420,6 +435,8 @@ fn main() -> ExitCode {
             imu_serial,
             baud,
             skeleton_udp,
+            slimevr,
+            trackers,
             seconds,
             out,
         } => sessions::record(
@@ -434,6 +451,10 @@ fn main() -> ExitCode {
                 serial: imu_serial,
                 baud,
                 udp: skeleton_udp,
+                slimevr: slimevr.map(|address| sessions::SlimeVrRecording {
+                    address: (!address.is_empty()).then_some(address),
+                    trackers: trackers.unwrap_or_default(),
+                }),
             },
             seconds,
             &out,

@@ -17,7 +17,10 @@ use limbfuse_io::serial::SerialImuConfig;
 use limbfuse_io::session::{
     ArmTruth, SessionHeader, SessionRecord, SessionWriter, TruthRecord, read_session,
 };
-use limbfuse_io::source::{SourceSet, SourceState, serial_imu, udp_skeletons};
+use limbfuse_io::slimevr::load_slimevr_config;
+use limbfuse_io::source::{
+    SampleSource, SourceSet, SourceState, serial_imu, slimevr_trackers, udp_skeletons,
+};
 use limbfuse_io::udp::encode_skeleton;
 use limbfuse_io::vmc::VmcStream;
 use limbfuse_sim::body::Subject;
@@ -140,6 +143,16 @@ pub struct RecordSources {
     pub baud: u32,
     /// UDP address to receive skeletons on.
     pub udp: Option<String>,
+    /// SlimeVR trackers to listen for.
+    pub slimevr: Option<SlimeVrRecording>,
+}
+
+/// What `limbfuse record --slimevr` listens for.
+pub struct SlimeVrRecording {
+    /// The address to listen on, where given on the command line (else the trackers file's).
+    pub address: Option<String>,
+    /// The trackers file: MAC addresses and sensors on segments.
+    pub trackers: std::path::PathBuf,
 }
 
 fn truth_record(t: &limbfuse_sim::TruthFrame) -> TruthRecord {
@@ -168,9 +181,11 @@ pub fn record(sources: RecordSources, seconds: Option<f64>, out: &Path) -> Resul
     if let Some(simulation) = sources.simulate {
         return record_simulation(&simulation, seconds, out);
     }
-    if sources.serial.is_empty() && sources.udp.is_none() {
+    if sources.serial.is_empty() && sources.udp.is_none() && sources.slimevr.is_none() {
         return Err(
-            "nothing to record: give --imu-serial PATH, --skeleton-udp ADDR or --simulate".into(),
+            "nothing to record: give --imu-serial PATH, --slimevr, --skeleton-udp ADDR or \
+             --simulate"
+                .into(),
         );
     }
     record_devices(sources, seconds, out)
@@ -221,14 +236,65 @@ fn record_devices(
     seconds: Option<f64>,
     out: &Path,
 ) -> Result<String, String> {
-    // Port i carries two sensors: ids 2i (upper arm) and 2i + 1 (forearm), left arm first.
-    let placements = ImuPlacement::both_arms();
-    let mut header = SessionHeader::new(describe(&sources), placements, LimbFuseConfig::default());
-    header.notes =
-        "port 1: left upper arm (sensor 0) and forearm (sensor 1); port 2: right arm".into();
+    let trackers = match &sources.slimevr {
+        Some(recording) => {
+            let mut config = load_slimevr_config(&recording.trackers).map_err(|e| e.to_string())?;
+            if let Some(address) = &recording.address {
+                config.address = address.clone();
+            }
+            Some(config)
+        }
+        None => None,
+    };
+    let mut header = match &trackers {
+        // Each tracker sensor on the device id the trackers file gives it.
+        Some(config) => {
+            let placements = config.placements();
+            let ids = placements.iter().map(|p| p.device_id).collect();
+            let mut header =
+                SessionHeader::new(describe(&sources), placements, LimbFuseConfig::default())
+                    .with_orientation_devices(ids);
+            header.notes = config
+                .trackers
+                .iter()
+                .zip(config.placements())
+                .map(|(t, p)| {
+                    format!(
+                        "SlimeVR {} sensor {}: device {} on the {:?} {:?}",
+                        t.mac, t.sensor, p.device_id, p.side, p.segment
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join("; ");
+            header
+        }
+        // Port i carries two sensors: ids 2i (upper arm) and 2i + 1 (forearm), left arm first.
+        None => {
+            let mut header = SessionHeader::new(
+                describe(&sources),
+                ImuPlacement::both_arms(),
+                LimbFuseConfig::default(),
+            );
+            header.notes =
+                "port 1: left upper arm (sensor 0) and forearm (sensor 1); port 2: right arm"
+                    .into();
+            header
+        }
+    };
 
     // The same sources the Bevy plugin reads: a thread per device, a bounded channel each.
     let mut devices = SourceSet::new();
+    if let Some(config) = trackers {
+        let source = slimevr_trackers(config)?;
+        // The source's name carries the bound address (the system's choice for a port of 0), which
+        // the "recording" line below prints for a tracker, or a test, to send to.
+        header.source = [source.name().to_string(), header.source]
+            .into_iter()
+            .filter(|part| !part.is_empty())
+            .collect::<Vec<_>>()
+            .join(", ");
+        devices.add(source);
+    }
     for (i, path) in sources.serial.iter().enumerate() {
         let mut config = SerialImuConfig::new(path.clone());
         config.baud = sources.baud;
@@ -263,7 +329,7 @@ fn record_devices(
     let _ = writeln!(
         stderr,
         "recording {} into {}{}",
-        describe(&sources),
+        header.source,
         out.display(),
         seconds.map_or(" until stopped (Ctrl-C)".to_string(), |s| format!(
             " for {s} s"

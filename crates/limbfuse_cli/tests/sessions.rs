@@ -461,3 +461,140 @@ fn replay_counts_the_streams_rejected_samples() {
         "{out}"
     );
 }
+
+#[cfg(unix)]
+#[test]
+fn record_takes_a_slimevr_trackers_orientations() {
+    use limbfuse::glam::Quat;
+    use limbfuse_io::slimevr::{
+        EmulatedTracker, Handshake, MacAddress, RotationKind, TrackerPacket,
+    };
+    let trackers = scratch("trackers.ron");
+    std::fs::write(
+        &trackers,
+        "// One tracker on the left forearm.\n(\n    trackers: [\n        \
+         (mac: \"24:0A:C4:11:22:33\", side: Left, segment: Forearm, device_id: 1),\n    ],\n)\n",
+    )
+    .unwrap();
+    let file = scratch("slimevr.session");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_limbfuse"))
+        .args([
+            "record",
+            "--slimevr",
+            "127.0.0.1:0",
+            "--trackers",
+            trackers.to_str().unwrap(),
+            "--out",
+            file.to_str().unwrap(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stderr = Watched::new(child.stderr.take().unwrap());
+    stderr.wait_for("the recorder to start", |text| text.contains("recording "));
+    // "recording slimevr 127.0.0.1:PORT into …": the port the system chose.
+    let said = stderr.0.lock().unwrap().clone();
+    let server: std::net::SocketAddr = said
+        .split("recording slimevr ")
+        .nth(1)
+        .and_then(|rest| rest.split(' ').next())
+        .and_then(|a| a.parse().ok())
+        .unwrap_or_else(|| panic!("no address in {said:?}"));
+    let mut tracker = EmulatedTracker::new(server).unwrap();
+    let handshake = Handshake {
+        board: 4,
+        imu: 10,
+        mcu: 2,
+        protocol_version: 19,
+        firmware: "0.5.3".into(),
+        mac: Some(MacAddress([0x24, 0x0a, 0xc4, 0x11, 0x22, 0x33])),
+    };
+    let delay = tracker
+        .shake_hands(&handshake, Duration::from_secs(1), Duration::from_secs(60))
+        .unwrap();
+    println!(
+        "record --slimevr: handshake answered in {:.3} ms",
+        delay.as_secs_f64() * 1e3
+    );
+    let sent: Vec<Quat> = (0..30)
+        .map(|i| Quat::from_rotation_z(0.05 * i as f32) * Quat::from_rotation_x(0.3))
+        .collect();
+    for rotation in &sent {
+        tracker
+            .send(&TrackerPacket::Rotation {
+                sensor_id: 0,
+                kind: RotationKind::Normal,
+                rotation: *rotation,
+                accuracy: 0,
+            })
+            .unwrap();
+    }
+    tracker.send_raw(b"garbage").unwrap();
+    stderr.wait_for("the live line to count everything", |text| {
+        text.split('\r').any(|line| {
+            line.split("  ").any(|part| {
+                part.starts_with("slimevr ") && part.contains("30 events, 1 malformed, 0 dropped")
+            })
+        })
+    });
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let session = limbfuse_io::session::read_session(&file).unwrap();
+    assert_eq!(session.header.version, 3);
+    assert_eq!(session.header.orientation_devices, vec![1]);
+    assert!(
+        session.header.notes.contains("24:0A:C4:11:22:33"),
+        "{:?}",
+        session.header
+    );
+    let got: Vec<Quat> = session
+        .events
+        .iter()
+        .filter_map(|e| match e {
+            limbfuse::SensorEvent::Orientation(s) if s.device_id == 1 => Some(s.orientation),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(got.len(), 30);
+    let worst = got
+        .iter()
+        .zip(&sent)
+        .map(|(a, b)| {
+            (limbfuse::glam::Vec4::from(*a) - limbfuse::glam::Vec4::from(*b))
+                .abs()
+                .max_element()
+        })
+        .fold(0.0f32, f32::max);
+    println!(
+        "record --slimevr: 30 orientations recorded, worst difference from those sent {worst:e}"
+    );
+    assert!(worst < 1e-6, "{worst}");
+}
+
+#[test]
+fn a_bad_trackers_file_is_named_with_its_line() {
+    let trackers = scratch("bad-trackers.ron");
+    std::fs::write(
+        &trackers,
+        "(\n    trackers: [\n        (mac: \"24:0A:C4:11:22:33\", side: Left, segment: Forearm),\n        \
+         (mac: \"24:0A:C4:11:22\", side: Left, segment: UpperArm),\n    ],\n)\n",
+    )
+    .unwrap();
+    let out = limbfuse(&[
+        "record",
+        "--slimevr",
+        "--trackers",
+        trackers.to_str().unwrap(),
+        "--seconds",
+        "0.1",
+        "--out",
+        scratch("never.session").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("bad-trackers.ron:4:") && err.contains("not a MAC address"),
+        "{err}"
+    );
+}
