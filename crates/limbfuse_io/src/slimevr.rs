@@ -10,7 +10,8 @@
 //!   alive with heartbeats, keeps per-tracker state by MAC address (or source address, for a
 //!   tracker that reports none), counts what it cannot use, and yields [`TrackerEvent`]s. It is
 //!   built to run inside a [`crate::source::ThreadSource`] reader, as
-//!   [`crate::udp::UdpSkeletonReceiver`] is; that source is not written yet.
+//!   [`crate::udp::UdpSkeletonReceiver`] is: [`crate::source::slimevr_trackers`] does, turning
+//!   the readings into samples for fusion with a [`TrackerSamples`].
 //!
 //! # The datagram (big-endian)
 //!
@@ -1329,6 +1330,100 @@ mod tests {
                 accel: Vec3::new(1.0, 2.0, 3.0)
             })
         );
+    }
+
+    #[test]
+    fn the_shipped_trackers_file_is_both_arms() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../assets/slimevr_trackers.ron"
+        );
+        let config = load_slimevr_config(path).unwrap();
+        assert_eq!(config.address, DEFAULT_ADDRESS);
+        assert_eq!(config.placements(), ImuPlacement::both_arms());
+        assert!(
+            config
+                .trackers
+                .iter()
+                .all(|t| t.bone_axis == [1.0, 0.0, 0.0])
+        );
+    }
+
+    #[test]
+    fn readings_become_samples_on_their_device_ids_in_limbfuses_frame() {
+        let mac = MacAddress([1, 2, 3, 4, 5, 6]);
+        let placement = |sensor, bone_axis| TrackerPlacement {
+            mac,
+            sensor,
+            side: Side::Right,
+            segment: Segment::Forearm,
+            device_id: None,
+            bone_axis,
+        };
+        let config = SlimeVrConfig::new(
+            DEFAULT_ADDRESS,
+            vec![placement(0, [1.0, 0.0, 0.0]), placement(1, [0.0, 2.0, 0.0])],
+        );
+        let mut samples = TrackerSamples::new(config);
+        let reading = |sensor_id, t, rotation, accel| {
+            TrackerEvent::Reading(TrackerReading {
+                tracker: TrackerKey::Mac(mac),
+                sensor_id,
+                timestamp: t,
+                rotation,
+                accel,
+            })
+        };
+        let q = Quat::from_rotation_y(0.4);
+        // An acceleration waits for its sensor's next rotation.
+        assert_eq!(samples.sample(&reading(1, 0.1, None, Some(Vec3::Y))), None);
+        let Some(SensorEvent::Orientation(s)) = samples.sample(&reading(1, 0.2, Some(q), None))
+        else {
+            panic!("a sample")
+        };
+        assert_eq!((s.device_id, s.timestamp), (1, 0.2));
+        // Its bone axis, the tracker's y, is limbfuse's x, in the orientation and the
+        // acceleration alike.
+        assert!((s.orientation * Vec3::X).distance(q * Vec3::Y) < 1e-6);
+        assert!(s.acceleration.unwrap().distance(Vec3::X) < 1e-6);
+        let Some(SensorEvent::Orientation(s)) = samples.sample(&reading(0, 0.3, Some(q), None))
+        else {
+            panic!("a sample")
+        };
+        assert_eq!((s.device_id, s.orientation, s.acceleration), (0, q, None));
+        // Unmapped: another sensor, a tracker known only by its address.
+        assert_eq!(samples.sample(&reading(2, 0.4, Some(q), None)), None);
+        let stranger = TrackerEvent::Reading(TrackerReading {
+            tracker: TrackerKey::Address("127.0.0.1:9".parse().unwrap()),
+            sensor_id: 0,
+            timestamp: 0.5,
+            rotation: Some(q),
+            accel: None,
+        });
+        assert_eq!(samples.sample(&stranger), None);
+        assert_eq!(samples.unmapped(), 2);
+    }
+
+    #[test]
+    fn a_trackers_file_names_what_is_wrong() {
+        let err = parse_slimevr_config(
+            "(trackers: [\n  (mac: \"01:02:03:04:05:06\", side: Left, segment: Forearm, bone_axis: (0.0, 0.0, 0.0)),\n])",
+            "t.ron",
+        )
+        .unwrap_err();
+        assert_eq!(err.field.as_deref(), Some("trackers.bone_axis"), "{err}");
+        let err = parse_slimevr_config(
+            "(trackers: [(mac: \"01:02:03:04:05:06\", side: Left, segment: Elbow)])",
+            "t.ron",
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("Elbow"), "{err}");
+        let err = parse_slimevr_config(
+            "(trackers: [\n (mac: \"01:02:03:04:05:06\", side: Left, segment: Forearm, device_id: 3),\n (mac: \"01:02:03:04:05:07\", side: Left, segment: UpperArm, device_id: 3),\n])",
+            "t.ron",
+        )
+        .unwrap_err();
+        assert_eq!(err.field.as_deref(), Some("trackers.device_id"), "{err}");
     }
 
     #[test]
