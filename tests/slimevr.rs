@@ -255,14 +255,10 @@ fn a_slimevr_tracker_calibrates_and_turns_the_forearm() {
         wrist_moved * 100.0,
         elbow_moved * 100.0
     );
-    // Within the 5° the limbfuse method lets its strap-axis refinement move
-    // (`ImuChannel::MAX_AXIS_REFINEMENT_RAD`): it goes on refining toward the last bone the camera
-    // saw while the arm is out of sight (55.7° here; see the branch's report).
-    assert!(
-        turned > TURN_DEG - 5.5 && turned < TURN_DEG + 1.0,
-        "{turned}"
-    );
-    // A 25 cm forearm turned 60° moves the wrist 25 cm (55°: 23 cm).
-    assert!(wrist_moved > 0.22 && wrist_moved < 0.26, "{wrist_moved}");
+    // Not pulled back toward the last bone the camera saw (it was, by 4.3° in 0.6 s, before the
+    // heading correction took only bones the frame shows).
+    assert!((turned - TURN_DEG).abs() < 1.0, "{turned}");
+    // A 25 cm forearm turned 60° moves the wrist 25 cm.
+    assert!((wrist_moved - 0.25).abs() < 0.01, "{wrist_moved}");
     assert!(elbow_moved < 0.02, "{elbow_moved}");
 }

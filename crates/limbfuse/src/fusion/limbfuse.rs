@@ -689,6 +689,36 @@ mod tests {
     }
 
     #[test]
+    fn an_arm_out_of_sight_is_not_corrected_toward_where_it_was_last_seen() {
+        // Calibrated in T-pose; from 3.5 s the camera sees the body but not the left elbow,
+        // wrist and hand; from 4 s to 4.6 s the left forearm is lowered 60°, which only its IMU
+        // sees. The heading and strap corrections must not pull it back toward the last bone seen.
+        let session = Synthetic::new(|t| {
+            let deg = 60.0 * synthetic::ramp(t, 4.0, 4.6);
+            [Side::Left, Side::Right].map(|side| ArmTruth {
+                forearm: synthetic::lowered(side, deg),
+                ..ArmTruth::t_pose(side)
+            })
+        });
+        let mut events = session.events(8.0);
+        for event in &mut events {
+            if let SensorEvent::Skeleton(frame) = event
+                && frame.timestamp >= 3.5
+            {
+                for id in [JointId::ElbowLeft, JointId::WristLeft, JointId::HandLeft] {
+                    frame.joint_mut(id).state = TrackingState::NotTracked;
+                }
+            }
+        }
+        let mut last = None;
+        run(&events, |tracker, _| last = tracker.arm(Side::Left));
+        let pose = last.expect("tracked");
+        let truth = synthetic::lowered(Side::Left, 60.0) * Vec3::X;
+        let error = synthetic::angle_deg(pose.forearm * Vec3::X, truth);
+        assert!(error < 0.5, "{error}° off after 3.4 s out of sight");
+    }
+
+    #[test]
     fn orientations_fused_by_the_devices_track_the_arm_as_raw_samples_do() {
         // The forearms are lowered 60° from 3 s to 4.5 s. Each device sends its own orientation,
         // with its own heading, in place of raw samples; the left forearm's sends no acceleration.

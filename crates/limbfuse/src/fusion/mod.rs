@@ -419,6 +419,8 @@ struct ArmState {
     side: Side,
     /// The arm as Kinect last saw it.
     kinect: Option<KinectArm>,
+    /// The timestamp of the frame that last showed the arm (`kinect`).
+    kinect_at: Option<f64>,
     calibrator: ArmCalibrator,
     calibration: Option<ArmCalibration>,
     /// Indices into the tracker's IMU channels of the one on the upper arm and on the forearm.
@@ -530,6 +532,7 @@ impl LimbTracker {
             ArmState {
                 side,
                 kinect: None,
+                kinect_at: None,
                 calibrator: ArmCalibrator::new(side),
                 calibration: None,
                 channels: [find(Segment::UpperArm), find(Segment::Forearm)],
@@ -752,6 +755,7 @@ impl LimbTracker {
             }
             if seen.is_some() {
                 arm.kinect = seen;
+                arm.kinect_at = Some(frame.timestamp);
             }
         }
 
@@ -981,7 +985,13 @@ impl LimbTracker {
         if !self.decision.is_reliable() || frame_dt <= 0.0 {
             return;
         }
-        let (Some(k), Some(latency)) = (self.arms[side as usize].kinect, &self.latency) else {
+        let arm = &self.arms[side as usize];
+        // Only a bone this frame shows: the last one seen of an arm now out of sight (behind the
+        // body, out of the picture) is no longer where the arm is.
+        if arm.kinect_at != Some(timestamp) {
+            return;
+        }
+        let (Some(k), Some(latency)) = (arm.kinect, &self.latency) else {
             return;
         };
         let seen_at = timestamp - latency.estimate_s();
