@@ -182,18 +182,48 @@ fn field_path_at(text: &str, offset: usize) -> Vec<String> {
 /// Enum variants are not part of a path, so `joint_filter.smoothing` finds the key inside
 /// `joint_filter: Holt((smoothing: …))`.
 fn find_field(text: &str, dotted: &str) -> Option<usize> {
+    find_nth_field(text, dotted, 0)
+}
+
+/// Byte offset of the `n`-th (from 0) key with this dotted path: in a list of structs, the key of
+/// its `n`-th element that has one.
+fn find_nth_field(text: &str, dotted: &str, n: usize) -> Option<usize> {
     let target: Vec<&str> = dotted.split('.').collect();
     let mut found = None;
+    let mut seen = 0;
     scan_keys(text, |event| {
         if let KeyEvent::Key { path, offset } = event
             && path.iter().map(String::as_str).eq(target.iter().copied())
         {
-            found = Some(offset);
-            return false;
+            if seen == n {
+                found = Some(offset);
+                return false;
+            }
+            seen += 1;
         }
         true
     });
     found
+}
+
+/// An error about `field` placed at the `n`-th key `anchor` of `text` (the element of a list the
+/// error is about), for problems a `&'static str` reason cannot name.
+pub(crate) fn error_at_nth(
+    text: &str,
+    origin: &str,
+    anchor: &str,
+    n: usize,
+    field: &str,
+    message: String,
+) -> ConfigFileError {
+    let place = find_nth_field(text, anchor, n).map(|offset| line_col(text, offset));
+    ConfigFileError {
+        file: origin.to_string(),
+        line: place.map(|p| p.0),
+        column: place.map(|p| p.1),
+        field: Some(field.to_string()),
+        message,
+    }
 }
 
 enum KeyEvent {

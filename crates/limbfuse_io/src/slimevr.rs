@@ -70,7 +70,7 @@ use limbfuse::glam::{Quat, Vec3};
 use limbfuse::{ConfigError, ImuPlacement, OrientationSample, Segment, SensorEvent, Side};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{ConfigFileError, parse_validated, read_text};
+use crate::config::{ConfigFileError, error_at_nth, parse_validated, read_text};
 
 /// The port SlimeVR trackers send to unless told otherwise.
 pub const DEFAULT_PORT: u16 = 6969;
@@ -1424,6 +1424,19 @@ mod tests {
         )
         .unwrap_err();
         assert_eq!(err.field.as_deref(), Some("trackers.device_id"), "{err}");
+        // Placed at the entry that repeats an earlier one, not at the first.
+        assert_eq!(err.line, Some(3), "{err}");
+        assert!(err.message.starts_with("entry 2: "), "{err}");
+        let err = parse_slimevr_config(
+            "(trackers: [\n (mac: \"01:02:03:04:05:06\", side: Left, segment: Forearm),\n (mac: \"01:02:03:04:05:07\", side: Left, segment: UpperArm),\n (mac: \"01:02:03:04:05:06\", side: Right, segment: UpperArm),\n])",
+            "t.ron",
+        )
+        .unwrap_err();
+        assert_eq!(
+            (err.line, err.field.as_deref()),
+            (Some(4), Some("trackers.mac")),
+            "{err}"
+        );
     }
 
     #[test]
@@ -1569,9 +1582,21 @@ impl SlimeVrConfig {
     ///
     /// The field concerned and what is wrong.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let fail = |field: &str, reason| {
-            Err(ConfigError {
-                field: field.to_string(),
+        match self.problem() {
+            Some(problem) => Err(ConfigError {
+                field: problem.field.to_string(),
+                reason: problem.reason,
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// The first entry [`SlimeVrConfig::validate`] refuses, and why.
+    fn problem(&self) -> Option<EntryProblem> {
+        let problem = |entry, field, reason| {
+            Some(EntryProblem {
+                entry,
+                field,
                 reason,
             })
         };
@@ -1581,20 +1606,25 @@ impl SlimeVrConfig {
                 .iter()
                 .any(|e| e.mac == t.mac && e.sensor == t.sensor)
             {
-                return fail(
+                return problem(
+                    i,
                     "trackers.mac",
-                    "two entries name the same tracker and sensor",
+                    "an earlier entry names the same tracker and sensor",
                 );
             }
             if (0..i).any(|j| self.device_id(j) == self.device_id(i)) {
-                return fail("trackers.device_id", "two entries have the same device id");
+                return problem(
+                    i,
+                    "trackers.device_id",
+                    "an earlier entry has the same device id",
+                );
             }
             let axis = Vec3::from_array(t.bone_axis);
             if !axis.is_finite() || axis.length() < 1e-3 {
-                return fail("trackers.bone_axis", "must be a direction, not zero");
+                return problem(i, "trackers.bone_axis", "must be a direction, not zero");
             }
         }
-        Ok(())
+        None
     }
 }
 
@@ -1605,7 +1635,27 @@ impl SlimeVrConfig {
 /// A [`ConfigFileError`] naming the line and field: RON that does not parse, an unknown field, a
 /// malformed MAC address, or what [`SlimeVrConfig::validate`] refuses.
 pub fn parse_slimevr_config(text: &str, origin: &str) -> Result<SlimeVrConfig, ConfigFileError> {
-    parse_validated(text, origin, SlimeVrConfig::validate)
+    // The RON first; then what is wrong with an entry, placed at that entry (its `mac` key: every
+    // entry has one) rather than at the first key of the name.
+    let config: SlimeVrConfig = parse_validated(text, origin, |_| Ok(()))?;
+    match config.problem() {
+        Some(problem) => Err(error_at_nth(
+            text,
+            origin,
+            "trackers.mac",
+            problem.entry,
+            problem.field,
+            format!("entry {}: {}", problem.entry + 1, problem.reason),
+        )),
+        None => Ok(config),
+    }
+}
+
+/// What is wrong with entry `entry` of a [`SlimeVrConfig`].
+struct EntryProblem {
+    entry: usize,
+    field: &'static str,
+    reason: &'static str,
 }
 
 /// Reads, parses and validates the [`SlimeVrConfig`] file at `path`.
