@@ -689,6 +689,91 @@ mod tests {
     }
 
     #[test]
+    fn an_arm_out_of_sight_is_not_corrected_toward_where_it_was_last_seen() {
+        // Calibrated in T-pose; from 3.5 s the camera sees the body but not the left elbow,
+        // wrist and hand; from 4 s to 4.6 s the left forearm is lowered 60°, which only its IMU
+        // sees. The heading and strap corrections must not pull it back toward the last bone seen.
+        let session = Synthetic::new(|t| {
+            let deg = 60.0 * synthetic::ramp(t, 4.0, 4.6);
+            [Side::Left, Side::Right].map(|side| ArmTruth {
+                forearm: synthetic::lowered(side, deg),
+                ..ArmTruth::t_pose(side)
+            })
+        });
+        let mut events = session.events(8.0);
+        for event in &mut events {
+            if let SensorEvent::Skeleton(frame) = event
+                && frame.timestamp >= 3.5
+            {
+                for id in [JointId::ElbowLeft, JointId::WristLeft, JointId::HandLeft] {
+                    frame.joint_mut(id).state = TrackingState::NotTracked;
+                }
+            }
+        }
+        let mut last = None;
+        run(&events, |tracker, _| last = tracker.arm(Side::Left));
+        let pose = last.expect("tracked");
+        let truth = synthetic::lowered(Side::Left, 60.0) * Vec3::X;
+        let error = synthetic::angle_deg(pose.forearm * Vec3::X, truth);
+        assert!(error < 0.5, "{error}° off after 3.4 s out of sight");
+    }
+
+    #[test]
+    fn orientations_fused_by_the_devices_track_the_arm_as_raw_samples_do() {
+        // The forearms are lowered 60° from 3 s to 4.5 s. Each device sends its own orientation,
+        // with its own heading, in place of raw samples; the left forearm's sends no acceleration.
+        let session = Synthetic::new(|t| {
+            let deg = 60.0 * synthetic::ramp(t, 3.0, 4.5);
+            [Side::Left, Side::Right].map(|side| ArmTruth {
+                forearm: synthetic::lowered(side, deg),
+                ..ArmTruth::t_pose(side)
+            })
+        });
+        let events: Vec<SensorEvent> = session
+            .events(6.0)
+            .into_iter()
+            .map(|e| match e {
+                SensorEvent::Imu(raw) => {
+                    let placement = ImuPlacement::both_arms()[raw.device_id as usize];
+                    let heading = 0.7 * raw.device_id as f32 - 1.0;
+                    let mut sample = session.orientation(placement, raw.timestamp, heading);
+                    if raw.device_id == 1 {
+                        sample.acceleration = None;
+                    }
+                    SensorEvent::Orientation(sample)
+                }
+                other => other,
+            })
+            .collect();
+        let mut last_t = 0.0;
+        run(&events, |tracker, event| {
+            last_t = event.timestamp();
+            if last_t != 6.0 {
+                return;
+            }
+            assert_eq!(tracker.rejections().dropped(), 0);
+            assert_eq!(tracker.unknown_device_samples(), 0);
+            for side in [Side::Left, Side::Right] {
+                let pose = tracker.arm(side).expect("tracked");
+                let truth = ArmTruth {
+                    forearm: synthetic::lowered(side, 60.0),
+                    ..ArmTruth::t_pose(side)
+                };
+                let [_, elbow, wrist, _] = truth.joints(side);
+                // From the devices' orientations: the forearm's IMU channel is the pose's.
+                let channel = &tracker.imus[2 * side as usize + 1];
+                assert_eq!(pose.forearm, channel.segment_orientation().unwrap());
+                assert!(
+                    synthetic::angle_deg(pose.forearm * Vec3::X, truth.forearm * Vec3::X) < 1.0
+                );
+                assert!(pose.elbow.distance(elbow) < 0.01, "{side:?} {}", pose.elbow);
+                assert!(pose.wrist.distance(wrist) < 0.01, "{side:?} {}", pose.wrist);
+            }
+        });
+        assert_eq!(last_t, 6.0);
+    }
+
+    #[test]
     fn other_methods_estimate_no_latency() {
         let session = Synthetic::new(synthetic::still);
         let mut tracker = LimbTracker::new(
