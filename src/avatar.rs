@@ -314,20 +314,7 @@ fn pose_of(body: &BodyPose, sensor: &SensorPose) -> ([Quat; Bone::COUNT], [f32; 
         confidence[bone as usize] = if whole.seen(source) { torso } else { 0.0 };
     }
     for side in [Side::Left, Side::Right] {
-        let [shoulder, upper, lower, hand] = match side {
-            Side::Left => [
-                Bone::LeftShoulder,
-                Bone::LeftUpperArm,
-                Bone::LeftLowerArm,
-                Bone::LeftHand,
-            ],
-            Side::Right => [
-                Bone::RightShoulder,
-                Bone::RightUpperArm,
-                Bone::RightLowerArm,
-                Bone::RightHand,
-            ],
-        };
+        let [shoulder, upper, lower, hand] = Bone::arm(side);
         match body.arm(side) {
             Some(arm) => {
                 let c = |a: f32, b: f32| a.min(b);
@@ -343,10 +330,7 @@ fn pose_of(body: &BodyPose, sensor: &SensorPose) -> ([Quat; Bone::COUNT], [f32; 
                 }
             }
         }
-        let legs = match side {
-            Side::Left => [Bone::LeftUpperLeg, Bone::LeftLowerLeg, Bone::LeftFoot],
-            Side::Right => [Bone::RightUpperLeg, Bone::RightLowerLeg, Bone::RightFoot],
-        };
+        let legs = Bone::leg(side);
         match body.leg(side) {
             Some(leg) => {
                 let joints = [leg.hip, leg.knee, leg.ankle, leg.foot];

@@ -281,28 +281,6 @@ impl Scene {
 #[derive(Resource, Clone)]
 struct GlobalTransforms(Vec<GlobalTransform>);
 
-/// The next bone along the body's chains, as the rig's tail.
-fn next(bone: Bone) -> Option<Bone> {
-    use Bone as B;
-    Some(match bone {
-        B::Hips => B::Spine,
-        B::Spine => B::Chest,
-        B::Chest => B::Neck,
-        B::Neck => B::Head,
-        B::LeftShoulder => B::LeftUpperArm,
-        B::LeftUpperArm => B::LeftLowerArm,
-        B::LeftLowerArm => B::LeftHand,
-        B::RightShoulder => B::RightUpperArm,
-        B::RightUpperArm => B::RightLowerArm,
-        B::RightLowerArm => B::RightHand,
-        B::LeftUpperLeg => B::LeftLowerLeg,
-        B::LeftLowerLeg => B::LeftFoot,
-        B::RightUpperLeg => B::RightLowerLeg,
-        B::RightLowerLeg => B::RightFoot,
-        _ => return None,
-    })
-}
-
 /// Checks every driven bone of the rig against the poses; returns the worst direction error and
 /// the worst roll error, degrees.
 fn check_rig(
@@ -324,7 +302,8 @@ fn check_rig(
                 continue;
             };
             // The rig's tail: the next bone's head, else the mean of the node's children.
-            let tail = next(bone)
+            let tail = bone
+                .next_in_chain()
                 .and_then(|b| scene.node(b))
                 .map(position)
                 .or_else(|| {

@@ -83,28 +83,6 @@ fn model_rest(nodes: &[RestNode]) -> Vec<(Quat, Vec3)> {
         .collect()
 }
 
-/// The bone whose head is this bone's tail, along the body's chains.
-fn next_in_chain(bone: Bone) -> Option<Bone> {
-    use Bone as B;
-    Some(match bone {
-        B::Hips => B::Spine,
-        B::Spine => B::Chest,
-        B::Chest => B::Neck,
-        B::Neck => B::Head,
-        B::LeftShoulder => B::LeftUpperArm,
-        B::LeftUpperArm => B::LeftLowerArm,
-        B::LeftLowerArm => B::LeftHand,
-        B::RightShoulder => B::RightUpperArm,
-        B::RightUpperArm => B::RightLowerArm,
-        B::RightLowerArm => B::RightHand,
-        B::LeftUpperLeg => B::LeftLowerLeg,
-        B::LeftLowerLeg => B::LeftFoot,
-        B::RightUpperLeg => B::RightLowerLeg,
-        B::RightLowerLeg => B::RightFoot,
-        B::Head | B::LeftHand | B::RightHand | B::LeftFoot | B::RightFoot => return None,
-    })
-}
-
 impl Rig {
     /// The rig of `nodes` with `bones` mapped to node indices.
     ///
@@ -158,7 +136,8 @@ impl Rig {
                 .filter(|(_, n)| n.parent == Some(node))
                 .map(|(i, _)| rest[i].1)
                 .collect();
-            let tail = next_in_chain(bone)
+            let tail = bone
+                .next_in_chain()
                 .and_then(head)
                 .or_else(|| {
                     (!children.is_empty())

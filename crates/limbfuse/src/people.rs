@@ -345,16 +345,7 @@ impl People {
 
     /// Takes one IMU sample.
     pub fn on_imu(&mut self, sample: &ImuSample) {
-        if !sample.timestamp.is_finite() {
-            return;
-        }
-        self.clock(sample.timestamp);
-        // A camera gone quiet loses its bodies on the IMUs' clock too.
-        if self.bodies.values().any(|b| self.is_lost(b, self.now)) {
-            self.drop_lost(self.now);
-        }
-        let Some(&set) = self.device_set.get(&sample.device_id) else {
-            self.unknown_devices += 1;
+        let Some(set) = self.set_of_device(sample.timestamp, sample.device_id) else {
             return;
         };
         let wearing = &mut self.sets[set];
@@ -365,20 +356,30 @@ impl People {
     /// Takes one orientation from a device that fuses its own, as [`People::on_imu`] takes an
     /// IMU sample: to the tracker of the set the device belongs to.
     pub fn on_orientation(&mut self, sample: &OrientationSample) {
-        if !sample.timestamp.is_finite() {
-            return;
-        }
-        self.clock(sample.timestamp);
-        if self.bodies.values().any(|b| self.is_lost(b, self.now)) {
-            self.drop_lost(self.now);
-        }
-        let Some(&set) = self.device_set.get(&sample.device_id) else {
-            self.unknown_devices += 1;
+        let Some(set) = self.set_of_device(sample.timestamp, sample.device_id) else {
             return;
         };
         let wearing = &mut self.sets[set];
         wearing.swing.update_orientation(sample);
         wearing.tracker.on_orientation(sample);
+    }
+
+    /// What every device sample does first: advances the clock (a camera gone quiet loses its
+    /// bodies on the devices' clock too) and finds the set the device belongs to, counting an
+    /// unknown device. `None` for a non-finite time or an unknown device.
+    fn set_of_device(&mut self, timestamp: f64, device_id: u32) -> Option<usize> {
+        if !timestamp.is_finite() {
+            return None;
+        }
+        self.clock(timestamp);
+        if self.bodies.values().any(|b| self.is_lost(b, self.now)) {
+            self.drop_lost(self.now);
+        }
+        let set = self.device_set.get(&device_id).copied();
+        if set.is_none() {
+            self.unknown_devices += 1;
+        }
+        set
     }
 
     /// Takes one skeleton frame.

@@ -213,6 +213,39 @@ impl Bone {
         Quat::from_mat3(&Mat3::from_cols(x, y, x.cross(y)))
     }
 
+    /// The bone whose head is this bone's tail along the body's chains (`None` at a chain's end:
+    /// the head, hands and feet).
+    pub fn next_in_chain(self) -> Option<Bone> {
+        use Bone as B;
+        Some(match self {
+            B::Hips => B::Spine,
+            B::Spine => B::Chest,
+            B::Chest => B::Neck,
+            B::Neck => B::Head,
+            B::LeftShoulder => B::LeftUpperArm,
+            B::LeftUpperArm => B::LeftLowerArm,
+            B::LeftLowerArm => B::LeftHand,
+            B::RightShoulder => B::RightUpperArm,
+            B::RightUpperArm => B::RightLowerArm,
+            B::RightLowerArm => B::RightHand,
+            B::LeftUpperLeg => B::LeftLowerLeg,
+            B::LeftLowerLeg => B::LeftFoot,
+            B::RightUpperLeg => B::RightLowerLeg,
+            B::RightLowerLeg => B::RightFoot,
+            B::Head | B::LeftHand | B::RightHand | B::LeftFoot | B::RightFoot => return None,
+        })
+    }
+
+    /// The arm of one side, shoulder to hand: shoulder, upper arm, lower arm, hand.
+    pub fn arm(side: Side) -> [Bone; 4] {
+        arm_bones(side)
+    }
+
+    /// The leg of one side, hip to foot: upper leg, lower leg, foot.
+    pub fn leg(side: Side) -> [Bone; 3] {
+        leg_bones(side)
+    }
+
     /// A typical adult's bone length, metres, for a bone the camera did not see.
     pub fn typical_length_m(self) -> f32 {
         match self {
