@@ -87,6 +87,11 @@ pub const HEADER_LEN: usize = 12;
 /// The largest datagram the server accepts: what fits one Ethernet frame (1500 bytes less the IPv4
 /// and UDP headers). Trackers send far less.
 pub const MAX_DATAGRAM: usize = 1472;
+/// The most trackers the server keeps: a handshake with a new MAC address (or from a new address,
+/// without one) beyond it is not answered and is counted ([`SlimeVrCounters::refused`]), so
+/// someone on the network making up trackers cannot grow the server's memory or its heartbeats
+/// without bound. A SlimeVR full-body set is about 16 trackers.
+pub const MAX_TRACKERS: usize = 64;
 /// How often the server sends each tracker a heartbeat. A tracker that hears nothing from the
 /// server for 3 s drops the connection and shakes hands again, so this must be well under that.
 pub const HEARTBEAT_INTERVAL: Duration = Duration::from_millis(500);
@@ -787,6 +792,8 @@ pub struct SlimeVrCounters {
     /// Packets numbered at or below one already taken from the same tracker (reordered or
     /// repeated by the network).
     pub out_of_order: AtomicU64,
+    /// Handshakes of new trackers once [`MAX_TRACKERS`] are known, not answered.
+    pub refused: AtomicU64,
 }
 
 impl SlimeVrCounters {
@@ -797,6 +804,7 @@ impl SlimeVrCounters {
             &self.unknown,
             &self.strangers,
             &self.out_of_order,
+            &self.refused,
         ]
         .iter()
         .map(|c| c.load(Ordering::Relaxed))
@@ -949,7 +957,10 @@ impl SlimeVrServer {
         out: &mut Vec<TrackerEvent>,
     ) {
         if let TrackerPacket::Handshake(handshake) = packet {
-            let key = self.shake_hands(from, handshake.clone());
+            let Some(key) = self.shake_hands(from, handshake.clone()) else {
+                self.counters.refused.fetch_add(1, Ordering::Relaxed);
+                return;
+            };
             // Answered every time: a tracker repeats its handshake until a reply reaches it.
             let _ = self.socket.send_to(&handshake_reply(), from);
             out.push(TrackerEvent::Connected {
@@ -1041,8 +1052,9 @@ impl SlimeVrServer {
         }
     }
 
-    /// Finds or creates the tracker for a handshake from `from`, and points its address there.
-    fn shake_hands(&mut self, from: SocketAddr, handshake: Handshake) -> TrackerKey {
+    /// Finds or creates the tracker for a handshake from `from`, and points its address there;
+    /// `None` for a new tracker when [`MAX_TRACKERS`] are known.
+    fn shake_hands(&mut self, from: SocketAddr, handshake: Handshake) -> Option<TrackerKey> {
         let key = handshake
             .mac
             .map_or(TrackerKey::Address(from), TrackerKey::Mac);
@@ -1063,6 +1075,7 @@ impl SlimeVrServer {
                 tracker.last_number = None;
                 i
             }
+            None if self.trackers.len() >= MAX_TRACKERS => return None,
             None => {
                 self.trackers.push(TrackerState {
                     key,
@@ -1077,7 +1090,7 @@ impl SlimeVrServer {
             }
         };
         self.by_address.insert(from, index);
-        key
+        Some(key)
     }
 }
 
@@ -1437,6 +1450,49 @@ mod tests {
             (Some(4), Some("trackers.mac")),
             "{err}"
         );
+    }
+
+    #[test]
+    fn past_the_most_trackers_a_new_one_is_refused_and_a_known_one_still_shakes_hands() {
+        let mut server = SlimeVrServer::bind("127.0.0.1:0").unwrap();
+        let address = server.local_addr().unwrap();
+        let epoch = Instant::now();
+        let mut events = Vec::new();
+        let mut shake = |socket: &UdpSocket, mac: u8, server: &mut SlimeVrServer| {
+            let packet = TrackerPacket::Handshake(handshake(Some([2, 0, 0, 0, 0, mac])));
+            socket.send_to(&encode(0, &packet), address).unwrap();
+            // Each datagram is handled before the next is sent: counts are exact.
+            let deadline = Instant::now() + Duration::from_secs(30);
+            while !server.poll_once(epoch, &mut events) {
+                assert!(Instant::now() < deadline, "the handshake did not arrive");
+            }
+        };
+        let sockets: Vec<UdpSocket> = (0..MAX_TRACKERS + 2)
+            .map(|_| UdpSocket::bind("127.0.0.1:0").unwrap())
+            .collect();
+        for (i, socket) in sockets.iter().enumerate() {
+            shake(socket, i as u8, &mut server);
+        }
+        assert_eq!(server.trackers().len(), MAX_TRACKERS);
+        assert_eq!(server.counters().refused.load(Ordering::Relaxed), 2);
+        assert_eq!(server.counters().rejected(), 2);
+        // The refused got no reply; a known tracker back on another socket is still answered.
+        sockets[MAX_TRACKERS]
+            .set_read_timeout(Some(Duration::from_millis(50)))
+            .unwrap();
+        let mut buf = [0u8; 64];
+        let mut replies = 0;
+        while let Ok(n) = sockets[MAX_TRACKERS].recv(&mut buf) {
+            replies += usize::from(is_handshake_reply(&buf[..n]));
+        }
+        assert_eq!(replies, 0);
+        shake(&sockets[MAX_TRACKERS + 1], 0, &mut server);
+        assert_eq!(server.trackers().len(), MAX_TRACKERS);
+        assert_eq!(
+            server.trackers()[0].address,
+            sockets[MAX_TRACKERS + 1].local_addr().unwrap()
+        );
+        assert_eq!(server.counters().refused.load(Ordering::Relaxed), 2);
     }
 
     #[test]
