@@ -582,6 +582,13 @@ pub fn replay(
         r.timestamp_not_increasing,
         digest.0
     );
+    if r.non_unit_orientations > 0 {
+        // Only where there were some: the line is as it was for every session before orientations.
+        out += &format!(
+            "\nrejected orientations: {} not of unit length",
+            r.non_unit_orientations
+        );
+    }
     if has_several_people(&session) {
         out += &format!(
             "\nthe player (the wearer of IMU set 0): {player_frames} of the {frames} skeleton frames, \

@@ -598,3 +598,47 @@ fn a_bad_trackers_file_is_named_with_its_line() {
         "{err}"
     );
 }
+
+#[test]
+fn replay_takes_orientation_samples_and_counts_the_non_unit_ones() {
+    use limbfuse::glam::Quat;
+    use limbfuse::{ImuPlacement, LimbFuseConfig, OrientationSample, SkeletonFrame};
+    use limbfuse_io::session::{SessionHeader, SessionRecord, SessionWriter};
+    let file = scratch("orientations.session");
+    let header = SessionHeader::new(
+        "test",
+        ImuPlacement::both_arms()[..2].to_vec(),
+        LimbFuseConfig::default(),
+    )
+    .with_orientation_devices(vec![0, 1]);
+    let mut writer = SessionWriter::create(&file, &header).unwrap();
+    for k in 0..100 {
+        let t = f64::from(k) * 0.01;
+        for device_id in [0, 1] {
+            // One sample is no rotation: twice a unit quaternion.
+            let scale = if k == 50 && device_id == 1 { 2.0 } else { 1.0 };
+            let sample = OrientationSample {
+                timestamp: t,
+                device_id,
+                orientation: Quat::from_rotation_z(0.1 * t as f32) * scale,
+                acceleration: None,
+                rotation_rate: None,
+            };
+            writer
+                .write(&SessionRecord::DeviceOrientation(sample))
+                .unwrap();
+        }
+        if k % 3 == 0 {
+            writer
+                .write(&SessionRecord::Skeleton(SkeletonFrame::empty(t, 1)))
+                .unwrap();
+        }
+    }
+    let text = ok(&limbfuse(&["replay", file.to_str().unwrap()]));
+    assert!(text.contains("234 events (34 skeleton frames)"), "{text}");
+    assert!(
+        text.contains("rejected: 0 non-finite, 0 out of order;")
+            && text.contains("\nrejected orientations: 1 not of unit length"),
+        "{text}"
+    );
+}
