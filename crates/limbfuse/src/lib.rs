@@ -21,6 +21,7 @@
 //! | gyroscope bias at rest | [`gyro_bias`] | §3 |
 //! | Madgwick orientation filter | [`madgwick`] | §4.2 |
 //! | VQF orientation filter (Laidig & Seel 2023), the limbfuse method's | [`vqf`] | ours, beside §4.2 |
+//! | mounting calibration: an IMU worn any way round, found from the camera | [`mounting`] | ours, beside §3 |
 //! | limb fusion: the paper's methods and ours | [`fusion`] | §4.3 |
 //! | people in view: a tracker per body, who wears which IMUs | [`people`] | – |
 //! | the whole body as humanoid bones, for characters and exporters | [`whole_body`] | – |
@@ -64,6 +65,7 @@ pub mod imu;
 pub mod input;
 pub mod joint_filter;
 pub mod madgwick;
+pub mod mounting;
 pub mod people;
 pub mod polynomial;
 pub mod skeleton;

@@ -332,17 +332,30 @@ pub fn align_imu(bone: Vec3, outward: Vec3, sensor_to_earth: Quat) -> Alignment 
     }
 }
 
-/// The alignment for a known heading (radians about camera +y); see [`align_imu`].
+/// The alignment for a known heading (radians about camera +y) of a sensor strapped with its x
+/// axis along the bone; see [`align_imu`].
 pub(crate) fn align_with_heading(
     heading_rad: f32,
     outward: Vec3,
     sensor_to_earth: Quat,
 ) -> ImuAlignment {
+    align_with_axis(heading_rad, Vec3::X, outward, sensor_to_earth)
+}
+
+/// The alignment for a known heading and the bone's axis in the sensor frame (`axis`, unit; from
+/// a mounting calibration, [`crate::mounting`]), the segment frame defined at `sensor_to_earth` as
+/// at calibration; see [`align_imu`].
+pub(crate) fn align_with_axis(
+    heading_rad: f32,
+    axis: Vec3,
+    outward: Vec3,
+    sensor_to_earth: Quat,
+) -> ImuAlignment {
     let earth_to_camera = Quat::from_rotation_y(heading_rad) * earth_to_camera_tilt();
     let sensor_to_camera = earth_to_camera * sensor_to_earth;
-    // Segment frame at calibration: x along the sensor's x axis (strapped along the bone), y the
-    // T-pose's up carried with the arm.
-    let x = (sensor_to_camera * Vec3::X).normalize();
+    // Segment frame at calibration: x along the bone's axis, y the T-pose's up carried with the
+    // arm.
+    let x = (sensor_to_camera * axis).normalize();
     let y = if x.dot(Vec3::Y).abs() < 0.7 {
         // Far from vertical: as close to camera up as x allows (the T-pose's rule).
         (Vec3::Y - x * x.dot(Vec3::Y)).normalize_or(Vec3::Z)

@@ -17,6 +17,7 @@ use crate::event::ImuPlacement;
 use crate::gyro_bias::GyroBiasEstimator;
 use crate::imu::{ImuSample, OrientationSample};
 use crate::madgwick::Madgwick;
+use crate::mounting::MountingSearch;
 use crate::temperature::TemperatureCompensation;
 use crate::vqf::Vqf;
 
@@ -140,6 +141,8 @@ pub struct ImuChannel {
     /// Calibrated on a bone too close to vertical for a heading: what is needed to align it
     /// again once Kinect sees the bone away from vertical.
     pub(crate) pending_heading: Option<PendingHeading>,
+    /// Worn any way round, its mounting not yet found ([`crate::mounting`]).
+    pub(crate) pending_mounting: Option<PendingMounting>,
     saturation: Saturation,
     stillness: Stillness,
 }
@@ -152,6 +155,17 @@ pub(crate) struct PendingHeading {
     pub outward: Vec3,
     /// The filter's orientation at calibration.
     pub sensor_to_earth: Quat,
+}
+
+/// A mounting being searched for ([`ImuChannel::find_mounting`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct PendingMounting {
+    pub search: MountingSearch,
+    /// The arm's outward direction at calibration (horizontal, camera space).
+    pub outward: Vec3,
+    /// The filter's orientation the segment frame is defined at (the calibration pose's), in the
+    /// filter's present earth frame; `None` after a restart, until the next frame is taken.
+    pub reference: Option<Quat>,
 }
 
 /// Whether the sensor is at rest: its accelerometer steady near gravity, its gyroscope slow.
@@ -245,6 +259,7 @@ impl ImuChannel {
     /// gyroscope that is not clipping.
     pub fn is_fresh(&self, now: f64) -> bool {
         !self.resumed
+            && self.pending_mounting.is_none()
             && !self.saturation.active()
             && self
                 .last_timestamp
@@ -278,6 +293,7 @@ impl ImuChannel {
             samples: 0,
             resumed: false,
             pending_heading: None,
+            pending_mounting: None,
             saturation: Saturation::default(),
             saturations: 0,
             stillness: Stillness::moving_at(f64::NEG_INFINITY),
@@ -386,7 +402,37 @@ impl ImuChannel {
         self.history.clear();
         self.resumed = true;
         self.pending_heading = None;
+        if let Some(pending) = self.pending_mounting.as_mut() {
+            // What was gathered is in the old earth frame.
+            pending.search = MountingSearch::default();
+            pending.reference = None;
+        }
         self.stillness = Stillness::moving_at(t);
+    }
+
+    /// Starts finding how the sensor is worn ([`crate::mounting`]): the channel is not used for
+    /// the pose (not [`fresh`](ImuChannel::is_fresh)) until a movement tells its mounting and
+    /// heading. `outward` is the arm's outward direction at calibration; `calibration`, the
+    /// filter's orientation in the calibration pose and the bone's direction Kinect saw then,
+    /// the first observation (`None` on a mounting reset, the frame of the reset taken instead).
+    pub fn find_mounting(&mut self, outward: Vec3, calibration: Option<(Quat, Vec3)>) {
+        let mut search = MountingSearch::default();
+        if let Some((sensor_to_earth, bone)) = calibration {
+            search.update(earth_to_camera_tilt() * sensor_to_earth, bone, 1.0);
+        }
+        self.pending_mounting = Some(PendingMounting {
+            search,
+            outward,
+            reference: calibration.map(|(q, _)| q),
+        });
+        self.set_alignment(None);
+        self.pending_heading = None;
+        self.resumed = false;
+    }
+
+    /// Whether the channel is still finding how its sensor is worn.
+    pub fn finding_mounting(&self) -> bool {
+        self.pending_mounting.is_some()
     }
 
     /// The filter's current orientation, sensor to earth.

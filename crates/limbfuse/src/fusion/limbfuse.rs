@@ -20,7 +20,8 @@
 
 use glam::{Quat, Vec3};
 
-use super::calibration::{ArmCalibration, align_with_heading, signed_yaw};
+use super::calibration::{ArmCalibration, align_with_axis, align_with_heading, signed_yaw};
+use super::imu_channel::earth_to_camera_tilt;
 use super::imu_channel::ImuChannel;
 use super::kinect_only::{KinectArm, bone_rotation};
 use super::latency::{self, CANDIDATES, LatencyEstimator};
@@ -191,6 +192,10 @@ pub(super) fn correct_heading(
     rate: f32,
     axis_rate: f32,
 ) {
+    if channel.pending_mounting.is_some() {
+        find_mounting(channel, seen_bone, seen_at);
+        return;
+    }
     let Some(imu_bone) = channel.bone_direction_at(seen_at) else {
         return;
     };
@@ -234,6 +239,31 @@ pub(super) fn correct_heading(
         alignment.turn_heading(error * weight * rate);
     }
     channel.refine_axis(seen, seen_at, axis_rate);
+}
+
+/// The mounting search ([`crate::mounting`]), at each frame while Kinect is reliable: takes the
+/// bone Kinect saw at `seen_at` with the filter's orientation then; once the search tells the
+/// mounting, aligns the channel with it, the segment frame defined as at calibration.
+fn find_mounting(channel: &mut ImuChannel, seen_bone: Vec3, seen_at: f64) {
+    let sensor_to_earth = channel.sensor_to_earth_at(seen_at);
+    let Some(pending) = channel.pending_mounting.as_mut() else {
+        return;
+    };
+    pending
+        .search
+        .update(earth_to_camera_tilt() * sensor_to_earth, seen_bone, 1.0);
+    let reference = *pending.reference.get_or_insert(sensor_to_earth);
+    let Some(found) = pending.search.estimate() else {
+        return;
+    };
+    let outward = pending.outward;
+    channel.pending_mounting = None;
+    channel.set_alignment(Some(align_with_axis(
+        found.heading_rad,
+        found.axis,
+        outward,
+        reference,
+    )));
 }
 
 /// A shoulder Kinect only infers (the far one, when the user turns away) is rebuilt as the mirror

@@ -44,6 +44,7 @@ use crate::facing::{FacingDecision, FacingGate};
 use crate::imu::{ImuSample, OrientationSample};
 use crate::input::{InputGuard, RejectionCounts};
 use crate::joint_filter::SkeletonFilter;
+use crate::mounting::Mounting;
 use crate::skeleton::{JointId, Side, SkeletonFrame};
 
 pub use calibration::CalibrationWait;
@@ -224,6 +225,9 @@ pub struct FusionConfig {
     pub shoulder_moving_accel_m_s2: f32,
     /// Time constant with which Kinect refines each IMU's strap axis, s (limbfuse method).
     pub axis_tau_s: f64,
+    /// How the IMUs are worn: x along the bone (the default), or any way round, found from a
+    /// movement after the calibration pose ([`crate::mounting`], limbfuse method).
+    pub mounting: Mounting,
     /// Read and ignored: session files and configs written before the shoulder track replaced
     /// the shoulder low-pass carry its cut-off, and stay readable.
     #[doc(hidden)]
@@ -254,6 +258,7 @@ impl Default for FusionConfig {
             shoulder_still_accel_m_s2: 0.3,
             shoulder_moving_accel_m_s2: 6.0,
             axis_tau_s: 10.0,
+            mounting: Mounting::AlongBone,
             legacy_shoulder_cutoff_hz: None,
         }
     }
@@ -845,6 +850,7 @@ impl LimbTracker {
             return;
         };
         let limbfuse = self.stages.back_end == BackEnd::Limbfuse;
+        let find_mounting = self.config.mounting == Mounting::Find;
         let uses_imus = self.uses_imus(side);
         let arm = &mut self.arms[side as usize];
         if uses_imus {
@@ -857,6 +863,12 @@ impl LimbTracker {
                 let channel = &mut self.imus[index];
                 // As the sensor was at the end of the still window (the arm may be moving off now).
                 let sensor_to_earth = channel.sensor_to_earth_at(cal.still_until_s);
+                if limbfuse && find_mounting {
+                    // Worn any way round: the arm follows Kinect until a movement tells how
+                    // (see `correct_heading`).
+                    channel.find_mounting(cal.outward, Some((sensor_to_earth, bone)));
+                    continue;
+                }
                 let aligned = align_imu(bone, cal.outward, sensor_to_earth);
                 channel.set_alignment(Some(aligned.alignment));
                 // A bone near vertical shows no heading: under ours the segment follows Kinect
