@@ -92,11 +92,12 @@ impl MountingSearch {
     /// Evidence needed, in frames' weight times the spread of the directions' turn with heading
     /// (a bone swung through 90° about a horizontal axis gives about 0.1 per frame).
     pub const MIN_EVIDENCE: f64 = 3.0;
-    /// The heading's estimated standard error must be below this, radians (2°).
-    pub const MAX_HEADING_SIGMA_RAD: f64 = 0.035;
+    /// The heading's estimated standard error must be below this, radians (5°): a first
+    /// estimate, which the fusion refines over the poses that follow.
+    pub const MAX_HEADING_SIGMA_RAD: f64 = 0.087;
     /// Kinect's bone directions are smoothed over frames, so their errors are not independent:
     /// the standard error is inflated by this (about √ of the frames one error lasts).
-    const CORRELATION: f64 = 1.5;
+    const CORRELATION: f64 = 1.0;
 
     /// Adds one frame: the sensor's orientation from the filter tilted into camera space but not
     /// yet turned by a heading (`earth_to_camera_tilt · sensor_to_earth`), Kinect's bone
@@ -187,7 +188,10 @@ impl MountingSearch {
         let mut best = (0..GRID)
             .map(grid_heading)
             .map(|h| (h, self.agreement(h)))
-            .fold((0.0, f64::NEG_INFINITY), |b, c| if c.1 > b.1 { c } else { b })
+            .fold(
+                (0.0, f64::NEG_INFINITY),
+                |b, c| if c.1 > b.1 { c } else { b },
+            )
             .0;
         // Golden-section search within a step either side.
         let (mut lo, mut hi) = (best - step, best + step);
@@ -269,7 +273,11 @@ mod tests {
                 "{heading_deg}: {}",
                 found.heading_rad.to_degrees()
             );
-            assert!(found.axis.angle_between(axis) < 1e-3, "{axis}: {}", found.axis);
+            assert!(
+                found.axis.angle_between(axis) < 1e-3,
+                "{axis}: {}",
+                found.axis
+            );
             let known = search.heading_for_axis(axis).expect("off vertical");
             assert!(angle_between(f64::from(known), f64::from(heading)) < 1e-3);
         }
@@ -285,7 +293,11 @@ mod tests {
         raise(&mut search, axis, 0.8, heading, 0.09);
         let found = search.estimate().expect("told despite the noise");
         let heading_error = angle_between(f64::from(found.heading_rad), f64::from(heading));
-        assert!(heading_error < 2f64.to_radians(), "{}", heading_error.to_degrees());
+        assert!(
+            heading_error < 2f64.to_radians(),
+            "{}",
+            heading_error.to_degrees()
+        );
         assert!(found.axis.angle_between(axis) < 2f32.to_radians());
     }
 

@@ -13,6 +13,7 @@ use limbfuse_sim::eval::{
     ArmResult, ArmsWithImus, JointError, MethodResult, PaperConditions, SweepPoint, TrunkCondition,
     run_paper, run_sweep,
 };
+use limbfuse_sim::imu::SensorMounting;
 use limbfuse_sim::protocol::CalibrationPose;
 use serde_json::json;
 
@@ -30,6 +31,8 @@ pub struct PaperFlags<'a> {
     pub imus: &'a str,
     /// `--calibration-pose`.
     pub calibration_pose: &'a str,
+    /// `--mounting`: absent, `aligned` or `random`.
+    pub mounting: Option<&'a str>,
 }
 
 impl PaperFlags<'_> {
@@ -65,10 +68,21 @@ impl PaperFlags<'_> {
                 ));
             }
         };
+        let mounting = match self.mounting {
+            None => None,
+            Some("aligned") => Some(SensorMounting::Aligned),
+            Some("random") => Some(SensorMounting::Random),
+            Some(other) => {
+                return Err(format!(
+                    "--mounting must be aligned or random, got {other:?}"
+                ));
+            }
+        };
         Ok(PaperConditions {
             trunk_motion,
             imus,
             calibration_pose,
+            mounting,
             ..base
         })
     }
@@ -179,8 +193,17 @@ fn describe(conditions: &PaperConditions) -> String {
         CalibrationPose::Tpose => "calibrated in T-pose",
         CalibrationPose::Down => "calibrated with the arms down",
     };
+    let mounting = match conditions.mounting {
+        None => "",
+        Some(SensorMounting::Aligned) => {
+            ", IMUs strapped along the bone, arms dropped and raised after calibration"
+        }
+        Some(SensorMounting::Random) => {
+            ", IMUs worn at random (limbfuse finds the mounting from the arms dropped and raised after calibration)"
+        }
+    };
     format!(
-        "{trunk}, Kinect latency {:.0} ms, {imus}, {calibration}",
+        "{trunk}, Kinect latency {:.0} ms, {imus}, {calibration}{mounting}",
         conditions.kinect_latency_s * 1000.0
     )
 }
@@ -208,6 +231,10 @@ pub fn paper(
             "kinect_latency_s": conditions.kinect_latency_s,
             "imus": conditions.imus.name(),
             "calibration_pose": conditions.calibration_pose.name(),
+            "mounting": conditions.mounting.map(|m| match m {
+                SensorMounting::Aligned => "aligned",
+                SensorMounting::Random => "random",
+            }),
             "methods": methods_json(&results),
         })
         .to_string());

@@ -4,7 +4,8 @@
 //! limbfuse calibrate depth --input FILE.csv [--degree 3] [--json]
 //! limbfuse calibrate temperature --input FILE.csv [--t0 25] [--json]
 //! limbfuse eval paper [--seed N] [--distance M] [--facing DEG] [--imu-rate HZ] [--trunk-motion [standing|seated]]
-//!                     [--kinect-latency S] [--imus both|left|right|none] [--calibration-pose tpose|down] [--json]
+//!                     [--kinect-latency S] [--imus both|left|right|none] [--calibration-pose tpose|down]
+//!                     [--mounting aligned|random] [--json]
 //! limbfuse eval sweep [--seed N] [--imu-rate HZ] [--json] [--plot FILE.png|.svg]
 //! limbfuse eval session FILE [--method NAME] [--json]
 //! limbfuse eval broad --data DIR [--filter NAME|all] [--json]
@@ -261,6 +262,11 @@ enum EvalCommand {
             default_value = "tpose"
         )]
         calibration_pose: String,
+        /// How the IMUs are worn: aligned (x along the bone) or random (each turned at random;
+        /// limbfuse finds the mounting). Either adds the mounting movement after calibration
+        /// (arms dropped to the sides and raised again, 3 s).
+        #[arg(long, value_name = "aligned|random")]
+        mounting: Option<String>,
         /// A configuration file (RON) to run instead of the defaults.
         #[arg(long)]
         config: Option<PathBuf>,
@@ -388,12 +394,14 @@ fn main() -> ExitCode {
             kinect_latency,
             imus,
             calibration_pose,
+            mounting,
             config,
             json,
         }) => eval::PaperFlags {
             trunk_motion: trunk_motion.as_deref(),
             imus: &imus,
             calibration_pose: &calibration_pose,
+            mounting: mounting.as_deref(),
         }
         .conditions(limbfuse_sim::eval::PaperConditions {
             seed,

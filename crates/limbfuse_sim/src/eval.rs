@@ -29,6 +29,7 @@ use limbfuse::{ImuPlacement, LimbFuseConfig, SensorEvent, Side};
 
 use crate::SimSession;
 use crate::body::TrunkMotion;
+use crate::imu::SensorMounting;
 use crate::protocol::CalibrationPose;
 
 /// Mean and standard deviation of one joint's error, metres.
@@ -305,6 +306,9 @@ impl ArmsWithImus {
     }
 }
 
+/// The mounting movement's duration under [`PaperConditions::mounting`], s: 1.5 s down, 1.5 s up.
+pub const MOUNTING_RAISE_S: f64 = 3.0;
+
 /// The conditions of one run of the paper's protocol.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PaperConditions {
@@ -327,6 +331,10 @@ pub struct PaperConditions {
     pub imus: ArmsWithImus,
     /// The arms' pose during the calibration hold.
     pub calibration_pose: CalibrationPose,
+    /// How the IMUs are worn, and whether the user makes the mounting movement: `None` (the
+    /// paper's protocol, sensors aligned), or either mounting with the arms dropped and raised
+    /// again after calibration ([`crate::protocol::ProtocolTiming::mounting_raise_s`], 3 s).
+    pub mounting: Option<SensorMounting>,
 }
 
 impl Default for PaperConditions {
@@ -340,6 +348,7 @@ impl Default for PaperConditions {
             kinect_latency_s: crate::kinect::KinectModel::default().latency_s,
             imus: ArmsWithImus::Both,
             calibration_pose: CalibrationPose::Tpose,
+            mounting: None,
         }
     }
 }
@@ -352,6 +361,10 @@ impl PaperConditions {
             ..crate::SimConfig::default()
         };
         config.timing.calibration_pose = self.calibration_pose;
+        if let Some(mounting) = self.mounting {
+            config.timing.mounting_raise_s = MOUNTING_RAISE_S;
+            config.imu.mounting = mounting;
+        }
         let first = config.timing.first_sequence_s();
         config.facing = if self.facing_deg == 0.0 {
             crate::body::Facing::Constant(0.0)
@@ -368,9 +381,17 @@ impl PaperConditions {
 }
 
 /// Simulates the protocol under `conditions` and scores every method on it.
+///
+/// With sensors worn at random ([`PaperConditions::mounting`]), the limbfuse method is told so
+/// ([`limbfuse::mounting::Mounting::Find`]); the paper's methods have no mounting calibration and
+/// assume x along the bone.
 pub fn run_paper(conditions: &PaperConditions, config: &LimbFuseConfig) -> Vec<MethodResult> {
     let session = crate::simulate(&conditions.sim_config());
-    evaluate_all(&session, config)
+    let mut config = config.clone();
+    if conditions.mounting == Some(SensorMounting::Random) {
+        config.fusion.mounting = limbfuse::mounting::Mounting::Find;
+    }
+    evaluate_all(&session, &config)
 }
 
 /// One point of a sweep: its conditions and every method's result.

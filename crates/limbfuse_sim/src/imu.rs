@@ -13,7 +13,8 @@
 //! - **Temperature**: from room (20 °C) toward body (30 °C) with a time constant of minutes [§3],
 //!   read through the `raw/340 + 36.53` register's 1/340 °C resolution.
 //! - **Mounting**: x along the bone, a nominal rotation about it, and a small random
-//!   misalignment.
+//!   misalignment ([`SensorMounting::Aligned`]); or, worn any way round, a uniformly random
+//!   rotation ([`SensorMounting::Random`]).
 //! - Outputs are clipped to the configured full-scale range and quantised to its resolution.
 
 use glam::{DQuat, DVec3, Vec3};
@@ -21,6 +22,18 @@ use limbfuse::{ImuPlacement, ImuSample, STANDARD_GRAVITY, Segment};
 
 use crate::body::{BodyState, side_index};
 use crate::rng::SimRng;
+
+/// How the simulated sensors are strapped to their bones.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum SensorMounting {
+    /// x along the bone (the recommended strapping), rolled to the segment's usual side, within
+    /// [`ImuModel::misalignment_deg`].
+    #[default]
+    Aligned,
+    /// Each sensor turned by its own uniformly random rotation (seeded), as someone who straps
+    /// it any way round.
+    Random,
+}
 
 /// The MPU-6050 model's parameters.
 #[derive(Debug, Clone, PartialEq)]
@@ -56,6 +69,8 @@ pub struct ImuModel {
     pub warmup_tau_s: f64,
     /// Standard deviation of the mounting misalignment angle, degrees.
     pub misalignment_deg: f64,
+    /// How the sensors are strapped.
+    pub mounting: SensorMounting,
     /// Gyroscope full scale, °/s (±250/500/1000/2000).
     pub gyro_range_dps: f64,
     /// Accelerometer full scale, g (±2/4/8/16).
@@ -79,6 +94,7 @@ impl Default for ImuModel {
             body_c: 30.0,
             warmup_tau_s: 120.0,
             misalignment_deg: 3.0,
+            mounting: SensorMounting::Aligned,
             gyro_range_dps: 500.0,
             accel_range_g: 4.0,
         }
@@ -123,7 +139,7 @@ impl SimImu {
             Segment::UpperArm => std::f64::consts::FRAC_PI_2,
             Segment::Forearm => 0.0,
         };
-        SimImu {
+        let mut imu = SimImu {
             placement,
             along: match placement.segment {
                 Segment::UpperArm => 0.5,
@@ -137,7 +153,18 @@ impl SimImu {
             accel_offset: rng.gaussian3(model.accel_offset_mg * mg),
             accel_tempco: rng.gaussian3(model.accel_offset_tempco_mg_per_c * mg),
             rng,
+        };
+        if model.mounting == SensorMounting::Random {
+            // Drawn last, so that an aligned sensor's errors are what they always were.
+            let (v, w) = (imu.rng.gaussian3(1.0), imu.rng.gaussian());
+            let q = DQuat::from_xyzw(v.x, v.y, v.z, w);
+            imu.mount = if q.length() > 1e-9 {
+                q.normalize()
+            } else {
+                DQuat::IDENTITY
+            };
         }
+        imu
     }
 
     /// The sensor's true position and orientation (sensor to camera) in `body`.

@@ -15,6 +15,10 @@
 //! so one repetition (a *sequence*, the unit the paper averages) lasts 5.5 s and the 20 sequences
 //! with the holds 114 s.
 //!
+//! With [`ProtocolTiming::mounting_raise_s`] set, the user also drops the arms to the sides and
+//! raises them back after the calibration (the movement a mounting calibration needs), and every
+//! sequence starts that much later.
+//!
 //! With [`CalibrationPose::Down`] the user calibrates with the arms hanging still at the sides
 //! for the whole calibration hold, then raises them into T-pose with a minimum-jerk transition
 //! of `calibration_rise_s` (default 1.5 s) before the first sequence. The rise is added, not
@@ -97,6 +101,10 @@ pub struct ProtocolTiming {
     /// With [`CalibrationPose::Down`]: the minimum-jerk rise from arms down to T-pose after the
     /// hold (unused in T-pose).
     pub calibration_rise_s: f64,
+    /// The mounting movement after the calibration hold (and the rise), s: the arms drop to the
+    /// sides and rise back to T-pose, each half minimum-jerk, so that IMUs worn any way round
+    /// are found ([`limbfuse::mounting`]). 0 (the default): none.
+    pub mounting_raise_s: f64,
     /// T-pose held at the start of each repetition.
     pub tpose_hold_s: f64,
     /// Each transition, T-pose to final pose and back.
@@ -115,6 +123,7 @@ impl Default for ProtocolTiming {
             calibration_hold_s: 3.0,
             calibration_pose: CalibrationPose::Tpose,
             calibration_rise_s: 1.5,
+            mounting_raise_s: 0.0,
             tpose_hold_s: 1.0,
             transition_s: 1.5,
             final_hold_s: 1.5,
@@ -127,6 +136,11 @@ impl Default for ProtocolTiming {
 impl ProtocolTiming {
     /// When the first sequence starts: after the calibration hold and, arms down, the rise.
     pub fn first_sequence_s(&self) -> f64 {
+        self.mounting_raise_start_s() + self.mounting_raise_s.max(0.0)
+    }
+
+    /// When the mounting movement starts: after the calibration hold and, arms down, the rise.
+    fn mounting_raise_start_s(&self) -> f64 {
         match self.calibration_pose {
             CalibrationPose::Tpose => self.calibration_hold_s,
             CalibrationPose::Down => self.calibration_hold_s + self.calibration_rise_s,
@@ -228,10 +242,26 @@ impl Protocol {
     /// [`CalibrationPose::Down`] hold and the rise that follows it.
     fn before_first_sequence(&self, t: f64, lateral: f64) -> (DQuat, DQuat) {
         let timing = &self.timing;
-        if timing.calibration_pose == CalibrationPose::Tpose || t >= timing.first_sequence_s() {
+        let (upper, fore) = final_pose(Move::ArmsDown, lateral);
+        let raise_start = timing.mounting_raise_start_s();
+        if t >= raise_start {
+            // The mounting movement: down and back up, or T-pose after it.
+            let half = timing.mounting_raise_s / 2.0;
+            let down = if half <= 0.0 || t >= raise_start + 2.0 * half {
+                0.0
+            } else if t < raise_start + half {
+                minimum_jerk((t - raise_start) / half)
+            } else {
+                1.0 - minimum_jerk((t - raise_start - half) / half)
+            };
+            return (
+                DQuat::IDENTITY.slerp(upper, down),
+                DQuat::IDENTITY.slerp(fore, down),
+            );
+        }
+        if timing.calibration_pose == CalibrationPose::Tpose {
             return (DQuat::IDENTITY, DQuat::IDENTITY);
         }
-        let (upper, fore) = final_pose(Move::ArmsDown, lateral);
         let rise = if t < timing.calibration_hold_s {
             0.0
         } else {

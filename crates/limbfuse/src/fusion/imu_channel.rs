@@ -141,8 +141,9 @@ pub struct ImuChannel {
     /// Calibrated on a bone too close to vertical for a heading: what is needed to align it
     /// again once Kinect sees the bone away from vertical.
     pub(crate) pending_heading: Option<PendingHeading>,
-    /// Worn any way round, its mounting not yet found ([`crate::mounting`]).
-    pub(crate) pending_mounting: Option<PendingMounting>,
+    /// Worn any way round: the mounting search, while it is finding or refining the mounting
+    /// ([`crate::mounting`]).
+    pub(crate) mounting: Option<MountingFit>,
     saturation: Saturation,
     stillness: Stillness,
 }
@@ -159,8 +160,11 @@ pub(crate) struct PendingHeading {
 
 /// A mounting being searched for ([`ImuChannel::find_mounting`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct PendingMounting {
+pub(crate) struct MountingFit {
     pub search: MountingSearch,
+    /// Once found: the heading's standard error of the estimate in use, radians. The search
+    /// goes on over the next poses, and a better estimate replaces it.
+    pub found_sigma_rad: Option<f32>,
     /// The arm's outward direction at calibration (horizontal, camera space).
     pub outward: Vec3,
     /// The filter's orientation the segment frame is defined at (the calibration pose's), in the
@@ -259,7 +263,7 @@ impl ImuChannel {
     /// gyroscope that is not clipping.
     pub fn is_fresh(&self, now: f64) -> bool {
         !self.resumed
-            && self.pending_mounting.is_none()
+            && !self.finding_mounting()
             && !self.saturation.active()
             && self
                 .last_timestamp
@@ -293,7 +297,7 @@ impl ImuChannel {
             samples: 0,
             resumed: false,
             pending_heading: None,
-            pending_mounting: None,
+            mounting: None,
             saturation: Saturation::default(),
             saturations: 0,
             stillness: Stillness::moving_at(f64::NEG_INFINITY),
@@ -402,10 +406,14 @@ impl ImuChannel {
         self.history.clear();
         self.resumed = true;
         self.pending_heading = None;
-        if let Some(pending) = self.pending_mounting.as_mut() {
-            // What was gathered is in the old earth frame.
-            pending.search = MountingSearch::default();
-            pending.reference = None;
+        if let Some(fit) = self.mounting.as_mut() {
+            // What was gathered is in the old earth frame; a mounting found stays found.
+            if fit.found_sigma_rad.is_some() {
+                self.mounting = None;
+            } else {
+                fit.search = MountingSearch::default();
+                fit.reference = None;
+            }
         }
         self.stillness = Stillness::moving_at(t);
     }
@@ -420,8 +428,9 @@ impl ImuChannel {
         if let Some((sensor_to_earth, bone)) = calibration {
             search.update(earth_to_camera_tilt() * sensor_to_earth, bone, 1.0);
         }
-        self.pending_mounting = Some(PendingMounting {
+        self.mounting = Some(MountingFit {
             search,
+            found_sigma_rad: None,
             outward,
             reference: calibration.map(|(q, _)| q),
         });
@@ -432,7 +441,14 @@ impl ImuChannel {
 
     /// Whether the channel is still finding how its sensor is worn.
     pub fn finding_mounting(&self) -> bool {
-        self.pending_mounting.is_some()
+        self.mounting
+            .is_some_and(|fit| fit.found_sigma_rad.is_none())
+    }
+
+    /// Whether the mounting search is running: finding the mounting, or refining the one found
+    /// over the poses that follow.
+    pub fn searching_mounting(&self) -> bool {
+        self.mounting.is_some()
     }
 
     /// The filter's current orientation, sensor to earth.

@@ -21,8 +21,8 @@
 use glam::{Quat, Vec3};
 
 use super::calibration::{ArmCalibration, align_with_axis, align_with_heading, signed_yaw};
-use super::imu_channel::earth_to_camera_tilt;
 use super::imu_channel::ImuChannel;
+use super::imu_channel::earth_to_camera_tilt;
 use super::kinect_only::{KinectArm, bone_rotation};
 use super::latency::{self, CANDIDATES, LatencyEstimator};
 use super::shoulder::ShoulderTracker;
@@ -192,10 +192,6 @@ pub(super) fn correct_heading(
     rate: f32,
     axis_rate: f32,
 ) {
-    if channel.pending_mounting.is_some() {
-        find_mounting(channel, seen_bone, seen_at);
-        return;
-    }
     let Some(imu_bone) = channel.bone_direction_at(seen_at) else {
         return;
     };
@@ -242,29 +238,50 @@ pub(super) fn correct_heading(
 }
 
 /// The mounting search ([`crate::mounting`]), at each frame while Kinect is reliable: takes the
-/// bone Kinect saw at `seen_at` with the filter's orientation then; once the search tells the
-/// mounting, aligns the channel with it, the segment frame defined as at calibration.
-fn find_mounting(channel: &mut ImuChannel, seen_bone: Vec3, seen_at: f64) {
+/// bone Kinect saw at `seen_at` (`seen_bone`, before the joint filter) with the filter's
+/// orientation then. Once the search tells the mounting, the channel is aligned with it, the
+/// segment frame defined as at calibration; the search goes on, and an estimate with half the
+/// heading error replaces the one in use, until the error is below
+/// [`REFINED_MOUNTING_SIGMA_RAD`] or [`MOUNTING_SEARCH_FRAMES`] frames were taken (the filter's
+/// heading drifts, slowly: the search assumes it still).
+pub(super) fn find_mounting(channel: &mut ImuChannel, seen_bone: Vec3, seen_at: f64) {
     let sensor_to_earth = channel.sensor_to_earth_at(seen_at);
-    let Some(pending) = channel.pending_mounting.as_mut() else {
+    let Some(fit) = channel.mounting.as_mut() else {
         return;
     };
-    pending
-        .search
+    fit.search
         .update(earth_to_camera_tilt() * sensor_to_earth, seen_bone, 1.0);
-    let reference = *pending.reference.get_or_insert(sensor_to_earth);
-    let Some(found) = pending.search.estimate() else {
+    let reference = *fit.reference.get_or_insert(sensor_to_earth);
+    let Some(found) = fit.search.estimate() else {
         return;
     };
-    let outward = pending.outward;
-    channel.pending_mounting = None;
-    channel.set_alignment(Some(align_with_axis(
-        found.heading_rad,
-        found.axis,
-        outward,
-        reference,
-    )));
+    let better = fit
+        .found_sigma_rad
+        .is_none_or(|sigma| found.heading_sigma_rad < 0.9 * sigma);
+    let done = found.heading_sigma_rad < REFINED_MOUNTING_SIGMA_RAD
+        || fit.search.weight() >= MOUNTING_SEARCH_FRAMES;
+    let outward = fit.outward;
+    if better {
+        fit.found_sigma_rad = Some(found.heading_sigma_rad);
+        // The search's heading is as good as Kinect's first view of a lifted arm.
+        channel.pending_heading = None;
+        channel.resumed = false;
+        channel.set_alignment(Some(align_with_axis(
+            found.heading_rad,
+            found.axis,
+            outward,
+            reference,
+        )));
+    }
+    if done {
+        channel.mounting = None;
+    }
 }
+
+/// The mounting search stops refining once its heading's error is below this, radians (0.5°).
+pub(super) const REFINED_MOUNTING_SIGMA_RAD: f32 = 0.0087;
+/// … or after this many frames (30 s at 30 Hz).
+pub(super) const MOUNTING_SEARCH_FRAMES: f64 = 900.0;
 
 /// A shoulder Kinect only infers (the far one, when the user turns away) is rebuilt as the mirror
 /// of the tracked one about the tracked shoulder centre, which Kinect places midway between them.

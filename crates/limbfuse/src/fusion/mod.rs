@@ -794,7 +794,7 @@ impl LimbTracker {
                 }
                 BackEnd::Kalkbrenner => self.follow_kinect(side),
                 BackEnd::Limbfuse => {
-                    self.correct_heading(side, frame.timestamp, frame_dt);
+                    self.correct_heading(side, frame.timestamp, frame_dt, unfiltered.as_ref());
                     self.follow_chain(side, frame.timestamp);
                 }
             }
@@ -993,7 +993,16 @@ impl LimbTracker {
 
     /// limbfuse's heading correction, while Kinect is reliable: each IMU's heading turned toward
     /// the bone Kinect saw, compared with the IMU's at the same (delayed) instant.
-    fn correct_heading(&mut self, side: Side, timestamp: f64, frame_dt: f64) {
+    ///
+    /// A channel whose mounting is searched for feeds the search with the bones before the joint
+    /// filter (`unfiltered`).
+    fn correct_heading(
+        &mut self,
+        side: Side,
+        timestamp: f64,
+        frame_dt: f64,
+        unfiltered: Option<&SkeletonFrame>,
+    ) {
         if !self.decision.is_reliable() || frame_dt <= 0.0 {
             return;
         }
@@ -1009,14 +1018,33 @@ impl LimbTracker {
         let seen_at = timestamp - latency.estimate_s();
         let rate = (frame_dt / self.config.heading_tau_s).min(1.0) as f32;
         let axis_rate = (frame_dt / self.config.axis_tau_s).min(1.0) as f32;
+        let unfiltered = unfiltered.and_then(|f| KinectArm::from_frame(f, side));
         for segment in [Segment::UpperArm, Segment::Forearm] {
+            let Some(index) = self.arms[side as usize].channels[segment_index(segment)] else {
+                continue;
+            };
+            if self.imus[index].searching_mounting() {
+                // The search takes the bones before the joint filter, whose lag while the arm
+                // moves would be read as a mounting; a bone much longer or shorter than
+                // calibrated is a glitch of Kinect's, which would pull the least squares off.
+                let calibrated_m = self.arms[side as usize].calibration.map(|c| match segment {
+                    Segment::UpperArm => c.upper_arm_m,
+                    Segment::Forearm => c.forearm_m,
+                });
+                let raw = unfiltered.as_ref().map(|raw| raw.bone(segment));
+                if let (Some((bone, true)), Some(m)) = (raw, calibrated_m)
+                    && (bone.length() - m).abs() <= 0.15 * m
+                {
+                    limbfuse::find_mounting(&mut self.imus[index], bone, seen_at);
+                }
+                if self.imus[index].finding_mounting() {
+                    continue;
+                }
+            }
             let (bone, tracked) = k.bone(segment);
             if !tracked {
                 continue;
             }
-            let Some(index) = self.arms[side as usize].channels[segment_index(segment)] else {
-                continue;
-            };
             limbfuse::correct_heading(&mut self.imus[index], bone, seen_at, rate, axis_rate);
         }
     }
