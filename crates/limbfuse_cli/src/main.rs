@@ -7,7 +7,7 @@
 //!                     [--kinect-latency S] [--imus both|left|right|none] [--calibration-pose tpose|down]
 //!                     [--mounting aligned|random] [--json]
 //! limbfuse eval sweep [--seed N] [--imu-rate HZ] [--json] [--plot FILE.png|.svg]
-//! limbfuse eval session FILE [--method NAME] [--json]
+//! limbfuse eval session FILE [--method NAME] [--mounting random [--mounting-seed N]] [--json]
 //! limbfuse eval broad --data DIR [--filter NAME|all] [--json]
 //! limbfuse eval keraal --data DIR [--json]
 //! limbfuse exercise --exercise FILE --session FILE [--method NAME] [--report-csv F] [--plot F] [--json]
@@ -318,6 +318,14 @@ enum EvalCommand {
         /// Only this method (default: all).
         #[arg(long)]
         method: Option<String>,
+        /// `random`: turn every IMU's signals by its own random rotation first, as if strapped
+        /// any way round, and have limbfuse find the mountings (the paper's methods assume x
+        /// along the bone).
+        #[arg(long, value_name = "random")]
+        mounting: Option<String>,
+        /// Seed of `--mounting random`'s rotations.
+        #[arg(long, default_value_t = 1)]
+        mounting_seed: u64,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -430,8 +438,20 @@ fn main() -> ExitCode {
             broad::eval_broad(&data, &filter, json)
         }
         Command::Eval(EvalCommand::Keraal { data, json }) => keraal::eval_keraal(&data, json),
-        Command::Eval(EvalCommand::Session { file, method, json }) => {
-            sessions::eval_session(&file, method.as_deref(), json)
+        Command::Eval(EvalCommand::Session {
+            file,
+            method,
+            mounting,
+            mounting_seed,
+            json,
+        }) => {
+            let remount = match mounting.as_deref() {
+                None => Ok(None),
+                Some("random") => Ok(Some(mounting_seed)),
+                Some(other) => Err(format!("--mounting must be random, got {other:?}")),
+            };
+            remount
+                .and_then(|remount| sessions::eval_session(&file, method.as_deref(), remount, json))
         }
         Command::Record {
             simulate,

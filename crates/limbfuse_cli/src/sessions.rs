@@ -684,10 +684,27 @@ fn changes_json(changes: &[(f64, PeopleChange)]) -> Vec<serde_json::Value> {
 }
 
 /// `limbfuse eval session`: the figures are [`limbfuse_eval::session`]'s; this formats them.
-pub fn eval_session(file: &Path, method: Option<&str>, json: bool) -> Result<String, String> {
-    let session = read_session(file).map_err(|e| e.to_string())?;
+pub fn eval_session(
+    file: &Path,
+    method: Option<&str>,
+    remount_seed: Option<u64>,
+    json: bool,
+) -> Result<String, String> {
+    let mut session = read_session(file).map_err(|e| e.to_string())?;
     for warning in &session.warnings {
         eprintln!("warning: {warning}");
+    }
+    if let Some(seed) = remount_seed {
+        for (device_id, turn) in limbfuse_eval::session::remount_at_random(&mut session, seed) {
+            let (axis, angle) = turn.to_axis_angle();
+            eprintln!(
+                "IMU {device_id} turned {:.0}° about ({:.2}, {:.2}, {:.2}); limbfuse finds the mounting",
+                angle.to_degrees(),
+                axis.x,
+                axis.y,
+                axis.z
+            );
+        }
     }
     let methods: Vec<FusionMethod> = match method {
         Some(name) => vec![parse_method(name)?],

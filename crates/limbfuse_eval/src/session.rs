@@ -11,12 +11,57 @@
 use std::fmt;
 
 use limbfuse::fusion::FusionMethod;
-use limbfuse::glam::{DVec3, Vec3};
+use limbfuse::glam::{DQuat, DVec3, Quat, Vec3};
 use limbfuse::people::{ImuSet, People, PeopleChange};
 use limbfuse::{ImuPlacement, SensorEvent, Side};
 use limbfuse_io::session::Session;
 
 use crate::stats::RunningStats;
+
+/// Turns every IMU of `session` by its own uniformly random rotation (seeded by `seed` and the
+/// device id), as if each had been strapped any way round, and tells the session's config to
+/// find the mountings ([`limbfuse::mounting::Mounting::Find`]): what `limbfuse eval session
+/// --mounting random` runs, so that mounting calibration is tried on real IMU signals. Raw
+/// samples have their accelerometer and gyroscope turned into the new sensor frame; device
+/// orientations are turned on the sensor side (`q · M`), their acceleration and rotation rate as
+/// raw samples. Returns each device's rotation (new sensor frame to the recorded one).
+pub fn remount_at_random(session: &mut Session, seed: u64) -> Vec<(u32, Quat)> {
+    let mut mounts: Vec<(u32, Quat)> = Vec::new();
+    let mut mount_of = |device_id: u32| -> Quat {
+        if let Some(&(_, m)) = mounts.iter().find(|(d, _)| *d == device_id) {
+            return m;
+        }
+        let mut rng = limbfuse_sim::rng::SimRng::stream(seed, u64::from(device_id));
+        let (v, w) = (rng.gaussian3(1.0), rng.gaussian());
+        let q = DQuat::from_xyzw(v.x, v.y, v.z, w);
+        let m = if q.length() > 1e-9 {
+            q.normalize().as_quat()
+        } else {
+            Quat::IDENTITY
+        };
+        mounts.push((device_id, m));
+        m
+    };
+    for event in &mut session.events {
+        match event {
+            SensorEvent::Imu(sample) => {
+                let back = mount_of(sample.device_id).inverse();
+                sample.accel = back * sample.accel;
+                sample.gyro = back * sample.gyro;
+            }
+            SensorEvent::Orientation(sample) => {
+                let m = mount_of(sample.device_id);
+                sample.orientation = (sample.orientation * m).normalize();
+                sample.acceleration = sample.acceleration.map(|a| m.inverse() * a);
+                sample.rotation_rate = sample.rotation_rate.map(|r| m.inverse() * r);
+            }
+            SensorEvent::Skeleton(_) => {}
+        }
+    }
+    session.header.config.fusion.mounting = limbfuse::mounting::Mounting::Find;
+    mounts.sort_by_key(|(d, _)| *d);
+    mounts
+}
 
 /// Why a method has no figures for a user.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
