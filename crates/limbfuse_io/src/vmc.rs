@@ -15,7 +15,8 @@
 //!   rest;
 //! - `/VMC/Ext/T` (seconds) and `/VMC/Ext/OK` (1).
 //!
-//! Positions and rotations are in Unity's frame, as the protocol's are ([`to_unity`]). A
+//! Positions and rotations are in Unity's frame, as the protocol's are ([`to_unity`]; its inverse
+//! [`from_unity`] is the one conversion the way in uses). A
 //! [`VmcStream`] keeps what a live stream needs between frames: the floor (the camera's floor plane,
 //! or a running estimate from the feet), the bone lengths (a running median) and the origin.
 //!
@@ -43,6 +44,28 @@ pub fn to_unity(position: Vec3, rotation: Quat) -> ([f32; 3], [f32; 4]) {
         [-position.x, position.y, position.z],
         [rotation.x, -rotation.y, -rotation.z, rotation.w],
     )
+}
+
+/// The inverse of [`to_unity`]: a position and an `[x, y, z, w]` rotation in Unity's frame, as
+/// VMC carries them (left-handed, Y up, the avatar facing +Z with its right at +X), to the stage's
+/// frame (right-handed, Y up, the character facing +Z with its left at +X, as [`Stage`] has it).
+/// The same mirror of x undoes itself: the position's x and the rotation's y and z change sign.
+///
+/// The one place VMC's axes are converted on the way in; the rotation comes back as sent, not
+/// normalised.
+///
+/// ```
+/// use limbfuse::glam::{Quat, Vec3};
+/// use limbfuse_io::vmc::{from_unity, to_unity};
+///
+/// let (p, q) = (Vec3::new(0.1, 1.2, -0.3), Quat::from_rotation_y(0.7));
+/// let (unity_p, unity_q) = to_unity(p, q);
+/// assert_eq!(from_unity(unity_p, unity_q), (p, q));
+/// ```
+pub fn from_unity(position: [f32; 3], rotation: [f32; 4]) -> (Vec3, Quat) {
+    let [px, py, pz] = position;
+    let [qx, qy, qz, qw] = rotation;
+    (Vec3::new(-px, py, pz), Quat::from_xyzw(qx, -qy, -qz, qw))
 }
 
 fn transform(address: &str, name: &str, position: Vec3, rotation: Quat) -> OscPacket {
@@ -237,6 +260,32 @@ mod tests {
         let unity = Quat::from_xyzw(q[0], q[1], q[2], q[3]);
         let v = Vec3::new(0.3, -0.2, 0.9);
         assert!((unity * mirror(v) - mirror(turn * v)).length() < 1e-6);
+    }
+
+    #[test]
+    fn from_unity_undoes_to_unity_both_ways() {
+        let cases = [
+            (
+                Vec3::new(1.0, 2.0, 3.0),
+                Quat::from_rotation_y(0.5) * Quat::from_rotation_x(0.2),
+            ),
+            (Vec3::new(-0.4, 0.0, 7.5), Quat::from_rotation_z(-2.9)),
+            (Vec3::ZERO, Quat::from_xyzw(0.1, -0.7, 0.3, 0.5).normalize()),
+        ];
+        for (p, q) in cases {
+            // Exactly: a sign change is exact in floating point.
+            let (unity_p, unity_q) = to_unity(p, q);
+            assert_eq!(from_unity(unity_p, unity_q), (p, q));
+            let (back_p, back_q) = from_unity(p.to_array(), q.to_array());
+            assert_eq!(to_unity(back_p, back_q), (p.to_array(), q.to_array()));
+            // And it is the mirror: Unity's turn of a Unity vector, converted, is the converted
+            // turn of the converted vector.
+            let v = [0.3, -0.2, 0.9];
+            let (stage_v, _) = from_unity(v, [0.0, 0.0, 0.0, 1.0]);
+            let unity_turned = Quat::from_array(unity_q) * Vec3::from_array(v);
+            let (expected, _) = from_unity(unity_turned.to_array(), [0.0, 0.0, 0.0, 1.0]);
+            assert!((q * stage_v - expected).length() < 1e-6);
+        }
     }
 
     #[test]
