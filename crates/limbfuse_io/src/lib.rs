@@ -19,7 +19,8 @@
 //!   the Bevy plugin and `limbfuse record` both read devices through them.
 //! - [`udp`]: Kinect skeletons over UDP from a bridge: the datagram, a receiver.
 //! - `vmc` (feature `vmc`): the whole body as VMC bundles (OSC over UDP), one encoder for the Bevy
-//!   plugin's sender and `limbfuse replay --vmc`.
+//!   plugin's sender and `limbfuse replay --vmc`; and `vmc::input`, a VMC sender's trackers and
+//!   bones as orientation samples (the source `source::vmc_input`).
 //! - [`table`]: read named numeric columns from a CSV file (calibration sweeps, recordings), with
 //!   errors that name the file, line and column.
 //!

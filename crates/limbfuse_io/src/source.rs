@@ -6,8 +6,9 @@
 //! - [`ThreadSource`]: a device read on its own thread (reads block), its samples crossing to the
 //!   consumer through a bounded channel, so a stalled consumer never blocks the device and a flood
 //!   never grows memory without bound: when the channel is full the newest sample is dropped and
-//!   counted. Serial IMUs ([`serial_imu`]), UDP skeleton streams ([`udp_skeletons`]) and SlimeVR
-//!   trackers ([`slimevr_trackers`]) are built on it; what they receive that is no sample
+//!   counted. Serial IMUs ([`serial_imu`]), UDP skeleton streams ([`udp_skeletons`]), SlimeVR
+//!   trackers ([`slimevr_trackers`]) and a VMC sender's trackers and bones (`vmc_input`, feature
+//!   `vmc`) are built on it; what they receive that is no sample
 //!   (garbage lines, malformed datagrams) is counted too ([`SampleSource::malformed`]).
 //! - [`SourceSet`]: several sources under stable ids ([`SourceId`]), started, polled and merged in
 //!   time order together; sources can be added and removed while the others run.
@@ -549,6 +550,43 @@ pub fn slimevr_trackers(config: crate::slimevr::SlimeVrConfig) -> Result<ThreadS
     })
     .with_placements(placements)
     .with_malformed_count(move || counters.rejected() + unmapped_seen.load(Ordering::Relaxed)))
+}
+
+/// A VMC sender's trackers and bones ([`crate::vmc::input`], feature `vmc`) as a source: a VMC
+/// receiver on `config.bind`, bound at once so a bad or busy address (a VMC receiver such as
+/// VSeeFace already on the port?) is an error here. Each `/VMC/Ext/Tra/Pos` (or `Hmd`, `Con`)
+/// tracker and `/VMC/Ext/Bone/Pos` bone the config maps becomes an
+/// [`limbfuse::OrientationSample`] in limbfuse's frame, stamped on arrival, a bone's composed from
+/// its chain's local rotations (the module docs say how). The source declares the config's
+/// placements ([`SampleSource::placements`]).
+///
+/// Counted as [`SampleSource::malformed`] and dropped: datagrams that are no OSC packet (or nest
+/// bundles too deep), and tracker, bone and root messages whose arguments cannot be read
+/// (wrong types, too few, non-finite, no unit rotation). Trackers and bones the config does not
+/// map, and addresses not read, are skipped without counting as malformed: a VMC sender sends
+/// every bone it has ([`crate::vmc::input::VmcCounters`] counts them).
+///
+/// # Errors
+///
+/// The address cannot be parsed or bound; the message names it.
+#[cfg(feature = "vmc")]
+pub fn vmc_input(config: crate::vmc::VmcConfig) -> Result<ThreadSource, String> {
+    let placements = config.placements();
+    let mut receiver = crate::vmc::input::VmcReceiver::bind(config.clone())?;
+    let name = format!(
+        "vmc {}",
+        receiver
+            .local_addr()
+            .map_or(config.bind.clone(), |a| a.to_string())
+    );
+    let counters = receiver.counters();
+    Ok(ThreadSource::new(name, 4096, move |sender, epoch| {
+        sender.set_state(SourceState::Running);
+        receiver.run(epoch, sender.stop_flag(), |event| sender.send(event));
+        Ok(())
+    })
+    .with_placements(placements)
+    .with_malformed_count(move || counters.malformed()))
 }
 
 /// A recorded session file ([`crate::session`]) as a source, played at the consumer's pace.

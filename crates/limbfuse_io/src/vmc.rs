@@ -1,5 +1,6 @@
 //! VMC (Virtual Motion Capture protocol: OSC over UDP) for the whole body, feature `vmc`: the
-//! one encoder the Bevy plugin's sender and `limbfuse replay --vmc` both use.
+//! one encoder the Bevy plugin's sender and `limbfuse replay --vmc` both use, and ([`input`]) a
+//! receiver that takes a VMC sender's trackers and bones as orientation sources.
 //!
 //! Each frame is one OSC bundle ([`vmc_bundle`]):
 //!
@@ -27,6 +28,10 @@ use limbfuse::glam::{Quat, Vec3};
 use limbfuse::whole_body::{Bone, WholeBody};
 use rosc::{OscBundle, OscMessage, OscPacket, OscTime, OscType};
 
+pub mod input;
+
+pub use input::{VmcConfig, VmcPlacement, load_vmc_config, parse_vmc_config};
+
 use crate::character::{
     Ground, GroundEstimate, RestSkeleton, SkeletonEstimate, Stage, local_rotation,
 };
@@ -51,8 +56,8 @@ pub fn to_unity(position: Vec3, rotation: Quat) -> ([f32; 3], [f32; 4]) {
 /// frame (right-handed, Y up, the character facing +Z with its left at +X, as [`Stage`] has it).
 /// The same mirror of x undoes itself: the position's x and the rotation's y and z change sign.
 ///
-/// The one place VMC's axes are converted on the way in; the rotation comes back as sent, not
-/// normalised.
+/// The one place VMC's axes are converted on the way in ([`input`]); the rotation comes back as
+/// sent, not normalised.
 ///
 /// ```
 /// use limbfuse::glam::{Quat, Vec3};
