@@ -10,7 +10,7 @@
 //! limbfuse eval broad --data DIR [--filter NAME|all] [--json]
 //! limbfuse eval keraal --data DIR [--json]
 //! limbfuse exercise --exercise FILE --session FILE [--method NAME] [--report-csv F] [--plot F] [--json]
-//! limbfuse record (--simulate [--seed N] [--reidentify-at S [--reidentify-gap S]] [--passer-by START_S] [--two-users [SPACING_M]] | (--imu-serial PATH[,PATH…] [--baud N] | --slimevr [ADDR] --trackers FILE.ron) [--skeleton-udp ADDR]) [--seconds S] --out FILE
+//! limbfuse record (--simulate [--seed N] [--reidentify-at S [--reidentify-gap S]] [--passer-by START_S] [--two-users [SPACING_M]] | (--imu-serial PATH[,PATH…] [--baud N] | --slimevr [ADDR] --trackers FILE.ron | --vmc-in [ADDR] --vmc-map FILE.ron) [--skeleton-udp ADDR]) [--seconds S] --out FILE
 //! limbfuse replay FILE [--speed X | --as-fast-as-possible] [--method NAME] [--export OUT.csv|OUT.bvh] [--vmc HOST:PORT] [--rate HZ]
 //! limbfuse send FILE [--to ADDR] [--speed X]
 //! limbfuse import utd-mhad --skeleton FILE --inertial FILE --out FILE
@@ -81,7 +81,7 @@ enum Command {
     /// Record serial IMUs and a UDP skeleton stream (or the simulator) into a session file.
     Record {
         /// Record the simulated protocol instead of devices.
-        #[arg(long, conflicts_with_all = ["imu_serial", "skeleton_udp", "slimevr"])]
+        #[arg(long, conflicts_with_all = ["imu_serial", "skeleton_udp", "slimevr", "vmc_in"])]
         simulate: bool,
         /// Seed of the simulation.
         #[arg(long, default_value_t = 1, requires = "simulate")]
@@ -149,6 +149,21 @@ enum Command {
         /// segment (see `limbfuse_io::slimevr::SlimeVrConfig`).
         #[arg(long, value_name = "FILE.ron", requires = "slimevr")]
         trackers: Option<PathBuf>,
+        /// Receive a VMC sender's trackers and bones (OSC over UDP) on this address (default: the
+        /// map file's, else 0.0.0.0:39539); needs --vmc-map.
+        #[arg(
+            long = "vmc-in",
+            value_name = "ADDR",
+            num_args = 0..=1,
+            default_missing_value = "",
+            requires = "vmc_map",
+            conflicts_with_all = ["imu_serial", "slimevr"]
+        )]
+        vmc_in: Option<String>,
+        /// The VMC map file (RON): each tracker serial or bone name mapped to a segment (see
+        /// `limbfuse_io::vmc::VmcConfig`, and assets/vmc_input.ron).
+        #[arg(long = "vmc-map", value_name = "FILE.ron", requires = "vmc_in")]
+        vmc_map: Option<PathBuf>,
         /// Stop after this many seconds (devices: of wall time; the simulator: of session time).
         #[arg(long)]
         seconds: Option<f64>,
@@ -437,6 +452,8 @@ fn main() -> ExitCode {
             skeleton_udp,
             slimevr,
             trackers,
+            vmc_in,
+            vmc_map,
             seconds,
             out,
         } => sessions::record(
@@ -454,6 +471,10 @@ fn main() -> ExitCode {
                 slimevr: slimevr.map(|address| sessions::SlimeVrRecording {
                     address: (!address.is_empty()).then_some(address),
                     trackers: trackers.unwrap_or_default(),
+                }),
+                vmc: vmc_in.map(|address| sessions::VmcRecording {
+                    address: (!address.is_empty()).then_some(address),
+                    map: vmc_map.unwrap_or_default(),
                 }),
             },
             seconds,

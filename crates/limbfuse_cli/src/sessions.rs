@@ -19,10 +19,10 @@ use limbfuse_io::session::{
 };
 use limbfuse_io::slimevr::load_slimevr_config;
 use limbfuse_io::source::{
-    SampleSource, SourceSet, SourceState, serial_imu, slimevr_trackers, udp_skeletons,
+    SampleSource, SourceSet, SourceState, serial_imu, slimevr_trackers, udp_skeletons, vmc_input,
 };
 use limbfuse_io::udp::encode_skeleton;
-use limbfuse_io::vmc::VmcStream;
+use limbfuse_io::vmc::{VmcStream, load_vmc_config};
 use limbfuse_sim::body::Subject;
 use limbfuse_sim::scene::{PasserBy, Reidentification, SecondUser};
 use limbfuse_sim::{SimConfig, simulate};
@@ -145,6 +145,16 @@ pub struct RecordSources {
     pub udp: Option<String>,
     /// SlimeVR trackers to listen for.
     pub slimevr: Option<SlimeVrRecording>,
+    /// A VMC sender's trackers and bones to receive.
+    pub vmc: Option<VmcRecording>,
+}
+
+/// What `limbfuse record --vmc-in` receives.
+pub struct VmcRecording {
+    /// The address to listen on, where given on the command line (else the map file's).
+    pub address: Option<String>,
+    /// The map file: tracker serials and bone names on segments.
+    pub map: std::path::PathBuf,
 }
 
 /// What `limbfuse record --slimevr` listens for.
@@ -181,10 +191,14 @@ pub fn record(sources: RecordSources, seconds: Option<f64>, out: &Path) -> Resul
     if let Some(simulation) = sources.simulate {
         return record_simulation(&simulation, seconds, out);
     }
-    if sources.serial.is_empty() && sources.udp.is_none() && sources.slimevr.is_none() {
+    if sources.serial.is_empty()
+        && sources.udp.is_none()
+        && sources.slimevr.is_none()
+        && sources.vmc.is_none()
+    {
         return Err(
-            "nothing to record: give --imu-serial PATH, --slimevr, --skeleton-udp ADDR or \
-             --simulate"
+            "nothing to record: give --imu-serial PATH, --slimevr, --vmc-in, --skeleton-udp ADDR \
+             or --simulate"
                 .into(),
         );
     }
@@ -246,9 +260,19 @@ fn record_devices(
         }
         None => None,
     };
-    let mut header = match &trackers {
+    let vmc = match &sources.vmc {
+        Some(recording) => {
+            let mut config = load_vmc_config(&recording.map).map_err(|e| e.to_string())?;
+            if let Some(address) = &recording.address {
+                config.bind = address.clone();
+            }
+            Some(config)
+        }
+        None => None,
+    };
+    let mut header = match (&trackers, &vmc) {
         // Each tracker sensor on the device id the trackers file gives it.
-        Some(config) => {
+        (Some(config), _) => {
             let placements = config.placements();
             let ids = placements.iter().map(|p| p.device_id).collect();
             let mut header =
@@ -268,8 +292,34 @@ fn record_devices(
                 .join("; ");
             header
         }
+        // Each VMC tracker or bone on the device id the map file gives it.
+        (None, Some(config)) => {
+            let placements = config.placements();
+            let ids = placements.iter().map(|p| p.device_id).collect();
+            let mut header =
+                SessionHeader::new(describe(&sources), placements, LimbFuseConfig::default())
+                    .with_orientation_devices(ids);
+            header.notes = config
+                .sources
+                .iter()
+                .zip(config.placements())
+                .map(|(s, p)| {
+                    let what = match (&s.tracker, &s.bone) {
+                        (Some(serial), _) => format!("tracker {serial}"),
+                        (None, Some(bone)) => format!("bone {bone}"),
+                        (None, None) => "nothing".into(),
+                    };
+                    format!(
+                        "VMC {what}: device {} on the {:?} {:?}",
+                        p.device_id, p.side, p.segment
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join("; ");
+            header
+        }
         // Port i carries two sensors: ids 2i (upper arm) and 2i + 1 (forearm), left arm first.
-        None => {
+        (None, None) => {
             let mut header = SessionHeader::new(
                 describe(&sources),
                 ImuPlacement::both_arms(),
@@ -284,10 +334,14 @@ fn record_devices(
 
     // The same sources the Bevy plugin reads: a thread per device, a bounded channel each.
     let mut devices = SourceSet::new();
-    if let Some(config) = trackers {
-        let source = slimevr_trackers(config)?;
+    let orientation_source = match (trackers, vmc) {
+        (Some(config), _) => Some(slimevr_trackers(config)?),
+        (None, Some(config)) => Some(vmc_input(config)?),
+        (None, None) => None,
+    };
+    if let Some(source) = orientation_source {
         // The source's name carries the bound address (the system's choice for a port of 0), which
-        // the "recording" line below prints for a tracker, or a test, to send to.
+        // the "recording" line below prints for a tracker, a sender, or a test, to send to.
         header.source = [source.name().to_string(), header.source]
             .into_iter()
             .filter(|part| !part.is_empty())

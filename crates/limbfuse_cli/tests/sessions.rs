@@ -599,6 +599,156 @@ fn a_bad_trackers_file_is_named_with_its_line() {
     );
 }
 
+#[cfg(unix)]
+#[test]
+fn record_takes_a_vmc_senders_tracker_and_bone() {
+    use limbfuse::glam::{Quat, Vec4};
+    use limbfuse::whole_body::Bone;
+    use limbfuse_io::vmc::input::stage_to_earth;
+    use limbfuse_io::vmc::{from_unity, to_unity};
+    use rosc::{OscBundle, OscMessage, OscPacket, OscTime, OscType};
+    let map = scratch("vmc_map.ron");
+    std::fs::write(
+        &map,
+        "// A tracker on the right forearm, the sender's left forearm bone.\n(\n    sources: [\n        \
+         (tracker: \"LHR-0001\", side: Right, segment: Forearm, device_id: 1),\n        \
+         (bone: \"LeftLowerArm\", side: Left, segment: Forearm, device_id: 2),\n    ],\n)\n",
+    )
+    .unwrap();
+    let file = scratch("vmc.session");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_limbfuse"))
+        .args([
+            "record",
+            "--vmc-in",
+            "127.0.0.1:0",
+            "--vmc-map",
+            map.to_str().unwrap(),
+            "--out",
+            file.to_str().unwrap(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stderr = Watched::new(child.stderr.take().unwrap());
+    stderr.wait_for("the recorder to start", |text| text.contains("recording "));
+    // "recording vmc 127.0.0.1:PORT into …": the port the system chose.
+    let said = stderr.0.lock().unwrap().clone();
+    let receiver: std::net::SocketAddr = said
+        .split("recording vmc ")
+        .nth(1)
+        .and_then(|rest| rest.split(' ').next())
+        .and_then(|a| a.parse().ok())
+        .unwrap_or_else(|| panic!("no address in {said:?}"));
+    let sent: Vec<Quat> = (0..30)
+        .map(|i| Quat::from_rotation_z(0.05 * i as f32) * Quat::from_rotation_x(0.3))
+        .collect();
+    let message = |addr: &str, name: &str, rotation: Quat| {
+        let (p, q) = to_unity(limbfuse::glam::Vec3::new(0.1, 1.0, 0.2), rotation);
+        let mut args = vec![OscType::String(name.into())];
+        args.extend(p.into_iter().chain(q).map(OscType::Float));
+        OscPacket::Message(OscMessage {
+            addr: addr.into(),
+            args,
+        })
+    };
+    let sender = UdpSocket::bind("127.0.0.1:0").unwrap();
+    for rotation in &sent {
+        let bundle = OscPacket::Bundle(OscBundle {
+            timetag: OscTime {
+                seconds: 0,
+                fractional: 1,
+            },
+            content: vec![
+                message("/VMC/Ext/Tra/Pos", "LHR-0001", *rotation),
+                message("/VMC/Ext/Bone/Pos", "LeftLowerArm", rotation.inverse()),
+                message("/VMC/Ext/Bone/Pos", "RightLowerArm", *rotation),
+            ],
+        });
+        sender
+            .send_to(&rosc::encoder::encode(&bundle).unwrap(), receiver)
+            .unwrap();
+    }
+    sender.send_to(b"garbage", receiver).unwrap();
+    stderr.wait_for("the live line to count everything", |text| {
+        text.split('\r').any(|line| {
+            line.split("  ").any(|part| {
+                part.starts_with("vmc ") && part.contains("60 events, 1 malformed, 0 dropped")
+            })
+        })
+    });
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let session = limbfuse_io::session::read_session(&file).unwrap();
+    assert_eq!(session.header.orientation_devices, vec![1, 2]);
+    assert!(
+        session.header.notes.contains("VMC tracker LHR-0001")
+            && session.header.notes.contains("VMC bone LeftLowerArm"),
+        "{:?}",
+        session.header
+    );
+    let of = |id: u32| -> Vec<Quat> {
+        session
+            .events
+            .iter()
+            .filter_map(|e| match e {
+                limbfuse::SensorEvent::Orientation(s) if s.device_id == id => Some(s.orientation),
+                _ => None,
+            })
+            .collect()
+    };
+    let (tracker, bone) = (of(1), of(2));
+    assert_eq!((tracker.len(), bone.len()), (30, 30));
+    // What the map says: converted from Unity's frame, into limbfuse's z-up earth frame; the bone
+    // (its parents never sent: at rest) in its segment frame.
+    let difference = |a: Quat, b: Quat| (Vec4::from(a) - Vec4::from(b)).abs().max_element();
+    let converted = |q: Quat| {
+        let (p, q) = to_unity(limbfuse::glam::Vec3::ZERO, q);
+        stage_to_earth() * from_unity(p, q).1
+    };
+    let worst = sent
+        .iter()
+        .zip(tracker.iter().zip(&bone))
+        .map(|(q, (t, b))| {
+            difference(*t, converted(*q)).max(difference(
+                *b,
+                converted(q.inverse()) * Bone::LeftLowerArm.t_pose_frame(),
+            ))
+        })
+        .fold(0.0f32, f32::max);
+    println!(
+        "record --vmc-in: 60 orientations recorded, worst difference from those sent {worst:e}"
+    );
+    assert!(worst < 1e-6, "{worst}");
+}
+
+#[test]
+fn a_bad_vmc_map_is_named_with_its_line() {
+    let map = scratch("bad-vmc-map.ron");
+    std::fs::write(
+        &map,
+        "(\n    sources: [\n        (bone: \"LeftLowerArm\", side: Left, segment: Forearm),\n        \
+         (bone: \"LeftElbow\", side: Left, segment: UpperArm),\n    ],\n)\n",
+    )
+    .unwrap();
+    let out = limbfuse(&[
+        "record",
+        "--vmc-in",
+        "--vmc-map",
+        map.to_str().unwrap(),
+        "--seconds",
+        "0.1",
+        "--out",
+        scratch("never.session").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("bad-vmc-map.ron:4:") && err.contains("LeftElbow"),
+        "{err}"
+    );
+}
+
 #[test]
 fn replay_takes_orientation_samples_and_counts_the_non_unit_ones() {
     use limbfuse::glam::Quat;
