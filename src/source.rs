@@ -13,7 +13,8 @@
 //!   grows memory without bound: when the channel is full the newest sample is dropped and counted.
 //!
 //! Serial IMUs ([`serial_imu`]), UDP skeleton streams ([`udp_skeletons`]), SlimeVR trackers
-//! ([`slimevr_trackers`]) and recorded sessions ([`session_file`]) are built on these. The
+//! ([`slimevr_trackers`]), a VMC sender's trackers and bones (`vmc_input`, feature `vmc`) and
+//! recorded sessions ([`session_file`]) are built on these. The
 //! [`Sources`] resource holds the app's sources, each under a stable [`SourceId`]: add and remove
 //! them while the app runs.
 //!
@@ -39,6 +40,10 @@ use limbfuse::people::ImuSet;
 use limbfuse::{ImuPlacement, SensorEvent};
 use limbfuse_sim::{SimConfig, SimSession, simulate};
 
+/// A VMC sender's trackers and bones as an orientation source (feature `vmc`): see
+/// [`limbfuse_io::source::vmc_input`] and [`limbfuse_io::vmc::input`].
+#[cfg(feature = "vmc")]
+pub use limbfuse_io::source::vmc_input;
 pub use limbfuse_io::source::{
     SampleSender, SampleSource, ScriptedSource, SourceId, SourceSet, SourceState, SourceStatus,
     ThreadSource, serial_imu, session_file, slimevr_trackers, udp_skeletons,

@@ -485,7 +485,7 @@ impl VmcSamples {
                 self.packet(&packet, timestamp, out);
                 true
             }
-            Ok(_) | Err(_) => {
+            _ => {
                 VmcCounters::add(&self.counters.malformed);
                 false
             }
@@ -631,7 +631,8 @@ fn transform_args(args: &[OscType]) -> Option<(&str, [f32; 3], [f32; 4])> {
     }
     let [px, py, pz, qx, qy, qz, qw] = values;
     let length = Quat::from_xyzw(qx, qy, qz, qw).length();
-    if !((length - 1.0).abs() <= InputGuard::UNIT_TOLERANCE) {
+    // The numbers are finite, and so is the length.
+    if (length - 1.0).abs() > InputGuard::UNIT_TOLERANCE {
         return None;
     }
     Some((name.as_str(), [px, py, pz], [qx, qy, qz, qw]))
@@ -882,8 +883,8 @@ mod tests {
                 .difference(world(1.2) * Bone::LeftLowerArm.t_pose_frame())
                 < 1e-5
         );
-        // A tracker as it comes; counted: the hand, the chest and the like unmapped (the first
-        // bundle's five plus the upper chest), the rest of none.
+        // A tracker as it comes, an unmapped one not. Unmapped: the first bundle's five bones
+        // (hips, spine, chest, shoulder, hand), the upper chest and the controller T2.
         out.clear();
         let turn = Quat::from_rotation_x(0.3);
         samples.packet(
