@@ -481,7 +481,7 @@ impl VmcSamples {
         }
         match rosc::decoder::decode_udp(bytes) {
             // A bundle with an element that does not decode comes back cut short, the rest left.
-            Ok((rest, packet)) if rest.is_empty() => {
+            Ok(([], packet)) => {
                 self.packet(&packet, timestamp, out);
                 true
             }
