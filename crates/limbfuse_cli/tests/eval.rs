@@ -104,6 +104,42 @@ fn json_of(args: &[&str]) -> serde_json::Value {
 }
 
 #[test]
+fn eval_paper_with_sensors_worn_at_random_finds_their_mountings() {
+    let errors = |mounting: &str| {
+        let v = json_of(&[
+            "eval",
+            "paper",
+            "--seed",
+            "4",
+            "--mounting",
+            mounting,
+            "--json",
+        ]);
+        assert_eq!(v["mounting"], mounting);
+        let limbfuse = v["methods"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|m| m["name"] == "limbfuse")
+            .unwrap()
+            .clone();
+        (
+            limbfuse["elbow"]["mean_m"].as_f64().unwrap(),
+            limbfuse["wrist"]["mean_m"].as_f64().unwrap(),
+        )
+    };
+    let (aligned, random) = (errors("aligned"), errors("random"));
+    assert!(
+        random.0 < 1.15 * aligned.0 && random.1 < 1.15 * aligned.1,
+        "{aligned:?} {random:?}"
+    );
+    let out = limbfuse(&["eval", "paper", "--mounting", "random"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("IMUs worn at random"), "{text}");
+}
+
+#[test]
 fn eval_paper_json_carries_the_new_conditions_and_per_arm_figures() {
     let v = json_of(&[
         "eval",
@@ -210,6 +246,10 @@ fn bad_new_conditions_fail_clearly() {
         (
             &["--trunk-motion", "dancing"][..],
             "--trunk-motion must be standing or seated",
+        ),
+        (
+            &["--mounting", "sideways"][..],
+            "--mounting must be aligned or random, got \"sideways\"",
         ),
     ] {
         let out = limbfuse(&[&["eval", "paper"][..], args].concat());

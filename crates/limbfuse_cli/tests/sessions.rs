@@ -55,6 +55,49 @@ fn a_recorded_simulation_replays_bit_for_bit_and_scores_as_eval_paper() {
         }
     }
 
+    // The same recording with every IMU turned at random: limbfuse finds the mountings, from the
+    // protocol's first arm drops (this session has no mounting raise: the arms follow Kinect
+    // for the first half minute), and stays well below the paper's method.
+    let out = limbfuse(&[
+        "eval",
+        "session",
+        f,
+        "--mounting",
+        "random",
+        "--mounting-seed",
+        "3",
+        "--json",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    assert_eq!(
+        stderr.matches("limbfuse finds the mounting").count(),
+        4,
+        "{stderr}"
+    );
+    let remounted = json(&out);
+    let wrist = |v: &serde_json::Value, name: &str| {
+        v["methods"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|m| m["name"] == name)
+            .unwrap()["wrist_error_m"]
+            .as_f64()
+            .unwrap()
+    };
+    println!(
+        "wrist, IMUs turned at random: limbfuse {:.2} cm (aligned {:.2}), kalkbrenner {:.2} cm (aligned {:.2})",
+        wrist(&remounted, "limbfuse") * 100.0,
+        wrist(&session, "limbfuse") * 100.0,
+        wrist(&remounted, "kalkbrenner") * 100.0,
+        wrist(&session, "kalkbrenner") * 100.0,
+    );
+    assert!(wrist(&remounted, "limbfuse") < 1.6 * wrist(&session, "limbfuse"));
+    assert!(wrist(&remounted, "limbfuse") < 0.6 * wrist(&remounted, "kalkbrenner"));
+    let bad = limbfuse(&["eval", "session", f, "--mounting", "upside-down"]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--mounting must be random"));
+
     // Cut mid-line: every complete record still loads, the cut one is reported.
     let bytes = std::fs::read(&file).unwrap();
     let cut = scratch("cut.session");

@@ -351,6 +351,20 @@ mod tests {
     }
 
     #[test]
+    fn the_mounting_is_read_by_name_and_a_wrong_one_named_with_its_line() {
+        let c = parse_config("(fusion: (mounting: Find))", "x").unwrap();
+        assert_eq!(c.fusion.mounting, limbfuse::mounting::Mounting::Find);
+        let err = parse_config(
+            "(\n  fusion: (\n    mounting: Sideways,\n  ),\n)",
+            "cfg.ron",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.starts_with("cfg.ron:3:"), "{err}");
+        assert!(err.contains("Sideways"), "{err}");
+    }
+
+    #[test]
     fn options_may_be_written_bare() {
         let c = parse_config("(gyro_bias: (motion_tau_s: 30.0))", "x").unwrap();
         assert_eq!(c.gyro_bias.motion_tau_s, Some(30.0));
