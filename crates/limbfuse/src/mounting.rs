@@ -124,6 +124,12 @@ impl MountingSearch {
         self.weight
     }
 
+    /// Weight taken times how far from vertical the bones were (`Σ wᵢ (bx² + bz²)`): what a
+    /// heading is fitted from.
+    pub fn horizontal_weight(&self) -> f64 {
+        self.horizontal
+    }
+
     /// The mounting, once the bone has turned enough (about a horizontal axis) to tell it:
     /// `None` before, or while two headings fit nearly as well.
     pub fn estimate(&self) -> Option<MountingEstimate> {

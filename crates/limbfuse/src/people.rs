@@ -55,7 +55,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::LimbFuseConfig;
 use crate::event::{ImuPlacement, SensorEvent};
-use crate::fusion::{FusionMethod, LimbTracker};
+use crate::fusion::{FusionMethod, LimbTracker, Reset, RestoreError, SavedCalibration};
 use crate::imu::{ImuSample, OrientationSample};
 use crate::skeleton::{JointId, SkeletonFrame};
 use motion_match::{BoneTurn, ImuSwing};
@@ -503,6 +503,28 @@ impl People {
     /// of view).
     pub fn set_tracker(&self, set: usize) -> Option<&LimbTracker> {
         self.sets.get(set).map(|w| &w.tracker)
+    }
+
+    /// Resets every IMU set's tracker ([`LimbTracker::reset`]); camera-only bodies have nothing
+    /// to reset.
+    pub fn reset(&mut self, reset: Reset) {
+        for wearing in &mut self.sets {
+            wearing.tracker.reset(reset);
+        }
+    }
+
+    /// What set `set`'s tracker would keep across a restart ([`LimbTracker::saved_calibration`]).
+    pub fn saved_calibration(&self, set: usize) -> Option<SavedCalibration> {
+        self.sets.get(set).map(|w| w.tracker.saved_calibration())
+    }
+
+    /// Restores set `set`'s saved calibration ([`LimbTracker::restore`]), at start. A set
+    /// later bound to another body starts afresh, as it always does.
+    pub fn restore(&mut self, set: usize, saved: &SavedCalibration) -> Result<(), RestoreError> {
+        match self.sets.get_mut(set) {
+            Some(wearing) => wearing.tracker.restore(saved),
+            None => Err(RestoreError::NoSuchSet(set)),
+        }
     }
 
     /// Every body in view with its tracker, by id.

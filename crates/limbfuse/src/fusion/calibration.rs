@@ -277,7 +277,7 @@ fn horizontal(v: Vec3) -> Option<Vec3> {
 
 /// The arm's outward direction in a frame: from the other shoulder (or the shoulder centre)
 /// through this shoulder, horizontal; facing the camera, the user's left is the camera's −x.
-fn outward_direction(frame: &SkeletonFrame, side: Side) -> Vec3 {
+pub(crate) fn outward_direction(frame: &SkeletonFrame, side: Side) -> Vec3 {
     let this = frame.joint(JointId::shoulder(side));
     let other = frame.joint(JointId::shoulder(side.other()));
     let centre = frame.joint(JointId::ShoulderCenter);

@@ -170,6 +170,8 @@ pub(crate) struct MountingFit {
     /// The filter's orientation the segment frame is defined at (the calibration pose's), in the
     /// filter's present earth frame; `None` after a restart, until the next frame is taken.
     pub reference: Option<Quat>,
+    /// A mounting already known (restored, sensor frame to segment): only the heading is fitted.
+    pub known: Option<Quat>,
 }
 
 /// Whether the sensor is at rest: its accelerometer steady near gravity, its gyroscope slow.
@@ -433,10 +435,52 @@ impl ImuChannel {
             found_sigma_rad: None,
             outward,
             reference: calibration.map(|(q, _)| q),
+            known: None,
         });
         self.set_alignment(None);
         self.pending_heading = None;
         self.resumed = false;
+    }
+
+    /// Fits the heading of a sensor whose mounting is known (`sensor_to_segment`, restored from a
+    /// saved calibration) from Kinect's next views of the bone off the vertical: the channel is
+    /// not used for the pose until then.
+    pub fn fit_heading(&mut self, outward: Vec3, sensor_to_segment: Quat) {
+        self.mounting = Some(MountingFit {
+            search: MountingSearch::default(),
+            found_sigma_rad: None,
+            outward,
+            reference: None,
+            known: Some(sensor_to_segment),
+        });
+        self.set_alignment(None);
+        self.pending_heading = None;
+        self.resumed = false;
+    }
+
+    /// Carries on from a saved segment orientation (`segment_to_camera`, with the saved mounting
+    /// `sensor_to_segment`) for a sensor still where it was: the heading is the one that puts the
+    /// segment there now. `false`, leaving the channel as it was, before any sample or when the
+    /// sensor's tilt says it has moved (more than 5°).
+    pub fn carry_on(&mut self, segment_to_camera: Quat, sensor_to_segment: Quat) -> bool {
+        if self.last_timestamp.is_none() {
+            return false;
+        }
+        let tilted = earth_to_camera_tilt() * self.sensor_to_earth();
+        // A pure turn about camera +y when the segment is where it was.
+        let turn = (segment_to_camera * sensor_to_segment * tilted.inverse()).normalize();
+        if (turn * Vec3::Y).angle_between(Vec3::Y) > 5f32.to_radians() {
+            return false;
+        }
+        let forward = turn * Vec3::Z;
+        self.mounting = None;
+        self.pending_heading = None;
+        self.resumed = false;
+        self.set_alignment(Some(ImuAlignment::new(
+            forward.x.atan2(forward.z),
+            sensor_to_segment,
+        )));
+        true
     }
 
     /// Whether the channel is still finding how its sensor is worn.

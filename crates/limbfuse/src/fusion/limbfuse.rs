@@ -22,7 +22,7 @@ use glam::{Quat, Vec3};
 
 use super::calibration::{ArmCalibration, align_with_axis, align_with_heading, signed_yaw};
 use super::imu_channel::ImuChannel;
-use super::imu_channel::earth_to_camera_tilt;
+use super::imu_channel::{ImuAlignment, earth_to_camera_tilt};
 use super::kinect_only::{KinectArm, bone_rotation};
 use super::latency::{self, CANDIDATES, LatencyEstimator};
 use super::shoulder::ShoulderTracker;
@@ -127,6 +127,32 @@ impl LimbfuseArm {
         ))
     }
 
+    /// The bone lengths (upper arm, forearm) the pose uses: the session's means, or the
+    /// calibration's before any reliable frame.
+    pub fn bone_lengths(&self, cal: &ArmCalibration) -> (f32, f32) {
+        self.lengths.get((cal.upper_arm_m, cal.forearm_m))
+    }
+
+    /// Starts the bone lengths' means from saved ones ([`super::restart`]), weighted as
+    /// [`SEEDED_LENGTH_FRAMES`] frames.
+    pub fn seed_lengths(&mut self, upper_arm_m: f32, forearm_m: f32) {
+        let n = f64::from(SEEDED_LENGTH_FRAMES);
+        self.lengths = BoneLengths {
+            upper_arm_sum: f64::from(upper_arm_m) * n,
+            forearm_sum: f64::from(forearm_m) * n,
+            frames: SEEDED_LENGTH_FRAMES,
+        };
+    }
+
+    /// Takes a saved shoulder position ([`super::restart`]) as a precise view at `seen_at`: the
+    /// arm carries on from where it was.
+    pub fn seed_shoulder(&mut self, seen_at: f64, shoulder: Vec3) {
+        const SAVED_SIGMA_M: f32 = 0.001;
+        self.shoulder.update(seen_at, shoulder, SAVED_SIGMA_M);
+        self.settled_shoulder
+            .update(seen_at, shoulder, SAVED_SIGMA_M);
+    }
+
     /// The shoulder at `t`, once seen: a still trunk is best seen through the joint filter, a
     /// moving one by the track; mixed by how likely the track thinks the trunk is moving.
     fn shoulder_at(&self, t: f64) -> Option<Vec3> {
@@ -148,6 +174,9 @@ fn shoulder_sigma_m(z: f32, state: TrackingState) -> f32 {
         3.0 * sigma
     }
 }
+
+/// Saved bone lengths count as this many frames (a minute at 30 Hz) in the means after a restart.
+const SEEDED_LENGTH_FRAMES: u32 = 1800;
 
 /// Running means of an arm's bone lengths over every reliable frame since the session began.
 #[derive(Debug, Clone, Copy, Default)]
@@ -252,6 +281,21 @@ pub(super) fn find_mounting(channel: &mut ImuChannel, seen_bone: Vec3, seen_at: 
     fit.search
         .update(earth_to_camera_tilt() * sensor_to_earth, seen_bone, 1.0);
     let reference = *fit.reference.get_or_insert(sensor_to_earth);
+    if let Some(sensor_to_segment) = fit.known {
+        // A saved mounting: only the heading is fitted, once the bone has been seen off the
+        // vertical for a while.
+        let axis = sensor_to_segment.inverse() * Vec3::X;
+        if fit.search.weight() < RESTORED_HEADING_FRAMES
+            || fit.search.horizontal_weight() < 0.5 * RESTORED_HEADING_FRAMES
+        {
+            return;
+        }
+        if let Some(heading) = fit.search.heading_for_axis(axis) {
+            channel.mounting = None;
+            channel.set_alignment(Some(ImuAlignment::new(heading, sensor_to_segment)));
+        }
+        return;
+    }
     let Some(found) = fit.search.estimate() else {
         return;
     };
@@ -277,6 +321,9 @@ pub(super) fn find_mounting(channel: &mut ImuChannel, seen_bone: Vec3, seen_at: 
         channel.mounting = None;
     }
 }
+
+/// A restored mounting's heading is fitted over this many frames.
+pub(super) const RESTORED_HEADING_FRAMES: f64 = 45.0;
 
 /// The mounting search stops refining once its heading's error is below this, radians (0.5°).
 pub(super) const REFINED_MOUNTING_SIGMA_RAD: f32 = 0.0087;

@@ -30,6 +30,7 @@ mod kinect_only;
 pub mod latency;
 mod limbfuse;
 pub mod position_kalman;
+pub mod restart;
 pub mod shoulder;
 #[cfg(test)]
 mod synthetic;
@@ -55,6 +56,9 @@ use imu_only::ImuChain;
 use kalkbrenner::KalkbrennerArm;
 use kinect_only::KinectArm;
 use limbfuse::{KinectLatency, LimbfuseArm, reflect_hidden_shoulder};
+pub use restart::{
+    Reset, RestoreError, SavedArm, SavedCalibration, SavedCalibrationCheck, SavedImu,
+};
 
 /// The fusion methods limbfuse can run; see the module docs for what each does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
@@ -436,6 +440,8 @@ struct ArmState {
     chain_due: Option<f64>,
     /// What the method's back end keeps of this arm.
     back_end: ArmBackEnd,
+    /// A saved calibration restored for this arm ([`restart`]).
+    restoring: Option<restart::Restoring>,
 }
 
 /// One arm's state in the method's back end.
@@ -549,6 +555,7 @@ impl LimbTracker {
                     BackEnd::Kalkbrenner => ArmBackEnd::Kalkbrenner(None),
                     BackEnd::Limbfuse => ArmBackEnd::Limbfuse(LimbfuseArm::new(&config.fusion)),
                 },
+                restoring: None,
             }
         };
         let arms = [arm(Side::Left), arm(Side::Right)];
@@ -766,7 +773,14 @@ impl LimbTracker {
 
         // Each arm calibrated, or on with its calibration, through the method's back end.
         for side in [Side::Left, Side::Right] {
-            if self.arms[side as usize].calibration.is_none() {
+            let arm = &self.arms[side as usize];
+            let seen = arm
+                .kinect
+                .filter(|_| arm.kinect_at == Some(frame.timestamp));
+            self.follow_restored(side, &frame, seen.as_ref());
+            let arm = &self.arms[side as usize];
+            let restore_due = arm.restoring.as_ref().is_some_and(|r| !r.applied);
+            if arm.calibration.is_none() && !restore_due {
                 self.calibrate_arm(side, &frame);
             }
             let arm = &self.arms[side as usize];
