@@ -28,6 +28,7 @@
 //! join this crate as they are built (see the project's issues).
 #![warn(missing_docs)]
 
+pub mod calibration;
 pub mod character;
 pub mod config;
 pub mod exercise;
