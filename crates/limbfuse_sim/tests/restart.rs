@@ -47,6 +47,10 @@ fn imus_in_use(tracker: &LimbTracker, side: Side) -> bool {
         .all(|c| c.alignment.is_some() && !c.finding_mounting() && !c.resumed)
 }
 
+/// An arm's first fused pose after a restart: how long after it, and how far its elbow and
+/// wrist were from the pose compared with, cm.
+type FirstFused = (f64, (f32, f32));
+
 /// A session whose sequences start with four seconds of T-pose.
 fn long_holds(seed: u64) -> SimSession {
     simulate(&SimConfig {
@@ -68,7 +72,7 @@ fn restart(
     saved_at: f64,
     restart_at: f64,
     reference: Option<&mut LimbTracker>,
-) -> ([(f64, (f32, f32)); 2], usize) {
+) -> ([FirstFused; 2], usize) {
     let config = LimbFuseConfig::default();
     let mut before = tracker(session, &config);
     run(&mut before, session, 0.0, saved_at);
@@ -84,7 +88,7 @@ fn restart(
 
     let mut after = tracker(session, &config);
     after.restore(&saved).expect("it fits the tracker");
-    let mut first_fused: [Option<(f64, (f32, f32))>; 2] = [None, None];
+    let mut first_fused: [Option<FirstFused>; 2] = [None, None];
     let mut kinect_only = 0;
     for event in &session.events {
         let t = event.timestamp();
@@ -130,7 +134,7 @@ fn restart(
     )
 }
 
-fn after_s(first: &[Option<(f64, (f32, f32))>; 2]) -> f64 {
+fn after_s(first: &[Option<FirstFused>; 2]) -> f64 {
     first.iter().flatten().map(|f| f.0).fold(0.0, f64::max)
 }
 
