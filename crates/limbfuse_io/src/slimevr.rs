@@ -66,6 +66,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
+use limbfuse::fusion::Reset;
 use limbfuse::glam::{Quat, Vec3};
 use limbfuse::{ConfigError, ImuPlacement, OrientationSample, Segment, SensorEvent, Side};
 use serde::{Deserialize, Serialize};
@@ -233,6 +234,17 @@ pub enum UserAction {
 }
 
 impl UserAction {
+    /// The reset this action asks for: full, yaw or mounting; `None` for a pause or an action not
+    /// known here.
+    pub fn reset(self) -> Option<Reset> {
+        match self {
+            UserAction::ResetFull => Some(Reset::Full),
+            UserAction::ResetYaw => Some(Reset::Yaw),
+            UserAction::ResetMounting => Some(Reset::Mounting),
+            UserAction::PauseTracking | UserAction::Other(_) => None,
+        }
+    }
+
     fn from_byte(b: u8) -> UserAction {
         match b {
             2 => UserAction::ResetFull,
@@ -1415,6 +1427,39 @@ mod tests {
         });
         assert_eq!(samples.sample(&stranger), None);
         assert_eq!(samples.unmapped(), 2);
+
+        // A reset button on a mapped tracker is a reset; elsewhere, or a pause, is none.
+        let action = |tracker, action| TrackerEvent::UserAction { tracker, action };
+        for (action_byte, reset) in [
+            (UserAction::ResetFull, Reset::Full),
+            (UserAction::ResetYaw, Reset::Yaw),
+            (UserAction::ResetMounting, Reset::Mounting),
+        ] {
+            assert_eq!(
+                samples.reset(&action(TrackerKey::Mac(mac), action_byte)),
+                Some(reset)
+            );
+        }
+        assert_eq!(
+            samples.reset(&action(TrackerKey::Mac(mac), UserAction::PauseTracking)),
+            None
+        );
+        let other = MacAddress([9; 6]);
+        assert_eq!(
+            samples.reset(&action(TrackerKey::Mac(other), UserAction::ResetFull)),
+            None
+        );
+        assert_eq!(
+            samples.reset(&action(
+                TrackerKey::Address("127.0.0.1:9".parse().unwrap()),
+                UserAction::ResetFull
+            )),
+            None
+        );
+        assert_eq!(
+            samples.sample(&action(TrackerKey::Mac(mac), UserAction::ResetYaw)),
+            None
+        );
     }
 
     #[test]
@@ -1779,6 +1824,23 @@ impl TrackerSamples {
             acceleration: self.pending_accel[index].take(),
             rotation_rate: None,
         }))
+    }
+
+    /// The reset a server event asks for: a reset button ([`UserAction::reset`]) pressed on a
+    /// tracker the config maps (any of its sensors). A tracker the config does not map, or one
+    /// that reports no MAC address, resets nothing: it may be someone else's on the network.
+    pub fn reset(&self, event: &TrackerEvent) -> Option<Reset> {
+        let TrackerEvent::UserAction {
+            tracker: TrackerKey::Mac(mac),
+            action,
+        } = event
+        else {
+            return None;
+        };
+        if !self.config.trackers.iter().any(|t| t.mac == *mac) {
+            return None;
+        }
+        action.reset()
     }
 
     /// Readings from sensors the config does not map (or from trackers that report no MAC

@@ -13,6 +13,10 @@
 //! - [`SourceSet`]: several sources under stable ids ([`SourceId`]), started, polled and merged in
 //!   time order together; sources can be added and removed while the others run.
 //!
+//! Besides samples, a device may ask for a reset (a SlimeVR tracker's button:
+//! [`SampleSource::take_resets`]); the resets go to the consumer apart from the samples and are
+//! no part of a recorded session.
+//!
 //! ```
 //! use std::time::Instant;
 //! use limbfuse::{SensorEvent, SkeletonFrame};
@@ -43,8 +47,13 @@ use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
+use limbfuse::fusion::Reset;
 use limbfuse::people::ImuSet;
 use limbfuse::{ImuPlacement, SensorEvent};
+
+/// The most resets a [`ThreadSource`] holds for its consumer; more before the consumer takes
+/// them (a flood of button packets) are dropped.
+pub const MAX_PENDING_RESETS: usize = 16;
 
 /// What a source is doing.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -128,6 +137,14 @@ pub trait SampleSource: Send + Sync + 'static {
     /// [`WearerRule::Auto`](limbfuse::people::WearerRule::Auto).
     fn imu_sets(&self) -> Option<Vec<ImuSet>> {
         self.placements().map(|p| vec![ImuSet::new(p)])
+    }
+
+    /// Appends to `out` the resets the wearer asked for on the device since the last call,
+    /// oldest first (a SlimeVR tracker's reset button: [`slimevr_trackers`]). The Bevy plugin
+    /// does each as if the game had asked for it; `limbfuse record` does not record them. None by
+    /// default.
+    fn take_resets(&mut self, out: &mut Vec<Reset>) {
+        let _ = out;
     }
 }
 
@@ -223,6 +240,8 @@ struct Shared {
     state: Mutex<SourceState>,
     dropped: AtomicU64,
     malformed: AtomicU64,
+    /// Resets the reader was asked for, not taken yet (at most [`MAX_PENDING_RESETS`]).
+    resets: Mutex<VecDeque<Reset>>,
     /// Set when the source is dropped (removed from its set): the reader should return.
     stop: AtomicBool,
 }
@@ -261,6 +280,19 @@ impl SampleSender {
     /// Counts `n` pieces of input that were no sample (see [`SampleSource::malformed`]).
     pub fn count_malformed(&self, n: u64) {
         self.shared.malformed.fetch_add(n, Ordering::Relaxed);
+    }
+
+    /// Hands the consumer a reset the wearer asked for on the device (see
+    /// [`SampleSource::take_resets`]). Returns `false` when [`MAX_PENDING_RESETS`] are already
+    /// waiting and this one is dropped.
+    pub fn request_reset(&self, reset: Reset) -> bool {
+        match self.shared.resets.lock() {
+            Ok(mut resets) if resets.len() < MAX_PENDING_RESETS => {
+                resets.push_back(reset);
+                true
+            }
+            _ => false,
+        }
     }
 
     /// Whether the source was dropped: a reader that waits on its device (a port being reopened,
@@ -339,6 +371,7 @@ impl ThreadSource {
             state: Mutex::new(SourceState::Starting),
             dropped: AtomicU64::new(0),
             malformed: AtomicU64::new(0),
+            resets: Mutex::new(VecDeque::new()),
             stop: AtomicBool::new(false),
         });
         ThreadSource {
@@ -452,6 +485,12 @@ impl SampleSource for ThreadSource {
     fn placements(&self) -> Option<Vec<ImuPlacement>> {
         self.placements.clone()
     }
+
+    fn take_resets(&mut self, out: &mut Vec<Reset>) {
+        if let Ok(mut resets) = self.shared.resets.lock() {
+            out.extend(resets.drain(..));
+        }
+    }
 }
 
 /// A serial IMU ([`crate::serial`]) as a source: read on its own thread, lost and reopened with
@@ -523,6 +562,10 @@ pub fn udp_skeletons(address: &str) -> Result<ThreadSource, String> {
 /// does not map (a count that climbs with trackers streaming says a MAC address is missing from
 /// the config).
 ///
+/// A tracker's reset button (user actions 2, 3 and 4: full, yaw and mounting reset) on a tracker
+/// the config maps is handed on as a [`Reset`] ([`SampleSource::take_resets`];
+/// [`crate::slimevr::TrackerSamples::reset`]). Pause and unknown actions are ignored.
+///
 /// # Errors
 ///
 /// The address cannot be parsed or bound; the message names it.
@@ -542,6 +585,9 @@ pub fn slimevr_trackers(config: crate::slimevr::SlimeVrConfig) -> Result<ThreadS
         sender.set_state(SourceState::Running);
         let mut samples = crate::slimevr::TrackerSamples::new(config);
         server.run(epoch, sender.stop_flag(), |event| {
+            if let Some(reset) = samples.reset(&event) {
+                sender.request_reset(reset);
+            }
             let sample = samples.sample(&event);
             unmapped.store(samples.unmapped(), Ordering::Relaxed);
             sample.is_none_or(|sample| sender.send(sample))
@@ -768,6 +814,19 @@ impl SourceSet {
         out[first..].sort_by(|a, b| a.timestamp().total_cmp(&b.timestamp()));
     }
 
+    /// Takes the resets every started source was asked for since the last call
+    /// ([`SampleSource::take_resets`]), source by source in the order they were added, each with
+    /// its source's id.
+    pub fn take_resets(&mut self) -> Vec<(SourceId, Reset)> {
+        let mut out = Vec::new();
+        let mut resets = Vec::new();
+        for entry in self.entries.iter_mut().filter(|e| e.started) {
+            entry.source.take_resets(&mut resets);
+            out.extend(resets.drain(..).map(|r| (entry.id, r)));
+        }
+        out
+    }
+
     /// Every source's state and counters, in the order they were added.
     pub fn status(&self) -> Vec<SourceStatus> {
         self.entries
@@ -853,5 +912,34 @@ mod tests {
                 .recv_timeout(std::time::Duration::from_secs(30))
                 .is_ok()
         );
+    }
+
+    #[test]
+    fn resets_a_reader_asks_for_reach_the_set_bounded_and_in_order() {
+        let mut set = SourceSet::new();
+        let quiet = set.add(ScriptedSource::new("quiet", vec![frame(0.0)]));
+        let buttons = set.add(ThreadSource::new("buttons", 8, |sender, _| {
+            assert!(sender.request_reset(Reset::Yaw));
+            assert!(sender.request_reset(Reset::Mounting));
+            for _ in 0..100 {
+                sender.request_reset(Reset::Full);
+            }
+            Ok(())
+        }));
+        assert!(set.take_resets().is_empty(), "not started: nothing");
+        set.start(Instant::now());
+        let deadline = Instant::now() + std::time::Duration::from_secs(30);
+        while set.get(buttons).unwrap().state() != SourceState::Ended {
+            assert!(Instant::now() < deadline, "the reader did not end");
+            std::thread::yield_now();
+        }
+        let resets = set.take_resets();
+        assert_eq!(resets.len(), MAX_PENDING_RESETS);
+        assert_eq!(
+            resets[..2],
+            [(buttons, Reset::Yaw), (buttons, Reset::Mounting)]
+        );
+        assert!(resets.iter().all(|(id, _)| *id != quiet));
+        assert!(set.take_resets().is_empty(), "taken once");
     }
 }
