@@ -34,7 +34,7 @@
 //! | --- | --- |
 //! | [`LimbFuseSystems::Ingest`] | every source drained up to this frame's session time, in timestamp order |
 //! | [`LimbFuseSystems::Correct`] | non-finite and out-of-order samples dropped and counted; your sample corrections |
-//! | [`LimbFuseSystems::Fuse`] | each body's tracker: the paper's corrections and the fusion, sample by sample |
+//! | [`LimbFuseSystems::Fuse`] | [`TrackingReset`]s done, then each body's tracker: the paper's corrections and the fusion, sample by sample |
 //! | [`LimbFuseSystems::Publish`] | body entities spawned and despawned, each body's [`BodyPose`], [`FusedLimbPoses`], [`TrackingAlert`]s, [`TrackingStatus`] written |
 //!
 //! Game code in `Update` therefore reads this frame's pose. Samples are processed in timestamp
@@ -56,6 +56,10 @@
 //!   error.
 //! - [`TrackingAlert`] messages: turned away / back in range (the paper's §4.1 alert), Kinect or an
 //!   IMU lost and back, calibration done, a source failed.
+//! - [`TrackingReset`] messages, written by the game (or for a SlimeVR tracker's reset button):
+//!   a full, yaw or mounting reset, done in the next `Fuse` ([`restart`]). A saved calibration
+//!   file ([`LimbFusePlugins::with_calibration_file`]) spares the user the calibration pose at
+//!   the next start.
 //! - [`LimbFuseActiveConfig`]: the method's parameters (settable in code, or from a RON file with hot
 //!   reload, [`LimbFuseConfigAssetPlugin`]); [`SensorPose`]: the camera's place in the world and the
 //!   mirror option.
@@ -84,6 +88,7 @@ pub mod config_asset;
 pub mod pose;
 pub mod record;
 pub mod rehab;
+pub mod restart;
 pub mod schedule;
 pub mod source;
 pub mod status;
@@ -92,6 +97,7 @@ pub mod tracking;
 pub mod vmc;
 pub mod world_space;
 
+use std::path::PathBuf;
 use std::sync::Mutex;
 
 use bevy::app::{PluginGroup, PluginGroupBuilder, PreUpdate};
@@ -108,12 +114,15 @@ pub use alert::TrackingAlert;
 pub use bodies::{BodyAppeared, BodyLost, ImuWearer, Player, TrackedBody};
 pub use config_asset::{LimbFuseConfigAsset, LimbFuseConfigAssetPlugin};
 pub use pose::{BodyPose, FusedLimbPoses, JointPose, LegPose, LimbPose, Provenance};
+pub use restart::{CalibrationFile, CalibrationFileStatus, TrackingReset};
 pub use schedule::{LimbFuseSchedule, LimbFuseSchedulePlugin, LimbFuseSystems};
 pub use source::{
     SampleSource, ScriptedSource, SimulatorSource, SourceId, SourceState, ThreadSource,
 };
 pub use status::{BodyStatus, SourceStatus, TrackingStatus};
-pub use tracking::{ImuSets, LimbFuseActiveConfig, LimbFuseTrackingPlugin, SampleQueue, Sources};
+pub use tracking::{
+    ImuSets, LimbFuseActiveConfig, LimbFuseTrackingPlugin, SampleQueue, Sources, Trackers,
+};
 pub use world_space::SensorPose;
 
 /// The usual imports. Names that could clash with a game's own carry the crate's name
@@ -122,7 +131,7 @@ pub mod prelude {
     pub use crate::{
         BodyAppeared, BodyLost, BodyPose, FusedLimbPoses, ImuSets, ImuWearer, JointPose,
         LimbFuseActiveConfig, LimbFusePlugins, LimbFuseSystems, LimbPose, Player, Provenance,
-        SensorPose, SimulatorSource, TrackedBody, TrackingAlert, TrackingStatus,
+        SensorPose, SimulatorSource, TrackedBody, TrackingAlert, TrackingReset, TrackingStatus,
     };
     pub use limbfuse::LimbFuseConfig;
     pub use limbfuse::Side as LimbSide;
@@ -152,6 +161,7 @@ pub struct LimbFusePlugins {
     simulator_by_default: bool,
     sources: Vec<Box<dyn SampleSource>>,
     imu_sets: Option<Vec<ImuSet>>,
+    calibration_file: Option<PathBuf>,
 }
 
 impl Default for LimbFusePlugins {
@@ -164,6 +174,7 @@ impl Default for LimbFusePlugins {
             simulator_by_default: true,
             sources: Vec::new(),
             imu_sets: None,
+            calibration_file: None,
         }
     }
 }
@@ -210,6 +221,15 @@ impl LimbFusePlugins {
         self
     }
 
+    /// Keeps the calibration in this file across runs ([`restart`]): restored at start, so the
+    /// user need not hold the calibration pose again, and saved when it changes and at exit. A
+    /// plain path on disk (not in the asset folder), e.g. `"limbfuse-calibration.ron"`; a file
+    /// that is missing, unreadable or does not fit means calibrating from the pose as usual.
+    pub fn with_calibration_file(mut self, path: impl Into<PathBuf>) -> Self {
+        self.calibration_file = Some(path.into());
+        self
+    }
+
     /// Starts no simulator when no source is given: the poses stay empty and the status says so.
     pub fn without_default_simulator(mut self) -> Self {
         self.simulator_by_default = false;
@@ -228,6 +248,7 @@ impl PluginGroup for LimbFusePlugins {
                 sources: Mutex::new(self.sources),
                 imu_sets: self.imu_sets,
                 schedule: self.schedule,
+                calibration_file: self.calibration_file,
             })
             .add(LimbFuseConfigAssetPlugin {
                 path: self.config_file,

@@ -4,9 +4,10 @@ use std::collections::BTreeMap;
 
 use bevy::prelude::{ReflectDefault, ReflectResource, Resource};
 use bevy::reflect::Reflect;
-use limbfuse::fusion::CalibrationWait;
+use limbfuse::fusion::{CalibrationWait, SavedCalibrationCheck};
 use limbfuse::input::RejectionCounts;
 
+use crate::restart::CalibrationFileStatus;
 use crate::source::{SourceId, SourceState};
 
 /// One source's state and counters (defined with the sources in [`limbfuse_io::source`]).
@@ -34,6 +35,10 @@ pub struct TrackingStatus {
     pub configs_applied: u32,
     /// Each tracked body's calibration and what the method estimated, in body id order.
     pub bodies: Vec<BodyStatus>,
+    /// The saved calibration file, where one is configured
+    /// ([`LimbFusePlugins::with_calibration_file`](crate::LimbFusePlugins::with_calibration_file)):
+    /// which IMU sets were restored from it, saves, the last problem.
+    pub calibration_file: Option<CalibrationFileStatus>,
 }
 
 /// One body's tracking state in [`TrackingStatus`].
@@ -46,6 +51,10 @@ pub struct BodyStatus {
     pub imu_set: Option<usize>,
     /// What each arm's calibration waits for (left, right); `None` once the arm is calibrated.
     pub calibration_wait: [Option<CalibrationWait>; 2],
+    /// How each arm's calibration restored from the saved calibration file fared (left, right):
+    /// being checked against the camera's bone lengths, kept, or rejected (someone else, or a
+    /// moved camera: the arm calibrates from the pose); `None` where nothing was restored.
+    pub saved_calibration: [Option<SavedCalibrationCheck>; 2],
     /// Kinect's latency as the method estimated it from the data, s (`None` before the arms have
     /// moved enough, and under methods that do not estimate it).
     pub kinect_latency_s: Option<f64>,

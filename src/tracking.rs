@@ -4,7 +4,7 @@ use std::collections::{BTreeMap, HashMap, HashSet, VecDeque};
 use std::sync::Mutex;
 
 use bevy::prelude::*;
-use limbfuse::fusion::{ArmPose, CalibrationWait, LimbTracker, STALE_S};
+use limbfuse::fusion::{ArmPose, CalibrationWait, LimbTracker, Reset, STALE_S};
 use limbfuse::input::InputGuard;
 use limbfuse::people::{ImuSet, People, PeopleChange};
 use limbfuse::whole_body::WholeBody;
@@ -16,6 +16,10 @@ use limbfuse::{
 use crate::alert::TrackingAlert;
 use crate::bodies::{BodyAppeared, BodyLost, ImuWearer, Player, TrackedBody};
 use crate::pose::{BodyPose, FusedLimbPoses, JointPose, LegPose, LimbPose, Provenance};
+use crate::restart::{
+    CalibrationFile, TrackingReset, apply_resets, restore_saved_calibration,
+    save_calibration_on_exit, save_changed_calibration,
+};
 use crate::schedule::LimbFuseSystems;
 /// The sources the plugin drains (now in [`crate::source`], here for the old path).
 pub use crate::source::Sources;
@@ -66,9 +70,12 @@ struct BodyAlerts {
     wait_seen: [(Option<CalibrationWait>, f64); 2],
 }
 
-/// The people in view and the bookkeeping behind alerts and rates.
+/// The people in view, each IMU set's tracker, and the bookkeeping behind alerts and rates.
+///
+/// Read-only for game code, for what [`FusedLimbPoses`] and [`TrackingStatus`] do not publish
+/// (an IMU channel's state, say): `Res<Trackers>` and [`Trackers::people`].
 #[derive(Resource, Debug)]
-pub(crate) struct Trackers {
+pub struct Trackers {
     guard: InputGuard,
     /// Every body in view, and who wears which IMU set.
     people: People,
@@ -86,6 +93,9 @@ pub(crate) struct Trackers {
     built: (LimbFuseConfig, Vec<ImuSet>),
     /// `people` was rebuilt this frame: every body entity goes.
     restarted: bool,
+    /// `people` was just built and not restored from a saved calibration yet: `Some(true)` at
+    /// the start, `Some(false)` after a restart.
+    restore_due: Option<bool>,
 }
 
 impl Trackers {
@@ -104,6 +114,39 @@ impl Trackers {
             session_time: 0.0,
             built: (config.clone(), sets.to_vec()),
             restarted: false,
+            restore_due: Some(true),
+        }
+    }
+
+    /// Every body in view and every IMU set's tracker, as of this frame's `Fuse`.
+    pub fn people(&self) -> &People {
+        &self.people
+    }
+
+    /// This frame's session time, s (see [`FusedLimbPoses::session_time`]).
+    pub fn session_time(&self) -> f64 {
+        self.session_time
+    }
+
+    pub(crate) fn people_mut(&mut self) -> &mut People {
+        &mut self.people
+    }
+
+    /// Whether `people` waits to be restored from a saved calibration (`Some(true)`: at the
+    /// start); cleared.
+    pub(crate) fn take_restore_due(&mut self) -> Option<bool> {
+        self.restore_due.take()
+    }
+
+    /// Every IMU set's tracker does `reset`; after a full one, each body's calibration is
+    /// alerted again when it is done.
+    pub(crate) fn reset(&mut self, reset: Reset) {
+        self.people.reset(reset);
+        if reset == Reset::Full {
+            for body in self.alerts.values_mut() {
+                body.calibrated = false;
+                body.waits = [None; 2];
+            }
         }
     }
 }
@@ -124,6 +167,9 @@ pub struct LimbFuseTrackingPlugin {
     pub imu_sets: Option<Vec<ImuSet>>,
     /// The schedule the stages run in.
     pub schedule: bevy::ecs::intern::Interned<dyn bevy::ecs::schedule::ScheduleLabel>,
+    /// The saved calibration file to restore from at start and save to while running
+    /// ([`crate::restart`]); `None`: none, each run calibrates from the pose.
+    pub calibration_file: Option<std::path::PathBuf>,
 }
 
 impl Plugin for LimbFuseTrackingPlugin {
@@ -151,6 +197,9 @@ impl Plugin for LimbFuseTrackingPlugin {
         }
         let trackers = Trackers::new(&self.config, &sets);
         warn_duplicate_devices(&trackers.people);
+        if let Some(path) = &self.calibration_file {
+            app.insert_resource(CalibrationFile::new(path.clone()));
+        }
         app.insert_resource(trackers)
             .insert_resource(LimbFuseActiveConfig(self.config.clone()))
             .insert_resource(self.sensor)
@@ -162,6 +211,7 @@ impl Plugin for LimbFuseTrackingPlugin {
             .add_message::<TrackingAlert>()
             .add_message::<BodyAppeared>()
             .add_message::<BodyLost>()
+            .add_message::<TrackingReset>()
             // Inspectors and Bevy's remote protocol see every public resource, component and
             // message (`Sources` holds trait objects: not reflectable).
             .register_type::<FusedLimbPoses>()
@@ -177,14 +227,15 @@ impl Plugin for LimbFuseTrackingPlugin {
             .register_type::<ImuWearer>()
             .register_type::<BodyAppeared>()
             .register_type::<BodyLost>()
+            .register_type::<TrackingReset>()
             .add_systems(
                 self.schedule,
                 (
-                    (restart_on_config_change, ingest)
+                    (restart_on_config_change, restore_saved_calibration, ingest)
                         .chain()
                         .in_set(LimbFuseSystems::Ingest),
                     guard_samples.in_set(LimbFuseSystems::Correct),
-                    fuse.in_set(LimbFuseSystems::Fuse),
+                    (apply_resets, fuse).chain().in_set(LimbFuseSystems::Fuse),
                     (
                         spawn_and_despawn_bodies,
                         mark_wearers,
@@ -192,14 +243,17 @@ impl Plugin for LimbFuseTrackingPlugin {
                         (
                             alert_facing_and_calibration,
                             alert_devices_lost,
-                            write_status,
+                            (write_status, save_changed_calibration).chain(),
                             publish_source_status,
                         ),
                     )
                         .chain()
                         .in_set(LimbFuseSystems::Publish),
                 ),
-            );
+            )
+            // After everything the frame did, in the main schedule whatever the stages' one:
+            // an exit written anywhere this frame is seen.
+            .add_systems(Last, save_calibration_on_exit);
     }
 }
 
@@ -222,6 +276,7 @@ fn restart_on_config_change(
         state.alerts.clear();
         // Every body is re-found under the new config: their entities go, and come back.
         state.restarted = true;
+        state.restore_due = Some(false);
     }
 }
 
@@ -249,6 +304,7 @@ fn ingest(
     mut sources: ResMut<Sources>,
     mut queue: ResMut<SampleQueue>,
     mut state: ResMut<Trackers>,
+    mut resets: MessageWriter<TrackingReset>,
 ) {
     let behind = real.elapsed_secs_f64() - virtual_time.elapsed_secs_f64();
     let until = time.elapsed_secs_f64() + behind.max(0.0);
@@ -259,6 +315,13 @@ fn ingest(
     queue.0.clear();
     // Sorted by timestamp, stably: each source's own order is kept among equal timestamps.
     sources.poll(until, &mut queue.0);
+    // A device's reset button (a SlimeVR tracker's): done in `Fuse` as the game's would be.
+    for (source, reset) in sources.take_resets() {
+        resets.write(TrackingReset {
+            reset,
+            source: Some(source),
+        });
+    }
 }
 
 /// `Correct`: drop non-finite and out-of-order samples, counted by reason.
@@ -619,6 +682,8 @@ fn write_status(mut state: ResMut<Trackers>, mut status: ResMut<TrackingStatus>)
             body_id,
             imu_set: state.people.set_worn_by(body_id),
             calibration_wait: [Side::Left, Side::Right].map(|s| tracker.calibration_wait(s)),
+            saved_calibration: [Side::Left, Side::Right]
+                .map(|s| tracker.saved_calibration_check(s)),
             kinect_latency_s: tracker.kinect_latency_estimate_s(),
         })
         .collect();

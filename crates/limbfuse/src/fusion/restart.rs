@@ -105,6 +105,7 @@ impl SavedCalibration {
 
 /// How a restored arm's saved calibration fared ([`LimbTracker::saved_calibration_check`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
 pub enum SavedCalibrationCheck {
     /// Restored; the camera's bone lengths are being compared with the saved ones.
     Checking,
