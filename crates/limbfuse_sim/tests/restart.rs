@@ -59,6 +59,10 @@ fn long_holds(seed: u64) -> SimSession {
     })
 }
 
+/// When an arm's first fused pose after a restart came (s after it), and its elbow and wrist
+/// distances then (cm).
+type FirstFused = (f64, (f32, f32));
+
 /// Restores what `before` saved at `saved_at` into a fresh tracker at `restart_at`; returns,
 /// per arm, when (after the restart) its first fused pose with both IMUs in use came and its
 /// elbow and wrist distances from `reference`'s pose then (`None`: from the last pose before the
@@ -68,7 +72,7 @@ fn restart(
     saved_at: f64,
     restart_at: f64,
     reference: Option<&mut LimbTracker>,
-) -> ([(f64, (f32, f32)); 2], usize) {
+) -> ([FirstFused; 2], usize) {
     let config = LimbFuseConfig::default();
     let mut before = tracker(session, &config);
     run(&mut before, session, 0.0, saved_at);
@@ -84,7 +88,7 @@ fn restart(
 
     let mut after = tracker(session, &config);
     after.restore(&saved).expect("it fits the tracker");
-    let mut first_fused: [Option<(f64, (f32, f32))>; 2] = [None, None];
+    let mut first_fused: [Option<FirstFused>; 2] = [None, None];
     let mut kinect_only = 0;
     for event in &session.events {
         let t = event.timestamp();
@@ -130,7 +134,7 @@ fn restart(
     )
 }
 
-fn after_s(first: &[Option<(f64, (f32, f32))>; 2]) -> f64 {
+fn after_s(first: &[Option<FirstFused>; 2]) -> f64 {
     first.iter().flatten().map(|f| f.0).fold(0.0, f64::max)
 }
 
