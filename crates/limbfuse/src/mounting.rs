@@ -64,7 +64,7 @@ pub enum Mounting {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MountingEstimate {
     /// Heading of the filter's earth frame in camera space, radians about camera +y (as
-    /// [`crate::fusion::ImuAlignment::heading_rad`]).
+    /// [`crate::fusion::imu_channel::ImuAlignment::heading_rad`]).
     pub heading_rad: f32,
     /// The bone's axis in the sensor frame (unit; from the proximal joint toward the distal).
     pub axis: Vec3,

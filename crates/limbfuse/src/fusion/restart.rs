@@ -53,7 +53,7 @@ pub struct SavedImu {
     pub device_id: u32,
     /// The segment it is worn on.
     pub segment: Segment,
-    /// Sensor frame to segment frame ([`crate::fusion::ImuAlignment::sensor_to_segment`]).
+    /// Sensor frame to segment frame ([`crate::fusion::imu_channel::ImuAlignment::sensor_to_segment`]).
     pub sensor_to_segment: Quat,
     /// The segment's orientation (segment frame to camera space) when saved: where the arm
     /// was, to carry on from if it is still there at the restart.
