@@ -20,20 +20,27 @@
 //!
 //! ```
 //! use bevy::prelude::*;
-//! use bevy_limbfuse::restart::TrackingReset;
+//! use bevy_limbfuse::prelude::*;
 //!
-//! fn reset_keys(keys: Res<ButtonInput<KeyCode>>, mut resets: MessageWriter<TrackingReset>) {
-//!     if keys.just_pressed(KeyCode::KeyR) {
-//!         resets.write(TrackingReset::full());
-//!     }
-//!     if keys.just_pressed(KeyCode::KeyY) {
+//! /// The game's menu (or keys: `keys.just_pressed(KeyCode::KeyY)` with Bevy's keyboard input).
+//! #[derive(Resource, Default)]
+//! struct Menu {
+//!     yaw_reset_clicked: bool,
+//! }
+//!
+//! fn reset_from_menu(mut menu: ResMut<Menu>, mut resets: MessageWriter<TrackingReset>) {
+//!     if std::mem::take(&mut menu.yaw_reset_clicked) {
 //!         resets.write(TrackingReset::yaw());
 //!     }
-//!     if keys.just_pressed(KeyCode::KeyM) {
-//!         resets.write(TrackingReset::mounting());
-//!     }
 //! }
-//! # let _ = reset_keys;
+//!
+//! let mut app = App::new();
+//! app.add_plugins((MinimalPlugins, LimbFusePlugins::default()))
+//!     .init_resource::<Menu>()
+//!     .add_systems(Update, reset_from_menu);
+//! app.world_mut().resource_mut::<Menu>().yaw_reset_clicked = true;
+//! app.update(); // written in `Update`, done in the next frame's `Fuse`
+//! app.update();
 //! ```
 //!
 //! # A saved calibration file
