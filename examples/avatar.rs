@@ -7,24 +7,35 @@
 //! cargo run --release --features render --example avatar                      # the simulator
 //! cargo run --release --features render --example avatar -- --session assets/sessions/keraal_ctk_g3_p1t1.session
 //! cargo run --release --features render --example avatar -- --serial /dev/ttyACM0 --udp 0.0.0.0:9000
+//! cargo run --release --features render --example avatar -- --calibration my-calibration.ron
 //! ```
 //!
 //! Keys: `M` switches the fusion method (kalkbrenner → compensated → limbfuse; tracking, and the
-//! T-pose calibration, restart with it), `G` shows the overlays (white: the camera's raw joints;
+//! T-pose calibration, restart with it), `R`, `Y` and `O` reset tracking (full: calibrate again
+//! from the next still pose; yaw: each IMU's heading fitted from the camera anew; mounting: each
+//! IMU's mounting found anew from the next arm raise; see `bevy_limbfuse::restart`), `G` shows
+//! the overlays (white: the camera's raw joints;
 //! fused joints coloured by provenance, green both devices, blue camera, yellow IMU; the
 //! segment axes with the IMU's roll; on the floor, the facing angle α, green while the camera is
 //! trusted, red when the facing gate has closed).
 
 mod support;
 
+use std::path::PathBuf;
+
 use bevy::prelude::*;
 use bevy_limbfuse::prelude::*;
-use bevy_limbfuse::{SimulatorSource, Sources};
+use bevy_limbfuse::restart::SavedCalibrationCheck;
+use bevy_limbfuse::{CalibrationFile, SimulatorSource, Sources};
 use support::TurnBack;
 use support::command_line::SourceChoice;
 use support::humanoid::Overlay;
 
-const OWN_USAGE: &str = "  --overlays          start with the overlays shown (G toggles them)\n";
+const OWN_USAGE: &str = "\
+  --overlays          start with the overlays shown (G toggles them)
+  --calibration FILE  keep the calibration in FILE across runs (restored at start, saved
+                      when it changes and at exit)
+";
 
 /// The methods `M` cycles through: the paper's baseline, the paper's method, ours.
 const METHODS: [FusionMethod; 3] = [
@@ -35,19 +46,31 @@ const METHODS: [FusionMethod; 3] = [
 
 fn main() -> AppExit {
     let mut overlays = false;
-    let app = support::windowed_app("avatar", OWN_USAGE, |option, _| {
-        overlays |= option == "--overlays";
-        Ok(option == "--overlays")
+    let mut calibration = None;
+    let app = support::windowed_app("avatar", OWN_USAGE, |option, value| match option {
+        "--overlays" => {
+            overlays = true;
+            Ok(true)
+        }
+        "--calibration" => {
+            calibration = Some(PathBuf::from(value()?));
+            Ok(true)
+        }
+        _ => Ok(false),
     });
     let (mut app, options) = match app {
         Ok(app) => app,
         Err(exit) => return exit,
     };
+    if let Some(path) = calibration {
+        // Read at the first frame, as `LimbFusePlugins::with_calibration_file` would.
+        app.insert_resource(CalibrationFile::new(path));
+    }
     app.insert_resource(ClearColor(Color::srgb(0.09, 0.10, 0.13)))
         .insert_resource(Overlay { visible: overlays })
         .insert_resource(SimulatorChosen(options.source == SourceChoice::Simulator))
         .add_systems(Startup, spawn_hud)
-        .add_systems(Update, (switch_method, update_hud).chain());
+        .add_systems(Update, ((switch_method, reset_keys), update_hud).chain());
     app.run()
 }
 
@@ -106,6 +129,19 @@ fn switch_method(
     }
 }
 
+/// `R`, `Y`, `O`: a full, yaw or mounting reset, done in the next frame's `Fuse`.
+fn reset_keys(keys: Res<ButtonInput<KeyCode>>, mut resets: MessageWriter<TrackingReset>) {
+    if keys.just_pressed(KeyCode::KeyR) {
+        resets.write(TrackingReset::full());
+    }
+    if keys.just_pressed(KeyCode::KeyY) {
+        resets.write(TrackingReset::yaw());
+    }
+    if keys.just_pressed(KeyCode::KeyO) {
+        resets.write(TrackingReset::mounting());
+    }
+}
+
 fn update_hud(
     poses: Res<FusedLimbPoses>,
     status: Res<TrackingStatus>,
@@ -114,10 +150,22 @@ fn update_hud(
     mut hud: Single<&mut Text, With<HudText>>,
     mut alert: Single<&mut Visibility, With<AlertText>>,
 ) {
-    let mut lines = vec![format!(
-        "method: {}   (M: switch, G: overlays)",
-        config.0.fusion.method.name()
-    )];
+    let mut lines = vec![
+        format!(
+            "method: {}   (M: switch, G: overlays)",
+            config.0.fusion.method.name()
+        ),
+        "reset: R full, Y yaw, O mounting".to_string(),
+    ];
+    if let Some(file) = &status.calibration_file {
+        lines.push(match &file.error {
+            Some(error) => format!("calibration file: {error}"),
+            None => format!(
+                "calibration file {}: {} saves, sets restored {:?}",
+                file.path, file.saves, file.restored_sets
+            ),
+        });
+    }
     for source in &status.sources {
         lines.push(format!(
             "{}: {:?}, {} events, {} dropped, {} malformed",
@@ -163,6 +211,30 @@ fn update_hud(
                         "{side} arm calibrating: {} (stand still 3 s, arms out is best)",
                         wait.describe()
                     ));
+                }
+            }
+            // How the calibration restored from the file fared, per arm.
+            for (side, check) in ["left", "right"]
+                .into_iter()
+                .zip(waits.map_or([None; 2], |b| b.saved_calibration))
+            {
+                match check {
+                    Some(SavedCalibrationCheck::Checking) => {
+                        lines.push(format!("{side} arm: saved calibration being checked"));
+                    }
+                    Some(SavedCalibrationCheck::Kept) => {
+                        lines.push(format!("{side} arm: saved calibration kept"));
+                    }
+                    Some(SavedCalibrationCheck::Rejected {
+                        segment,
+                        saved_m,
+                        seen_m,
+                    }) => lines.push(format!(
+                        "{side} arm: saved calibration rejected ({segment:?} {:.0} cm saved,                          {:.0} cm seen)",
+                        saved_m * 100.0,
+                        seen_m * 100.0
+                    )),
+                    None => {}
                 }
             }
             if let Some(latency) = waits.and_then(|b| b.kinect_latency_s) {

@@ -96,6 +96,7 @@ pub use limbfuse::fusion::{Reset, RestoreError, SavedCalibration, SavedCalibrati
 use limbfuse::people::People;
 use limbfuse_io::source::SourceId;
 
+use crate::source::Sources;
 use crate::status::TrackingStatus;
 use crate::tracking::Trackers;
 
@@ -397,13 +398,19 @@ pub(crate) fn restore_saved_calibration(
 
 /// `Fuse`, before the samples: the resets asked for since the last frame, by the game or a
 /// device.
-pub(crate) fn apply_resets(mut resets: MessageReader<TrackingReset>, mut state: ResMut<Trackers>) {
+pub(crate) fn apply_resets(
+    mut resets: MessageReader<TrackingReset>,
+    mut state: ResMut<Trackers>,
+    sources: Res<Sources>,
+) {
     for reset in resets.read() {
-        let from = reset.source.map_or_else(
-            || "the app".to_string(),
-            |id| format!("source {}", id.get()),
-        );
-        info!("limbfuse: {:?} reset (asked by {from})", reset.reset);
+        let from = match reset.source {
+            None => "the app".to_string(),
+            Some(id) => sources
+                .get(id)
+                .map_or_else(|| format!("source {}", id.get()), |s| s.name().to_string()),
+        };
+        info!("limbfuse: {:?} reset, asked by {from}", reset.reset);
         state.reset(reset.reset);
     }
 }

@@ -28,7 +28,8 @@ use crate::status::{BodyStatus, TrackingStatus};
 use crate::world_space::SensorPose;
 
 /// The config every tracker runs with. Change it (in code, or through the config file) and
-/// tracking restarts with it, including the T-pose calibration.
+/// tracking restarts with it, including the T-pose calibration (with a saved calibration file,
+/// each IMU set is restored from it instead: [`crate::restart`]).
 #[derive(Reflect, Resource, Debug, Clone, Default, PartialEq)]
 // The config tree is the core crate's, serialisable through serde: opaque to reflection.
 #[reflect(opaque)]
@@ -38,7 +39,7 @@ pub struct LimbFuseActiveConfig(pub LimbFuseConfig);
 /// The IMU sets, each with the segments its IMUs sit on and who wears it. Defaults to one set
 /// of what the first source declares, or the four-IMU layout ([`ImuPlacement::both_arms`]),
 /// worn by [`WearerRule::Auto`](limbfuse::people::WearerRule::Auto). Change it and tracking
-/// restarts with it.
+/// restarts with it (restored from a saved calibration file where one is configured).
 #[derive(Reflect, Resource, Debug, Clone, PartialEq)]
 #[reflect(Resource, Debug, PartialEq)]
 pub struct ImuSets(pub Vec<ImuSet>);
