@@ -56,6 +56,16 @@ pub enum TrackingAlert {
         /// What for ([`CalibrationWait::describe`] says it in words).
         reason: CalibrationWait,
     },
+    /// An arm is calibrated but an IMU on it is finding how it is worn
+    /// (`mounting: Find`, or after a mounting reset): ask the user to drop the arm to the side and
+    /// raise it again. The arm follows the camera until then. Sent once each time, for the body
+    /// that wears the IMUs.
+    MountingWaiting {
+        /// The body.
+        body_id: u32,
+        /// The arm.
+        side: Side,
+    },
     /// An IMU set is now worn by `body_id`: bound by its rule, taken over on the motion
     /// evidence, or followed through a camera re-identification (`from` the old id).
     ImusWorn {

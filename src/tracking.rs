@@ -69,6 +69,8 @@ struct BodyAlerts {
     waits: [Option<CalibrationWait>; 2],
     /// The calibration wait seen now, per arm, and since when (session time, s).
     wait_seen: [(Option<CalibrationWait>, f64); 2],
+    /// Whether an IMU of the arm was finding its mounting at the last frame, per arm.
+    finding_mounting: [bool; 2],
 }
 
 /// The people in view, each IMU set's tracker, and the bookkeeping behind alerts and rates.
@@ -595,6 +597,14 @@ fn alert_facing_and_calibration(
             continue;
         }
         for side in [Side::Left, Side::Right] {
+            let finding = tracker.calibration_wait(side).is_none()
+                && tracker.imus().iter().any(|c| {
+                    c.placement.side == side && c.finding_mounting() && !c.fitting_heading()
+                });
+            let was = std::mem::replace(&mut body.finding_mounting[side as usize], finding);
+            if finding && !was {
+                alerts.write(TrackingAlert::MountingWaiting { body_id, side });
+            }
             let wait = tracker
                 .calibration_wait(side)
                 .filter(|w| *w != CalibrationWait::Collecting);

@@ -306,9 +306,9 @@ fn a_slimevr_tracker_calibrates_and_turns_the_forearm() {
     assert!(elbow_moved < 0.02, "{elbow_moved}");
 }
 
-/// The resets the plugin did, as the game's systems read them.
+/// The resets the plugin did and the alerts it sent, as the game's systems read them.
 #[derive(Resource, Default)]
-struct ResetsSeen(Vec<TrackingReset>);
+struct ResetsSeen(Vec<TrackingReset>, Vec<TrackingAlert>);
 
 /// Updates `app` until `done` holds for the IMU set's tracker, with a deadline on the wall clock.
 fn update_until(app: &mut App, what: &str, done: impl Fn(&limbfuse::fusion::LimbTracker) -> bool) {
@@ -333,10 +333,21 @@ fn a_slimevr_trackers_reset_buttons_reset_tracking() {
     let (mut app, server) = app_with_tracker(STILL, 30.0);
     app.init_resource::<ResetsSeen>().add_systems(
         Update,
-        |mut resets: MessageReader<TrackingReset>, mut seen: ResMut<ResetsSeen>| {
+        |mut resets: MessageReader<TrackingReset>,
+         mut alerts: MessageReader<TrackingAlert>,
+         mut seen: ResMut<ResetsSeen>| {
             seen.0.extend(resets.read().copied());
+            seen.1.extend(alerts.read().cloned());
         },
     );
+    let mounting_alerts = |app: &App| {
+        app.world()
+            .resource::<ResetsSeen>()
+            .1
+            .iter()
+            .filter(|a| matches!(a, TrackingAlert::MountingWaiting { .. }))
+            .count()
+    };
     let startup = app.world().resource::<Time<Real>>().startup();
     let stop = Arc::new(AtomicBool::new(false));
     let (buttons, pressed) = channel();
@@ -364,11 +375,32 @@ fn a_slimevr_trackers_reset_buttons_reset_tracking() {
     let yaw_at = app.world().resource::<Trackers>().session_time();
     update_until(&mut app, "the headings fitted", aligned);
     let fitted_at = app.world().resource::<Trackers>().session_time();
+    assert_eq!(
+        mounting_alerts(&app),
+        0,
+        "a heading fit asks nothing of the user"
+    );
 
     // Mounting: found anew from the next movement; the user stands still, so it is still being
     // found at the end.
     buttons.send(UserAction::ResetMounting).unwrap();
     update_until(&mut app, "a mounting reset finds the mountings", finding);
+    app.update();
+    assert!(
+        app.world()
+            .resource::<ResetsSeen>()
+            .1
+            .iter()
+            .any(|a| matches!(
+                a,
+                TrackingAlert::MountingWaiting {
+                    side: Side::Left,
+                    ..
+                }
+            )),
+        "the user is asked to move the arm"
+    );
+    assert_eq!(mounting_alerts(&app), 1, "once");
 
     // A pause, or a button nobody knows, resets nothing (sent before the full reset, on the same
     // socket, so the server has taken them when the full reset arrives).
@@ -391,6 +423,7 @@ fn a_slimevr_trackers_reset_buttons_reset_tracking() {
     tracker.join().unwrap();
 
     let seen = &app.world().resource::<ResetsSeen>().0;
+    assert_eq!(mounting_alerts(&app), 1);
     let expected: Vec<TrackingReset> = [Reset::Yaw, Reset::Mounting, Reset::Full]
         .map(|reset| TrackingReset {
             reset,

@@ -483,10 +483,19 @@ impl ImuChannel {
         true
     }
 
-    /// Whether the channel is still finding how its sensor is worn.
+    /// Whether the channel is still finding how its sensor is worn, or (its mounting known) its
+    /// heading: not used for the pose until it is done.
     pub fn finding_mounting(&self) -> bool {
         self.mounting
             .is_some_and(|fit| fit.found_sigma_rad.is_none())
+    }
+
+    /// Whether the channel, its mounting known (restored, or kept by a yaw reset), is fitting
+    /// only its heading from the camera ([`ImuChannel::fit_heading`]); also
+    /// [`finding_mounting`](ImuChannel::finding_mounting) until it is done.
+    pub fn fitting_heading(&self) -> bool {
+        self.mounting
+            .is_some_and(|fit| fit.found_sigma_rad.is_none() && fit.known.is_some())
     }
 
     /// Whether the mounting search is running: finding the mounting, or refining the one found
