@@ -181,6 +181,31 @@ fn truth_record(t: &limbfuse_sim::TruthFrame) -> TruthRecord {
     }
 }
 
+/// The header of a session whose IMUs fuse their own orientation (SlimeVR trackers, a VMC
+/// sender), placed as `placements`; the notes say which device each is (`names`, in the same
+/// order) and where it is worn.
+fn orientation_header(
+    description: String,
+    placements: Vec<ImuPlacement>,
+    names: impl Iterator<Item = String>,
+) -> SessionHeader {
+    let ids = placements.iter().map(|p| p.device_id).collect();
+    let notes = names
+        .zip(&placements)
+        .map(|(name, p)| {
+            format!(
+                "{name}: device {} on the {:?} {:?}",
+                p.device_id, p.side, p.segment
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("; ");
+    let mut header = SessionHeader::new(description, placements, LimbFuseConfig::default())
+        .with_orientation_devices(ids);
+    header.notes = notes;
+    header
+}
+
 /// `limbfuse record`.
 pub fn record(sources: RecordSources, seconds: Option<f64>, out: &Path) -> Result<String, String> {
     if let Some(s) = seconds
@@ -272,52 +297,24 @@ fn record_devices(
     };
     let mut header = match (&trackers, &vmc) {
         // Each tracker sensor on the device id the trackers file gives it.
-        (Some(config), _) => {
-            let placements = config.placements();
-            let ids = placements.iter().map(|p| p.device_id).collect();
-            let mut header =
-                SessionHeader::new(describe(&sources), placements, LimbFuseConfig::default())
-                    .with_orientation_devices(ids);
-            header.notes = config
+        (Some(config), _) => orientation_header(
+            describe(&sources),
+            config.placements(),
+            config
                 .trackers
                 .iter()
-                .zip(config.placements())
-                .map(|(t, p)| {
-                    format!(
-                        "SlimeVR {} sensor {}: device {} on the {:?} {:?}",
-                        t.mac, t.sensor, p.device_id, p.side, p.segment
-                    )
-                })
-                .collect::<Vec<_>>()
-                .join("; ");
-            header
-        }
+                .map(|t| format!("SlimeVR {} sensor {}", t.mac, t.sensor)),
+        ),
         // Each VMC tracker or bone on the device id the map file gives it.
-        (None, Some(config)) => {
-            let placements = config.placements();
-            let ids = placements.iter().map(|p| p.device_id).collect();
-            let mut header =
-                SessionHeader::new(describe(&sources), placements, LimbFuseConfig::default())
-                    .with_orientation_devices(ids);
-            header.notes = config
-                .sources
-                .iter()
-                .zip(config.placements())
-                .map(|(s, p)| {
-                    let what = match (&s.tracker, &s.bone) {
-                        (Some(serial), _) => format!("tracker {serial}"),
-                        (None, Some(bone)) => format!("bone {bone}"),
-                        (None, None) => "nothing".into(),
-                    };
-                    format!(
-                        "VMC {what}: device {} on the {:?} {:?}",
-                        p.device_id, p.side, p.segment
-                    )
-                })
-                .collect::<Vec<_>>()
-                .join("; ");
-            header
-        }
+        (None, Some(config)) => orientation_header(
+            describe(&sources),
+            config.placements(),
+            config.sources.iter().map(|s| match (&s.tracker, &s.bone) {
+                (Some(serial), _) => format!("VMC tracker {serial}"),
+                (None, Some(bone)) => format!("VMC bone {bone}"),
+                (None, None) => "VMC nothing".into(),
+            }),
+        ),
         // Port i carries two sensors: ids 2i (upper arm) and 2i + 1 (forearm), left arm first.
         (None, None) => {
             let mut header = SessionHeader::new(

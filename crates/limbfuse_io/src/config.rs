@@ -206,6 +206,74 @@ fn find_nth_field(text: &str, dotted: &str, n: usize) -> Option<usize> {
     found
 }
 
+/// The IMU placements of a map's entries (a trackers file's, a VMC map's), in order: each with
+/// its own device id, or its index in the list where it gives none.
+pub(crate) fn placements_in_order(
+    entries: impl IntoIterator<Item = (Option<u32>, limbfuse::Side, limbfuse::Segment)>,
+) -> Vec<limbfuse::ImuPlacement> {
+    entries
+        .into_iter()
+        .enumerate()
+        .map(|(i, (device_id, side, segment))| limbfuse::ImuPlacement {
+            device_id: device_id.unwrap_or(i as u32),
+            side,
+            segment,
+        })
+        .collect()
+}
+
+/// What is wrong with one entry of a config file's list (a trackers file's tracker, a VMC map's
+/// source): which entry (from 0), the field's dotted path, why, and anything more the file's
+/// message can say.
+pub(crate) struct EntryProblem {
+    pub entry: usize,
+    pub field: &'static str,
+    pub reason: &'static str,
+    pub detail: String,
+}
+
+impl EntryProblem {
+    /// Entry `entry`'s `field`, and why.
+    pub fn new(entry: usize, field: &'static str, reason: &'static str) -> EntryProblem {
+        EntryProblem {
+            entry,
+            field,
+            reason,
+            detail: String::new(),
+        }
+    }
+
+    /// The problem as a `validate` method reports it: the field and the reason.
+    pub fn into_config_error(self) -> limbfuse::ConfigError {
+        limbfuse::ConfigError {
+            field: self.field.to_string(),
+            reason: self.reason,
+        }
+    }
+}
+
+/// Parses RON into `T`, then places the first problem `problem` finds at its entry: at that
+/// entry's `anchor` key (a key every entry has), as "entry N: reason".
+pub(crate) fn parse_entries<T: serde::de::DeserializeOwned>(
+    text: &str,
+    origin: &str,
+    anchor: &str,
+    problem: impl FnOnce(&T) -> Option<EntryProblem>,
+) -> Result<T, ConfigFileError> {
+    let value: T = parse_validated(text, origin, |_| Ok(()))?;
+    match problem(&value) {
+        Some(p) => Err(error_at_nth(
+            text,
+            origin,
+            anchor,
+            p.entry,
+            p.field,
+            format!("entry {}: {}{}", p.entry + 1, p.reason, p.detail),
+        )),
+        None => Ok(value),
+    }
+}
+
 /// An error about `field` placed at the `n`-th key `anchor` of `text` (the element of a list the
 /// error is about), for problems a `&'static str` reason cannot name.
 pub(crate) fn error_at_nth(

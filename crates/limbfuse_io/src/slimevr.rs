@@ -71,7 +71,7 @@ use limbfuse::glam::{Quat, Vec3};
 use limbfuse::{ConfigError, ImuPlacement, OrientationSample, Segment, SensorEvent, Side};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{ConfigFileError, error_at_nth, parse_validated, read_text};
+use crate::config::{ConfigFileError, EntryProblem, parse_entries, placements_in_order, read_text};
 
 /// The port SlimeVR trackers send to unless told otherwise.
 pub const DEFAULT_PORT: u16 = 6969;
@@ -1653,15 +1653,11 @@ impl SlimeVrConfig {
 
     /// Every tracker sensor as an IMU placement, in the config's order.
     pub fn placements(&self) -> Vec<ImuPlacement> {
-        self.trackers
-            .iter()
-            .enumerate()
-            .map(|(i, t)| ImuPlacement {
-                device_id: self.device_id(i),
-                side: t.side,
-                segment: t.segment,
-            })
-            .collect()
+        placements_in_order(
+            self.trackers
+                .iter()
+                .map(|t| (t.device_id, t.side, t.segment)),
+        )
     }
 
     /// The entry for a tracker's sensor, with its device id.
@@ -1683,24 +1679,13 @@ impl SlimeVrConfig {
     ///
     /// The field concerned and what is wrong.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        match self.problem() {
-            Some(problem) => Err(ConfigError {
-                field: problem.field.to_string(),
-                reason: problem.reason,
-            }),
-            None => Ok(()),
-        }
+        self.problem()
+            .map_or(Ok(()), |p| Err(p.into_config_error()))
     }
 
     /// The first entry [`SlimeVrConfig::validate`] refuses, and why.
     fn problem(&self) -> Option<EntryProblem> {
-        let problem = |entry, field, reason| {
-            Some(EntryProblem {
-                entry,
-                field,
-                reason,
-            })
-        };
+        let problem = |entry, field, reason| Some(EntryProblem::new(entry, field, reason));
         for (i, t) in self.trackers.iter().enumerate() {
             let earlier = &self.trackers[..i];
             if earlier
@@ -1738,25 +1723,7 @@ impl SlimeVrConfig {
 pub fn parse_slimevr_config(text: &str, origin: &str) -> Result<SlimeVrConfig, ConfigFileError> {
     // The RON first; then what is wrong with an entry, placed at that entry (its `mac` key: every
     // entry has one) rather than at the first key of the name.
-    let config: SlimeVrConfig = parse_validated(text, origin, |_| Ok(()))?;
-    match config.problem() {
-        Some(problem) => Err(error_at_nth(
-            text,
-            origin,
-            "trackers.mac",
-            problem.entry,
-            problem.field,
-            format!("entry {}: {}", problem.entry + 1, problem.reason),
-        )),
-        None => Ok(config),
-    }
-}
-
-/// What is wrong with entry `entry` of a [`SlimeVrConfig`].
-struct EntryProblem {
-    entry: usize,
-    field: &'static str,
-    reason: &'static str,
+    parse_entries(text, origin, "trackers.mac", SlimeVrConfig::problem)
 }
 
 /// Reads, parses and validates the [`SlimeVrConfig`] file at `path`.

@@ -90,7 +90,7 @@ use rosc::{OscMessage, OscPacket, OscType};
 use serde::{Deserialize, Serialize};
 
 use super::{DEFAULT_VMC_PORT, from_unity};
-use crate::config::{ConfigFileError, error_at_nth, parse_validated, read_text};
+use crate::config::{ConfigFileError, EntryProblem, parse_entries, placements_in_order, read_text};
 
 /// The default address to listen on: every interface, VMC's usual receiver port
 /// ([`DEFAULT_VMC_PORT`]). VMC senders are often other machines (a phone, the VR PC); give
@@ -227,15 +227,11 @@ impl VmcConfig {
 
     /// Every entry as an IMU placement, in the config's order.
     pub fn placements(&self) -> Vec<ImuPlacement> {
-        self.sources
-            .iter()
-            .enumerate()
-            .map(|(i, s)| ImuPlacement {
-                device_id: self.device_id(i),
-                side: s.side,
-                segment: s.segment,
-            })
-            .collect()
+        placements_in_order(
+            self.sources
+                .iter()
+                .map(|s| (s.device_id, s.side, s.segment)),
+        )
     }
 
     /// Checks the map: each entry a tracker or a known bone (not both), named once, one device id
@@ -245,25 +241,13 @@ impl VmcConfig {
     ///
     /// The field concerned and what is wrong.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        match self.problem() {
-            Some(problem) => Err(ConfigError {
-                field: problem.field.to_string(),
-                reason: problem.reason,
-            }),
-            None => Ok(()),
-        }
+        self.problem()
+            .map_or(Ok(()), |p| Err(p.into_config_error()))
     }
 
     /// The first entry [`VmcConfig::validate`] refuses, and why.
     fn problem(&self) -> Option<EntryProblem> {
-        let problem = |entry, field, reason| {
-            Some(EntryProblem {
-                entry,
-                field,
-                reason,
-                detail: String::new(),
-            })
-        };
+        let problem = |entry, field, reason| Some(EntryProblem::new(entry, field, reason));
         for (i, s) in self.sources.iter().enumerate() {
             match (&s.tracker, &s.bone) {
                 (Some(_), Some(_)) => {
@@ -328,15 +312,6 @@ impl VmcConfig {
     }
 }
 
-/// What is wrong with entry `entry` of a [`VmcConfig`].
-struct EntryProblem {
-    entry: usize,
-    field: &'static str,
-    reason: &'static str,
-    /// More than `reason` can say, for the file's message.
-    detail: String,
-}
-
 /// The [`Bone`] a Unity humanoid name names, exactly as [`Bone::name`] writes it.
 fn bone_named(name: &str) -> Option<Bone> {
     Bone::ALL.into_iter().find(|b| b.name() == name)
@@ -349,24 +324,8 @@ fn bone_named(name: &str) -> Option<Bone> {
 /// A [`ConfigFileError`] naming the line and field: RON that does not parse, an unknown field, or
 /// what [`VmcConfig::validate`] refuses (placed at the entry concerned).
 pub fn parse_vmc_config(text: &str, origin: &str) -> Result<VmcConfig, ConfigFileError> {
-    let config: VmcConfig = parse_validated(text, origin, |_| Ok(()))?;
-    match config.problem() {
-        // Placed at the entry's `side` key: every entry has one.
-        Some(problem) => Err(error_at_nth(
-            text,
-            origin,
-            "sources.side",
-            problem.entry,
-            problem.field,
-            format!(
-                "entry {}: {}{}",
-                problem.entry + 1,
-                problem.reason,
-                problem.detail
-            ),
-        )),
-        None => Ok(config),
-    }
+    // Placed at the entry's `side` key: every entry has one.
+    parse_entries(text, origin, "sources.side", VmcConfig::problem)
 }
 
 /// Reads, parses and validates the [`VmcConfig`] file at `path`.
