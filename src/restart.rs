@@ -148,6 +148,9 @@ impl From<Reset> for TrackingReset {
 /// The least session time between two saves of the calibration file while the calibration
 /// changes (the limbfuse method refines bone lengths and mountings as it goes), s.
 pub const SAVE_INTERVAL_S: f64 = 5.0;
+/// How often, s of session time, the calibration is compared with the file once a save is due:
+/// each comparison builds every set's saved calibration, not worth doing at every frame.
+const CHECK_INTERVAL_S: f64 = 0.5;
 /// A bone length that changed by less than this is not a change worth a save, m: the limbfuse
 /// method's refinement wanders by a few millimetres (seen on the simulator: within ±4 mm,
 /// once 14 mm, over five-second spans).
@@ -186,6 +189,8 @@ pub struct CalibrationFile {
     written: Option<Vec<SavedCalibration>>,
     /// Session time of the last save.
     saved_at: Option<f64>,
+    /// Session time the calibration was last compared with the file.
+    checked_at: Option<f64>,
     status: CalibrationFileStatus,
 }
 
@@ -202,6 +207,7 @@ impl CalibrationFile {
             read: false,
             written: None,
             saved_at: None,
+            checked_at: None,
         }
     }
 
@@ -429,10 +435,10 @@ pub(crate) fn save_changed_calibration(
     if file.read {
         let now = state.session_time();
         // A clock far back (tracking started afresh) counts as due.
-        let due = file
-            .saved_at
-            .is_none_or(|t| now - t >= SAVE_INTERVAL_S || now < t);
+        let since = |at: Option<f64>, interval| at.is_none_or(|t| now - t >= interval || now < t);
+        let due = since(file.saved_at, SAVE_INTERVAL_S) && since(file.checked_at, CHECK_INTERVAL_S);
         if due {
+            file.checked_at = Some(now);
             let current = current_calibration(state.people(), file.written.as_deref());
             if calibration_changed(&current, file.written.as_deref()) {
                 file.save(current, now);

@@ -24,6 +24,10 @@ use bevy_limbfuse::{SensorPose, Trackers};
 use limbfuse::glam::{Mat3, Quat, Vec3};
 use limbfuse::{Joint, JointId, Segment, SensorEvent, Side, SkeletonFrame, TrackingState};
 
+#[path = "support/orientation_source.rs"]
+mod orientation_source;
+use orientation_source::left_arm;
+
 const MAC: MacAddress = MacAddress([0x24, 0x0a, 0xc4, 0x11, 0x22, 0x33]);
 /// The camera sees the whole arm until then, s; the body stays in view.
 const ARM_HIDDEN_AT: f64 = 3.6;
@@ -170,11 +174,6 @@ fn garbage(state: &mut u64, len: usize) -> Vec<u8> {
         .collect()
 }
 
-fn left_arm(app: &App) -> Option<LimbPose> {
-    let poses = app.world().resource::<FusedLimbPoses>();
-    poses.player()?.arm(Side::Left).cloned()
-}
-
 /// The left arm's two trackers: one tracker, its main sensor on the upper arm, its extension on
 /// the forearm.
 fn trackers() -> SlimeVrConfig {
@@ -261,37 +260,11 @@ fn a_slimevr_tracker_calibrates_and_turns_the_forearm() {
         delay.as_secs_f64() * 1e3
     );
 
-    let status = app.world().resource::<TrackingStatus>();
-    let slimevr = &status.sources[0];
-    assert!(slimevr.name.starts_with("slimevr "), "{status:?}");
-    assert_eq!(slimevr.malformed, 200, "every garbage datagram counted");
-    assert_eq!(slimevr.dropped, 0);
-    assert!(slimevr.events > 500, "{slimevr:?}");
-    assert_eq!(status.rejections.dropped(), 0, "{:?}", status.rejections);
-    assert_eq!(status.unknown_devices, 0);
-    assert!(
-        status.imu_rates_hz.get(&1).is_some_and(|hz| *hz > 50.0),
-        "{status:?}"
-    );
+    orientation_source::assert_garbage_counted_and_nothing_else(&app, "slimevr ");
 
-    let before = before_turn.expect("the arm was tracked before the turn");
-    let after = left_arm(&app).expect("the arm is tracked");
-    let poses = app.world().resource::<FusedLimbPoses>();
-    assert!(poses.player().is_some_and(|b| b.calibrated));
-    for pose in [&before, &after] {
-        for joint in [&pose.shoulder, &pose.elbow, &pose.wrist, &pose.hand] {
-            assert!(joint.position.is_finite(), "{pose:?}");
-        }
-    }
     // The camera no longer sees the forearm, only the body: the wrist rests on the tracker.
-    assert!(
-        matches!(after.wrist.provenance, Provenance::Imu | Provenance::Both),
-        "{after:?}"
-    );
-    let bone = |p: &LimbPose| (p.wrist.position - p.elbow.position).normalize();
-    let turned = bone(&before).angle_between(bone(&after)).to_degrees();
-    let elbow_moved = before.elbow.position.distance(after.elbow.position);
-    let wrist_moved = before.wrist.position.distance(after.wrist.position);
+    let before = before_turn.expect("the arm was tracked before the turn");
+    let (turned, wrist_moved, elbow_moved) = orientation_source::forearm_turn(&app, &before);
     println!(
         "plugin: the tracker turned the forearm {TURN_DEG}°; the fused forearm turned {turned:.2}°, \
          the wrist moved {:.1} cm, the elbow {:.1} cm",

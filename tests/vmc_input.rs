@@ -20,6 +20,10 @@ use limbfuse::whole_body::Bone;
 use limbfuse::{Joint, JointId, Segment, SensorEvent, Side, SkeletonFrame, TrackingState};
 use rosc::{OscBundle, OscMessage, OscPacket, OscTime, OscType};
 
+#[path = "support/orientation_source.rs"]
+mod orientation_source;
+use orientation_source::left_arm;
+
 /// The camera sees the whole arm until then, s; the body stays in view.
 const ARM_HIDDEN_AT: f64 = 3.6;
 /// The sender turns the forearm down 60° from then, s, over 0.6 s.
@@ -168,11 +172,6 @@ fn garbage(state: &mut u64, len: usize) -> Vec<u8> {
     bytes
 }
 
-fn left_arm(app: &App) -> Option<LimbPose> {
-    let poses = app.world().resource::<FusedLimbPoses>();
-    poses.player()?.arm(Side::Left).cloned()
-}
-
 #[test]
 fn a_vmc_sender_calibrates_and_turns_the_forearm() {
     let config = VmcConfig::new(
@@ -236,45 +235,17 @@ fn a_vmc_sender_calibrates_and_turns_the_forearm() {
     stop.store(true, Ordering::Relaxed);
     let bundles = sender.join().unwrap();
 
-    let status = app.world().resource::<TrackingStatus>();
-    let vmc = &status.sources[0];
-    assert!(vmc.name.starts_with("vmc "), "{status:?}");
     // Counted once the receiver has read them all: wait on the count, not a clock.
     let deadline = Instant::now() + Duration::from_secs(30);
     while app.world().resource::<TrackingStatus>().sources[0].malformed < 200 {
         assert!(Instant::now() < deadline, "garbage not counted");
         app.update();
     }
-    let status = app.world().resource::<TrackingStatus>();
-    let vmc = &status.sources[0];
-    assert_eq!(vmc.malformed, 200, "every garbage datagram counted");
-    assert_eq!(vmc.dropped, 0);
-    assert!(vmc.events > 500, "{vmc:?} of {bundles} bundles");
-    assert_eq!(status.rejections.dropped(), 0, "{:?}", status.rejections);
-    assert_eq!(status.unknown_devices, 0);
-    assert!(
-        status.imu_rates_hz.get(&1).is_some_and(|hz| *hz > 50.0),
-        "{status:?}"
-    );
+    orientation_source::assert_garbage_counted_and_nothing_else(&app, "vmc ");
 
-    let before = before_turn.expect("the arm was tracked before the turn");
-    let after = left_arm(&app).expect("the arm is tracked");
-    let poses = app.world().resource::<FusedLimbPoses>();
-    assert!(poses.player().is_some_and(|b| b.calibrated));
-    for pose in [&before, &after] {
-        for joint in [&pose.shoulder, &pose.elbow, &pose.wrist, &pose.hand] {
-            assert!(joint.position.is_finite(), "{pose:?}");
-        }
-    }
     // The camera no longer sees the forearm, only the body: the wrist rests on the VMC bone.
-    assert!(
-        matches!(after.wrist.provenance, Provenance::Imu | Provenance::Both),
-        "{after:?}"
-    );
-    let bone = |p: &LimbPose| (p.wrist.position - p.elbow.position).normalize();
-    let turned = bone(&before).angle_between(bone(&after)).to_degrees();
-    let elbow_moved = before.elbow.position.distance(after.elbow.position);
-    let wrist_moved = before.wrist.position.distance(after.wrist.position);
+    let before = before_turn.expect("the arm was tracked before the turn");
+    let (turned, wrist_moved, elbow_moved) = orientation_source::forearm_turn(&app, &before);
     println!(
         "plugin: the VMC sender turned the forearm {TURN_DEG}°; the fused forearm turned \
          {turned:.2}°, the wrist moved {:.1} cm, the elbow {:.1} cm ({bundles} bundles sent)",

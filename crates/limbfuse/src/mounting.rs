@@ -133,7 +133,9 @@ impl MountingSearch {
     /// The mounting, once the bone has turned enough (about a horizontal axis) to tell it:
     /// `None` before, or while two headings fit nearly as well.
     pub fn estimate(&self) -> Option<MountingEstimate> {
-        let (heading, agreement, evidence) = self.best_heading()?;
+        // The agreement every 5°: where the best heading is looked for, and any rival peak.
+        let grid: [f64; GRID] = std::array::from_fn(|k| self.agreement(grid_heading(k)));
+        let (heading, agreement, evidence) = self.best_heading(&grid)?;
         if evidence < Self::MIN_EVIDENCE {
             return None;
         }
@@ -144,7 +146,6 @@ impl MountingSearch {
             return None;
         }
         // A second peak that fits almost as well: the two headings are not told apart yet.
-        let grid: Vec<f64> = (0..GRID).map(|k| self.agreement(grid_heading(k))).collect();
         let rival = (0..GRID)
             .filter(|&k| {
                 let (before, after) = (grid[(k + GRID - 1) % GRID], grid[(k + 1) % GRID]);
@@ -185,15 +186,14 @@ impl MountingSearch {
     }
 
     /// The best heading, its agreement and the evidence (weight times the spread of the
-    /// directions' turn with heading), once anything was taken.
-    fn best_heading(&self) -> Option<(f64, f64, f64)> {
+    /// directions' turn with heading), once anything was taken; `grid` is the agreement every 5°.
+    fn best_heading(&self, grid: &[f64; GRID]) -> Option<(f64, f64, f64)> {
         if !(self.weight > 0.0) {
             return None;
         }
         let step = GRID_STEP_RAD;
         let mut best = (0..GRID)
-            .map(grid_heading)
-            .map(|h| (h, self.agreement(h)))
+            .map(|k| (grid_heading(k), grid[k]))
             .fold(
                 (0.0, f64::NEG_INFINITY),
                 |b, c| if c.1 > b.1 { c } else { b },

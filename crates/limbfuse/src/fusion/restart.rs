@@ -204,7 +204,6 @@ impl LimbTracker {
                 for side in [Side::Left, Side::Right] {
                     self.forget_arm(side);
                 }
-                self.calibrated = false;
             }
             Reset::Yaw if limbfuse => {
                 for arm in &self.arms {
