@@ -182,15 +182,13 @@ fn trackers() -> SlimeVrConfig {
         [(0, Segment::UpperArm), (1, Segment::Forearm)]
             .into_iter()
             .map(|(sensor, segment)| TrackerPlacement {
-                mac: MAC,
-                sensor,
-                side: Side::Left,
-                segment,
                 device_id: Some(u32::from(sensor)),
-                bone_axis: [1.0, 0.0, 0.0],
+                ..TrackerPlacement::by_mac(MAC, sensor, Side::Left, segment)
             })
             .collect(),
     )
+    // The emulated tracker shakes hands by itself: no discovery.
+    .with_discovery(None)
 }
 
 /// The plugin with the SlimeVR source and a camera playing `script` until `end`, s; the

@@ -146,8 +146,9 @@ enum Command {
             conflicts_with = "imu_serial"
         )]
         slimevr: Option<String>,
-        /// The SlimeVR trackers file (RON): each tracker's MAC address and sensor mapped to a
-        /// segment (see `limbfuse_io::slimevr::SlimeVrConfig`).
+        /// The SlimeVR trackers file (RON): each tracker's MAC address (or, for a tracker that
+        /// sends none, its IP address) and sensor mapped to a segment, and where to send the
+        /// discovery packet (see `limbfuse_io::slimevr::SlimeVrConfig`).
         #[arg(long, value_name = "FILE.ron", requires = "slimevr")]
         trackers: Option<PathBuf>,
         /// Receive a VMC sender's trackers and bones (OSC over UDP) on this address (default: the

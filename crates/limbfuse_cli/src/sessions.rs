@@ -303,7 +303,7 @@ fn record_devices(
             config
                 .trackers
                 .iter()
-                .map(|t| format!("SlimeVR {} sensor {}", t.mac, t.sensor)),
+                .map(|t| format!("SlimeVR {} sensor {}", t.tracker_name(), t.sensor)),
         ),
         // Each VMC tracker or bone on the device id the map file gives it.
         (None, Some(config)) => orientation_header(

@@ -515,7 +515,8 @@ fn record_takes_a_slimevr_trackers_orientations() {
     let trackers = scratch("trackers.ron");
     std::fs::write(
         &trackers,
-        "// One tracker on the left forearm.\n(\n    trackers: [\n        \
+        "// One tracker on the left forearm; it shakes hands by itself: no discovery.\n(\n    \
+         discovery: None,\n    trackers: [\n        \
          (mac: \"24:0A:C4:11:22:33\", side: Left, segment: Forearm, device_id: 1),\n    ],\n)\n",
     )
     .unwrap();
@@ -638,6 +639,35 @@ fn a_bad_trackers_file_is_named_with_its_line() {
     assert!(!out.status.success());
     assert!(
         err.contains("bad-trackers.ron:4:") && err.contains("not a MAC address"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_zero_mac_address_in_a_trackers_file_says_to_name_the_tracker_by_its_address() {
+    let trackers = scratch("zero-mac-trackers.ron");
+    std::fs::write(
+        &trackers,
+        "(\n    discovery: None,\n    trackers: [\n        \
+         (mac: \"00:00:00:00:00:00\", side: Left, segment: Forearm),\n    ],\n)\n",
+    )
+    .unwrap();
+    let out = limbfuse(&[
+        "record",
+        "--slimevr",
+        "127.0.0.1:0",
+        "--trackers",
+        trackers.to_str().unwrap(),
+        "--seconds",
+        "0.1",
+        "--out",
+        scratch("never-zero-mac.session").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("zero-mac-trackers.ron:4:10: field `trackers.mac`")
+            && err.contains("write `address: \"192.168.1.40\"`"),
         "{err}"
     );
 }

@@ -4,11 +4,13 @@
 //! Two layers:
 //!
 //! - a pure codec, no sockets: [`parse`] a datagram into a [`TrackerPacket`], [`encode`] one (for
-//!   test trackers), and the server's replies ([`handshake_reply`], [`server_heartbeat`],
-//!   [`sensor_info_ack`]);
-//! - a blocking [`SlimeVrServer`] on a [`UdpSocket`]: it answers handshakes, keeps the trackers
-//!   alive with heartbeats, keeps per-tracker state by MAC address (or source address, for a
-//!   tracker that reports none), counts what it cannot use, and yields [`TrackerEvent`]s. It is
+//!   test trackers), and the server's packets ([`handshake_reply`], [`server_heartbeat`],
+//!   [`sensor_info_ack`], [`discovery_packet`]);
+//! - a blocking [`SlimeVrServer`] on a [`UdpSocket`]: it sends the discovery packet while no
+//!   tracker is active (trackers running SlimeVR-Rust's firmware wait for it), answers
+//!   handshakes, keeps the trackers alive with heartbeats, keeps per-tracker state by MAC address
+//!   (or source address, for a tracker that reports none), counts what it cannot use, and yields
+//!   [`TrackerEvent`]s. It is
 //!   built to run inside a [`crate::source::ThreadSource`] reader, as
 //!   [`crate::udp::UdpSkeletonReceiver`] is: [`crate::source::slimevr_trackers`] does, turning
 //!   the readings into samples for fusion with a [`TrackerSamples`].
@@ -35,11 +37,12 @@
 //! # Trackers on segments
 //!
 //! A [`SlimeVrConfig`] (RON, [`load_slimevr_config`]) maps each tracker's sensor, by MAC address
-//! and sensor id, to a segment, and gives it a device id:
+//! (or, for a tracker that sends none, by IP address) and sensor id, to a segment, and gives it a
+//! device id:
 //!
 //! ```
 //! use limbfuse::{Segment, Side};
-//! use limbfuse_io::slimevr::parse_slimevr_config;
+//! use limbfuse_io::slimevr::{DEFAULT_DISCOVERY, parse_slimevr_config};
 //!
 //! let config = parse_slimevr_config(r#"(
 //!     trackers: [
@@ -47,12 +50,16 @@
 //!         (mac: "0A:BB:00:01:FF:11", side: Left, segment: Forearm),
 //!         // The extension sensor on the same tracker's second port.
 //!         (mac: "0A:BB:00:01:FF:11", sensor: 1, side: Right, segment: Forearm, device_id: 7),
+//!         // A tracker that sends no MAC address (SlimeVR-Rust's firmware), by its IP address.
+//!         (address: "192.168.1.40", side: Right, segment: UpperArm),
 //!     ],
 //! )"#, "trackers.ron")?;
 //! assert_eq!(config.address, "0.0.0.0:6969");
+//! assert_eq!(config.discovery, Some(DEFAULT_DISCOVERY));
 //! let placements = config.placements();
 //! assert_eq!((placements[1].device_id, placements[1].segment), (1, Segment::Forearm));
 //! assert_eq!((placements[2].device_id, placements[2].side), (7, Side::Right));
+//! assert_eq!(placements[3].device_id, 3);
 //! # Ok::<(), limbfuse_io::config::ConfigFileError>(())
 //! ```
 //!
@@ -61,7 +68,7 @@
 //! unknown, and both are dropped.
 
 use std::collections::{BTreeMap, HashMap};
-use std::net::{SocketAddr, UdpSocket};
+use std::net::{IpAddr, Ipv4Addr, SocketAddr, SocketAddrV4, UdpSocket};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
@@ -71,7 +78,9 @@ use limbfuse::glam::{Quat, Vec3};
 use limbfuse::{ConfigError, ImuPlacement, OrientationSample, Segment, SensorEvent, Side};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{ConfigFileError, EntryProblem, parse_entries, placements_in_order, read_text};
+use crate::config::{
+    ConfigFileError, EntryProblem, error_at_nth, parse_validated, placements_in_order, read_text,
+};
 
 /// The port SlimeVR trackers send to unless told otherwise.
 pub const DEFAULT_PORT: u16 = 6969;
@@ -96,11 +105,35 @@ pub const MAX_TRACKERS: usize = 64;
 /// How often the server sends each tracker a heartbeat. A tracker that hears nothing from the
 /// server for 3 s drops the connection and shakes hands again, so this must be well under that.
 pub const HEARTBEAT_INTERVAL: Duration = Duration::from_millis(500);
+/// How often the server sends the discovery packet ([`discovery_packet`]) while no tracker is
+/// active: every 2 s, as the SlimeVR server does.
+pub const DISCOVERY_INTERVAL: Duration = Duration::from_secs(2);
+/// How long a tracker counts as active after its last packet. While one is, the server sends no
+/// discovery packet. A streaming tracker sends many packets a second, and an idle one still
+/// answers the server's heartbeats twice a second; 3 s is the firmware's own timeout for the
+/// server.
+pub const ACTIVE_TIMEOUT: Duration = Duration::from_secs(3);
+/// Where the discovery packet goes unless the config says otherwise: the IPv4 broadcast address,
+/// port 6969, so every tracker on the local network hears it.
+///
+/// The SlimeVR server sends it to the broadcast address of each of the machine's network
+/// interfaces (loopback, point-to-point and virtual ones left out), on its own port. This address
+/// reaches the network of the machine's default route; on a machine with several networks, give
+/// the trackers' network's own broadcast address (`"192.168.1.255:6969"`) in
+/// [`SlimeVrConfig::discovery`].
+pub const DEFAULT_DISCOVERY: SocketAddr =
+    SocketAddr::V4(SocketAddrV4::new(Ipv4Addr::BROADCAST, DEFAULT_PORT));
+/// The firmware text of SlimeVR-Rust's firmware (the `firmware` field of its handshake).
+pub const SLIMEVR_RUST_FIRMWARE: &str = "SlimeVR-Rust";
 
 /// Packet type numbers (the first four bytes of a datagram).
 pub mod packet_type {
     /// Tracker to server: "still here". Server to tracker it is [`SERVER_HEARTBEAT`].
     pub const HEARTBEAT: u32 = 0;
+    /// Server to tracker: discovery, "a server is here" (the same number as a tracker's
+    /// heartbeat, the other way). A tracker running SlimeVR-Rust's firmware sends its handshake
+    /// only when it gets one.
+    pub const DISCOVERY: u32 = 0;
     /// Server to tracker: a heartbeat the tracker answers with [`HEARTBEAT`]. (Tracker to
     /// server, 1 is the deprecated first rotation packet, not read here.)
     pub const SERVER_HEARTBEAT: u32 = 1;
@@ -189,6 +222,52 @@ pub struct Handshake {
     pub mac: Option<MacAddress>,
 }
 
+impl Handshake {
+    /// Which firmware sent it, as far as its firmware text tells: [`FirmwareFamily::Rust`] for
+    /// SlimeVR-Rust's (the text [`SLIMEVR_RUST_FIRMWARE`]), else [`FirmwareFamily::Cpp`].
+    pub fn family(&self) -> FirmwareFamily {
+        FirmwareFamily::of(&self.firmware)
+    }
+}
+
+/// The firmware a tracker runs, where it matters to the protocol: the two families number a
+/// sensor's status differently ([`SensorStatus::from_wire`]).
+///
+/// Told from the handshake's firmware text. SlimeVR-Rust's firmware sends the text
+/// [`SLIMEVR_RUST_FIRMWARE`]; the C++ firmware (SlimeVR-Tracker-ESP) sends its build's version,
+/// which is a release tag, a branch name, `git-` and a commit, or `UNKNOWN`, and the owoTrack app
+/// sends none. Any text but SlimeVR-Rust's is taken for the C++ firmware's numbering, as the
+/// SlimeVR server takes every tracker's: a firmware that numbers statuses as SlimeVR-Rust does
+/// under another name has its statuses read wrongly (its readings are not affected).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum FirmwareFamily {
+    /// SlimeVR-Tracker-ESP, the C++ firmware, and anything not known to be SlimeVR-Rust's:
+    /// sensor status 0 offline, 1 ok, 2 error.
+    Cpp,
+    /// SlimeVR-Rust's firmware: sensor status 0 ok, 1 offline (its protocol crate's numbering).
+    Rust,
+}
+
+impl FirmwareFamily {
+    /// The family of a handshake's firmware text.
+    ///
+    /// ```
+    /// use limbfuse_io::slimevr::FirmwareFamily;
+    ///
+    /// assert_eq!(FirmwareFamily::of("SlimeVR-Rust"), FirmwareFamily::Rust);
+    /// assert_eq!(FirmwareFamily::of("0.5.3"), FirmwareFamily::Cpp);
+    /// assert_eq!(FirmwareFamily::of(""), FirmwareFamily::Cpp);
+    /// ```
+    pub fn of(firmware: &str) -> FirmwareFamily {
+        // Its exact text today; a version appended later would still begin with it.
+        if firmware.starts_with(SLIMEVR_RUST_FIRMWARE) {
+            FirmwareFamily::Rust
+        } else {
+            FirmwareFamily::Cpp
+        }
+    }
+}
+
 /// What a rotation packet's quaternion is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RotationKind {
@@ -267,35 +346,64 @@ impl UserAction {
 }
 
 /// A sensor's state as its tracker reports it.
+///
+/// The number on the wire depends on the firmware ([`SensorStatus::from_wire`]): the C++ firmware
+/// numbers them 0 offline, 1 ok, 2 error; SlimeVR-Rust's, 0 ok, 1 offline. [`parse`] knows no
+/// firmware and reads the C++ numbering; the [`SlimeVrServer`] reads each tracker's by the
+/// firmware its handshake names.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SensorStatus {
-    /// Not present or not working (0).
+    /// Not present or not working (C++ firmware 0, SlimeVR-Rust 1).
     Offline,
-    /// Working (1).
+    /// Working (C++ firmware 1, SlimeVR-Rust 0).
     Ok,
-    /// Failed (2).
+    /// Failed (C++ firmware 2; SlimeVR-Rust has none).
     Error,
-    /// A status number not known here.
+    /// A status number not known here (the number as sent).
     Other(u8),
 }
 
 impl SensorStatus {
     fn from_byte(b: u8) -> SensorStatus {
-        match b {
-            0 => SensorStatus::Offline,
-            1 => SensorStatus::Ok,
-            2 => SensorStatus::Error,
-            other => SensorStatus::Other(other),
+        SensorStatus::from_wire(b, FirmwareFamily::Cpp)
+    }
+
+    /// The status's number on the wire, as the C++ firmware numbers it (what [`encode`] and
+    /// [`sensor_info_ack`] write).
+    pub fn to_byte(self) -> u8 {
+        self.to_wire(FirmwareFamily::Cpp)
+    }
+
+    /// The status a sensor-info packet's number means, from a tracker of this firmware family.
+    ///
+    /// ```
+    /// use limbfuse_io::slimevr::{FirmwareFamily, SensorStatus};
+    ///
+    /// assert_eq!(SensorStatus::from_wire(1, FirmwareFamily::Cpp), SensorStatus::Ok);
+    /// assert_eq!(SensorStatus::from_wire(0, FirmwareFamily::Rust), SensorStatus::Ok);
+    /// assert_eq!(SensorStatus::from_wire(1, FirmwareFamily::Rust), SensorStatus::Offline);
+    /// assert_eq!(SensorStatus::from_wire(2, FirmwareFamily::Rust), SensorStatus::Other(2));
+    /// ```
+    pub fn from_wire(b: u8, family: FirmwareFamily) -> SensorStatus {
+        match (family, b) {
+            (FirmwareFamily::Cpp, 0) | (FirmwareFamily::Rust, 1) => SensorStatus::Offline,
+            (FirmwareFamily::Cpp, 1) | (FirmwareFamily::Rust, 0) => SensorStatus::Ok,
+            (FirmwareFamily::Cpp, 2) => SensorStatus::Error,
+            (_, other) => SensorStatus::Other(other),
         }
     }
 
-    /// The status's number on the wire.
-    pub fn to_byte(self) -> u8 {
-        match self {
-            SensorStatus::Offline => 0,
-            SensorStatus::Ok => 1,
-            SensorStatus::Error => 2,
-            SensorStatus::Other(b) => b,
+    /// The status's number on the wire for a tracker of this firmware family (the inverse of
+    /// [`SensorStatus::from_wire`]; [`SensorStatus::Error`] is SlimeVR-Rust's offline, the
+    /// nearest it has).
+    pub fn to_wire(self, family: FirmwareFamily) -> u8 {
+        match (family, self) {
+            (FirmwareFamily::Cpp, SensorStatus::Offline) => 0,
+            (FirmwareFamily::Cpp, SensorStatus::Ok) => 1,
+            (FirmwareFamily::Cpp, SensorStatus::Error) => 2,
+            (FirmwareFamily::Rust, SensorStatus::Ok) => 0,
+            (FirmwareFamily::Rust, SensorStatus::Offline | SensorStatus::Error) => 1,
+            (_, SensorStatus::Other(b)) => b,
         }
     }
 }
@@ -306,7 +414,8 @@ impl SensorStatus {
 pub struct SensorInfo {
     /// The sensor's id on its tracker, 0 for the first.
     pub sensor_id: u8,
-    /// Its state.
+    /// Its state: as the tracker's firmware numbers it, in what the [`SlimeVrServer`] yields; as
+    /// the C++ firmware does, in what [`parse`] returns ([`SensorStatus::from_wire`]).
     pub status: SensorStatus,
     /// Its IMU type, the firmware's number for it, where sent.
     pub imu: Option<u8>,
@@ -705,6 +814,21 @@ pub fn server_heartbeat() -> Vec<u8> {
     header(packet_type::SERVER_HEARTBEAT, 0)
 }
 
+/// The server's discovery packet: type [`packet_type::DISCOVERY`] (0), packet number 0, no
+/// payload: 12 bytes, as the SlimeVR server sends it. A tracker running SlimeVR-Rust's firmware
+/// answers it with its handshake, sent to the discovery's source address (to port 6969 of it,
+/// whatever port the discovery came from); the C++ firmware ignores it (it finds the server by
+/// broadcasting its handshake). SlimeVR-Rust's parser refuses a packet with bytes past its
+/// payload, so nothing may follow the header.
+pub fn discovery_packet() -> Vec<u8> {
+    header(packet_type::DISCOVERY, 0)
+}
+
+/// Whether `datagram` is a discovery packet (what a test tracker waits for).
+pub fn is_discovery(datagram: &[u8]) -> bool {
+    datagram == discovery_packet().as_slice()
+}
+
 /// The server's acknowledgement of a sensor-info packet: type 15, then the sensor id and the
 /// status it acknowledges, with no packet number (the layout the firmware reads). Without it a
 /// tracker repeats its sensor info every second.
@@ -762,7 +886,8 @@ pub enum TrackerEvent {
     },
     /// A rotation or an acceleration.
     Reading(TrackerReading),
-    /// A sensor's status changed or was repeated.
+    /// A sensor's status changed or was repeated (read by the tracker's firmware family,
+    /// [`Handshake::family`]).
     Sensor {
         /// The tracker.
         tracker: TrackerKey,
@@ -802,10 +927,16 @@ pub struct SlimeVrCounters {
     /// Packets other than a handshake from an address that has not shaken hands.
     pub strangers: AtomicU64,
     /// Packets numbered at or below one already taken from the same tracker (reordered or
-    /// repeated by the network).
+    /// repeated by the network). A packet numbered 0 is never one: it starts the count again.
     pub out_of_order: AtomicU64,
     /// Handshakes of new trackers once [`MAX_TRACKERS`] are known, not answered.
     pub refused: AtomicU64,
+    /// Discovery packets sent.
+    pub discoveries: AtomicU64,
+    /// The server's own discovery packets heard back: a broadcast reaches every socket on its
+    /// port, the sender's own too. Dropped, and not counted in [`SlimeVrCounters::rejected`]:
+    /// nothing is wrong.
+    pub echoes: AtomicU64,
 }
 
 impl SlimeVrCounters {
@@ -839,15 +970,42 @@ pub struct TrackerState {
     pub battery: Option<(f32, Option<f32>)>,
     /// Packets taken from it since its handshake.
     pub packets: u64,
+    /// When its last datagram arrived (the server's clock: [`SlimeVrServer::poll_at`]); it is
+    /// active, and no discovery packet is sent, until [`ACTIVE_TIMEOUT`] after.
+    pub last_heard: Instant,
     /// The highest packet number taken since its handshake.
     last_number: Option<u64>,
+}
+
+impl TrackerState {
+    /// Its firmware family, which says how its sensors' statuses are numbered.
+    pub fn family(&self) -> FirmwareFamily {
+        self.handshake.family()
+    }
+
+    /// Whether it counts as active at `now`: heard from less than [`ACTIVE_TIMEOUT`] before.
+    pub fn is_active(&self, now: Instant) -> bool {
+        now.saturating_duration_since(self.last_heard) < ACTIVE_TIMEOUT
+    }
 }
 
 /// The server side of the SlimeVR protocol on one UDP socket, blocking.
 ///
 /// Call [`SlimeVrServer::poll_once`] in a loop (or [`SlimeVrServer::run`]) on a thread of its
 /// own: each call waits up to the socket's read timeout (50 ms) for one datagram, answers it where
-/// the protocol asks for an answer, and sends the trackers their heartbeats when due.
+/// the protocol asks for an answer, and sends the trackers their heartbeats when due, and the
+/// discovery packet when due ([`SlimeVrServer::with_discovery`]).
+///
+/// # Discovery
+///
+/// Trackers running SlimeVR-Rust's firmware send their handshake only when a discovery packet
+/// ([`discovery_packet`]) reaches them. With a discovery address set, the server sends one there
+/// at its first poll and then every [`DISCOVERY_INTERVAL`] while no tracker is active (none heard
+/// from in the last [`ACTIVE_TIMEOUT`]), as the SlimeVR server does. So, as with the SlimeVR
+/// server, a SlimeVR-Rust tracker switched on while another tracker streams is not discovered
+/// until every tracker has been silent for [`ACTIVE_TIMEOUT`]: switch such trackers on before
+/// the others, or all together. Trackers of the C++ firmware find the server themselves, by
+/// broadcasting their handshake, and ignore discovery packets.
 #[derive(Debug)]
 pub struct SlimeVrServer {
     socket: UdpSocket,
@@ -856,6 +1014,15 @@ pub struct SlimeVrServer {
     counters: Arc<SlimeVrCounters>,
     buffer: Vec<u8>,
     last_heartbeat: Option<Instant>,
+    discovery: Option<SocketAddr>,
+    last_discovery: Option<Instant>,
+}
+
+/// Where a server bound to `local` sends discovery packets asked to go to `to`: nowhere, when it
+/// is bound to a loopback address and `to` is not one (a tracker elsewhere could not reach a
+/// server only this machine can reach, so the packet would be noise on the network).
+pub fn discovery_target(local: SocketAddr, to: Option<SocketAddr>) -> Option<SocketAddr> {
+    to.filter(|to| !local.ip().is_loopback() || to.ip().is_loopback())
 }
 
 impl SlimeVrServer {
@@ -882,7 +1049,47 @@ impl SlimeVrServer {
             counters: Arc::new(SlimeVrCounters::default()),
             buffer: vec![0u8; MAX_DATAGRAM + 1],
             last_heartbeat: None,
+            discovery: None,
+            last_discovery: None,
         })
+    }
+
+    /// Sends the discovery packet to `to` while no tracker is active (see the type's docs);
+    /// `None`, the default of [`SlimeVrServer::bind`], sends none. A server bound to a loopback
+    /// address sends none to another address ([`discovery_target`]).
+    ///
+    /// # Errors
+    ///
+    /// `to` is an IPv6 address and the server listens on IPv4, or the other way round, or the
+    /// socket cannot be allowed to broadcast.
+    pub fn with_discovery(mut self, to: Option<SocketAddr>) -> Result<SlimeVrServer, String> {
+        let local = self
+            .socket
+            .local_addr()
+            .map_err(|e| format!("UDP socket: {e}"))?;
+        if let Some(to) = to
+            && to.is_ipv4() != local.is_ipv4()
+        {
+            return Err(format!(
+                "cannot send discovery to {to} from UDP {local}: one is IPv4, the other IPv6"
+            ));
+        }
+        self.discovery = discovery_target(local, to);
+        if let Some(SocketAddr::V4(to)) = self.discovery
+            && local.is_ipv4()
+            && !to.ip().is_loopback()
+        {
+            // Sending to a broadcast address needs SO_BROADCAST; unicast is not affected.
+            self.socket
+                .set_broadcast(true)
+                .map_err(|e| format!("UDP {local}: cannot send broadcasts: {e}"))?;
+        }
+        Ok(self)
+    }
+
+    /// Where discovery packets go, if anywhere.
+    pub fn discovery(&self) -> Option<SocketAddr> {
+        self.discovery
     }
 
     /// The address actually bound (useful with port 0).
@@ -901,28 +1108,62 @@ impl SlimeVrServer {
     }
 
     /// Waits up to the read timeout for one datagram, handles it, and appends what it yields to
-    /// `out`; sends heartbeats when due. `epoch` is the session's start, readings are stamped in
-    /// seconds since it. Returns whether a datagram arrived.
+    /// `out`; sends heartbeats and the discovery packet when due. `epoch` is the session's start,
+    /// readings are stamped in seconds since it. Returns whether a datagram arrived.
     pub fn poll_once(&mut self, epoch: Instant, out: &mut Vec<TrackerEvent>) -> bool {
-        self.heartbeat_if_due();
+        self.poll_with(Instant::now, epoch, out)
+    }
+
+    /// As [`SlimeVrServer::poll_once`], on a clock of the caller's: the server takes it to be
+    /// `now` throughout, for what is due (heartbeats, discovery), for when a tracker was last
+    /// heard from, and for the readings' timestamps (`now` less `epoch`). For tests that step
+    /// the clock: the waiting for a datagram is still real.
+    pub fn poll_at(&mut self, now: Instant, epoch: Instant, out: &mut Vec<TrackerEvent>) -> bool {
+        self.poll_with(|| now, epoch, out)
+    }
+
+    fn poll_with(
+        &mut self,
+        clock: impl Fn() -> Instant,
+        epoch: Instant,
+        out: &mut Vec<TrackerEvent>,
+    ) -> bool {
+        self.send_due(clock());
         let (n, from) = match self.socket.recv_from(&mut self.buffer) {
             Ok(received) => received,
             // Timeouts, and the errors a peer's ICMP can raise: nothing to handle.
             Err(_) => return false,
         };
+        let at = clock();
         self.counters.datagrams.fetch_add(1, Ordering::Relaxed);
         if n > MAX_DATAGRAM {
             self.counters.malformed.fetch_add(1, Ordering::Relaxed);
             return true;
         }
-        let timestamp = epoch.elapsed().as_secs_f64();
+        if self.is_own_discovery(from, n) {
+            self.counters.echoes.fetch_add(1, Ordering::Relaxed);
+            return true;
+        }
+        let timestamp = at.saturating_duration_since(epoch).as_secs_f64();
         match parse_numbered(&self.buffer[..n]) {
-            Ok((number, packet)) => self.handle(from, number, packet, timestamp, out),
+            Ok((number, packet)) => self.handle(from, number, packet, at, timestamp, out),
             Err(_) => {
                 self.counters.malformed.fetch_add(1, Ordering::Relaxed);
             }
         }
         true
+    }
+
+    /// Whether the `n` bytes received from `from` are this server's own discovery broadcast,
+    /// heard back: a discovery packet from this server's port at an address no tracker sends
+    /// from.
+    fn is_own_discovery(&self, from: SocketAddr, n: usize) -> bool {
+        self.discovery.is_some()
+            && !self.by_address.contains_key(&from)
+            && self
+                .local_addr()
+                .is_some_and(|local| local.port() == from.port())
+            && is_discovery(&self.buffer[..n])
     }
 
     /// Receives until `stop` is set or `emit` returns `false` (the shape a
@@ -944,11 +1185,16 @@ impl SlimeVrServer {
         }
     }
 
-    fn heartbeat_if_due(&mut self) {
-        let now = Instant::now();
+    /// Sends what is due at `now`: heartbeats, the discovery packet.
+    fn send_due(&mut self, now: Instant) {
+        self.heartbeat_if_due(now);
+        self.discover_if_due(now);
+    }
+
+    fn heartbeat_if_due(&mut self, now: Instant) {
         if self
             .last_heartbeat
-            .is_some_and(|last| now.duration_since(last) < HEARTBEAT_INTERVAL)
+            .is_some_and(|last| now.saturating_duration_since(last) < HEARTBEAT_INTERVAL)
         {
             return;
         }
@@ -960,16 +1206,35 @@ impl SlimeVrServer {
         }
     }
 
+    fn discover_if_due(&mut self, now: Instant) {
+        let Some(to) = self.discovery else {
+            return;
+        };
+        if self
+            .last_discovery
+            .is_some_and(|last| now.saturating_duration_since(last) < DISCOVERY_INTERVAL)
+            || self.trackers.iter().any(|t| t.is_active(now))
+        {
+            return;
+        }
+        self.last_discovery = Some(now);
+        // A send that fails (no network yet) is tried again at the next interval.
+        if self.socket.send_to(&discovery_packet(), to).is_ok() {
+            self.counters.discoveries.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
     fn handle(
         &mut self,
         from: SocketAddr,
         number: u64,
         packet: TrackerPacket,
+        at: Instant,
         timestamp: f64,
         out: &mut Vec<TrackerEvent>,
     ) {
         if let TrackerPacket::Handshake(handshake) = packet {
-            let Some(key) = self.shake_hands(from, handshake.clone()) else {
+            let Some(key) = self.shake_hands(from, handshake.clone(), at) else {
                 self.counters.refused.fetch_add(1, Ordering::Relaxed);
                 return;
             };
@@ -986,6 +1251,8 @@ impl SlimeVrServer {
             self.counters.strangers.fetch_add(1, Ordering::Relaxed);
             return;
         };
+        // Any packet is a sign of life, even one not read here.
+        self.trackers[index].last_heard = at;
         if let TrackerPacket::Other { .. } = packet {
             // Counted before the sequence check, and not allowed to advance the sequence: a
             // packet this server cannot read must not make it drop the next real ones.
@@ -993,7 +1260,10 @@ impl SlimeVrServer {
             return;
         }
         let tracker = &mut self.trackers[index];
-        if tracker.last_number.is_some_and(|last| number <= last) {
+        // Number 0 starts the count again, as the SlimeVR server takes it: SlimeVR-Rust's
+        // firmware, restarted, numbers from 0 without a handshake (it shakes hands only on
+        // discovery, and a server that still hears from it sends none).
+        if number != 0 && tracker.last_number.is_some_and(|last| number <= last) {
             self.counters.out_of_order.fetch_add(1, Ordering::Relaxed);
             return;
         }
@@ -1051,11 +1321,17 @@ impl SlimeVrServer {
                     action,
                 });
             }
-            TrackerPacket::SensorInfo(info) => {
-                tracker.sensors.insert(info.sensor_id, info);
+            TrackerPacket::SensorInfo(sent) => {
+                // Acknowledged with the number it sent (`parse` read it as the C++ firmware
+                // numbers it); read as its own firmware numbers it.
                 let _ = self
                     .socket
-                    .send_to(&sensor_info_ack(info.sensor_id, info.status), from);
+                    .send_to(&sensor_info_ack(sent.sensor_id, sent.status), from);
+                let info = SensorInfo {
+                    status: SensorStatus::from_wire(sent.status.to_byte(), tracker.family()),
+                    ..sent
+                };
+                tracker.sensors.insert(info.sensor_id, info);
                 out.push(TrackerEvent::Sensor { tracker: key, info });
             }
             // Signs of life: taken (they advance the sequence), nothing to hand on.
@@ -1066,7 +1342,12 @@ impl SlimeVrServer {
 
     /// Finds or creates the tracker for a handshake from `from`, and points its address there;
     /// `None` for a new tracker when [`MAX_TRACKERS`] are known.
-    fn shake_hands(&mut self, from: SocketAddr, handshake: Handshake) -> Option<TrackerKey> {
+    fn shake_hands(
+        &mut self,
+        from: SocketAddr,
+        handshake: Handshake,
+        at: Instant,
+    ) -> Option<TrackerKey> {
         let key = handshake
             .mac
             .map_or(TrackerKey::Address(from), TrackerKey::Mac);
@@ -1083,6 +1364,7 @@ impl SlimeVrServer {
                 tracker.key = key;
                 tracker.address = from;
                 tracker.handshake = handshake;
+                tracker.last_heard = at;
                 // A handshake restarts the tracker's packet numbers.
                 tracker.last_number = None;
                 i
@@ -1096,6 +1378,7 @@ impl SlimeVrServer {
                     sensors: BTreeMap::new(),
                     battery: None,
                     packets: 0,
+                    last_heard: at,
                     last_number: None,
                 });
                 self.trackers.len() - 1
@@ -1378,12 +1661,8 @@ mod tests {
     fn readings_become_samples_on_their_device_ids_in_limbfuses_frame() {
         let mac = MacAddress([1, 2, 3, 4, 5, 6]);
         let placement = |sensor, bone_axis| TrackerPlacement {
-            mac,
-            sensor,
-            side: Side::Right,
-            segment: Segment::Forearm,
-            device_id: None,
             bone_axis,
+            ..TrackerPlacement::by_mac(mac, sensor, Side::Right, Segment::Forearm)
         };
         let config = SlimeVrConfig::new(
             DEFAULT_ADDRESS,
@@ -1541,6 +1820,236 @@ mod tests {
     }
 
     #[test]
+    fn a_tracker_without_a_mac_address_is_named_by_its_address() {
+        let text = "(trackers: [
+            (mac: \"01:02:03:04:05:06\", side: Left, segment: UpperArm),
+            (address: \"192.168.1.40\", side: Left, segment: Forearm),
+            (address: \"192.168.1.41:6969\", sensor: 1, side: Right, segment: Forearm),
+        ])";
+        let config = parse_slimevr_config(text, "t.ron").unwrap();
+        let at = |a: &str| TrackerKey::Address(a.parse().unwrap());
+        // Any port of an address given without one; only its port of one given with one.
+        assert_eq!(config.find(at("192.168.1.40:51000"), 0).unwrap().0, 1);
+        assert_eq!(config.find(at("192.168.1.41:6969"), 1).unwrap().0, 2);
+        assert!(config.find(at("192.168.1.41:6970"), 1).is_none());
+        assert!(config.find(at("192.168.1.41:6969"), 0).is_none());
+        // An IPv4 tracker reaching a dual-stack server.
+        assert_eq!(
+            config.find(at("[::ffff:192.168.1.40]:6969"), 0).unwrap().0,
+            1
+        );
+        // An address entry is for a tracker without a MAC address only.
+        let mac = MacAddress([1, 2, 3, 4, 5, 6]);
+        assert_eq!(config.find(TrackerKey::Mac(mac), 0).unwrap().0, 0);
+        assert!(config.find(at("1.2.3.4:6969"), 0).is_none());
+        assert_eq!(config.trackers[2].tracker_name(), "192.168.1.41:6969");
+        // It reads back what it writes.
+        let pretty = ron::ser::PrettyConfig::new().struct_names(false);
+        let written = ron::ser::to_string_pretty(&config, pretty).unwrap();
+        assert_eq!(parse_slimevr_config(&written, "again").unwrap(), config);
+
+        let mut samples = TrackerSamples::new(config);
+        let reading = TrackerEvent::Reading(TrackerReading {
+            tracker: at("192.168.1.40:6969"),
+            sensor_id: 0,
+            timestamp: 1.0,
+            rotation: Some(Quat::IDENTITY),
+            accel: None,
+        });
+        let Some(SensorEvent::Orientation(s)) = samples.sample(&reading) else {
+            panic!("a sample")
+        };
+        assert_eq!(s.device_id, 1);
+        assert_eq!(samples.unmapped(), 0);
+        let press = |tracker| TrackerEvent::UserAction {
+            tracker,
+            action: UserAction::ResetYaw,
+        };
+        assert_eq!(
+            samples.reset(&press(at("192.168.1.40:6969"))),
+            Some(Reset::Yaw)
+        );
+        assert_eq!(samples.reset(&press(at("192.168.1.42:6969"))), None);
+    }
+
+    #[test]
+    fn a_zero_mac_address_in_a_trackers_file_says_to_write_the_address() {
+        let text = "(\n  trackers: [\n    (address: \"10.0.0.2\", side: Left, segment: UpperArm),\n    (side: Left, segment: Forearm,\n     mac: \"00:00:00:00:00:00\"),\n  ],\n)";
+        let err = parse_slimevr_config(text, "t.ron").unwrap_err();
+        assert_eq!(err.field.as_deref(), Some("trackers.mac"), "{err}");
+        // At the entry's own `mac` key: the first in the file, on the entry's second line.
+        assert_eq!((err.line, err.column), (Some(5), Some(6)), "{err}");
+        assert!(err.message.starts_with("entry 2: "), "{err}");
+        assert!(err.message.contains("write `address: "), "{err}");
+        assert!(
+            err.to_string()
+                .starts_with("t.ron:5:6: field `trackers.mac`: "),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn each_entry_names_its_tracker_once() {
+        let err = |text: &str| parse_slimevr_config(text, "t.ron").unwrap_err();
+        let e = err(
+            "(trackers: [\n (mac: \"01:02:03:04:05:06\", side: Left, segment: Forearm),\n (side: Left, segment: UpperArm),\n])",
+        );
+        assert_eq!(
+            (e.line, e.field.as_deref()),
+            (Some(3), Some("trackers.mac")),
+            "{e}"
+        );
+        assert!(e.message.contains("names no tracker"), "{e}");
+        let e = err(
+            "(trackers: [\n (mac: \"01:02:03:04:05:06\", side: Left, segment: Forearm),\n (mac: \"01:02:03:04:05:07\",\n  address: \"10.0.0.2\", side: Left, segment: UpperArm),\n])",
+        );
+        assert_eq!(
+            (e.line, e.field.as_deref()),
+            (Some(4), Some("trackers.address")),
+            "{e}"
+        );
+        assert!(e.message.contains("both"), "{e}");
+        // Overlapping addresses name the same tracker.
+        let e = err(
+            "(trackers: [\n (address: \"10.0.0.2:6969\", side: Left, segment: Forearm),\n (address: \"10.0.0.2\", side: Left, segment: UpperArm),\n])",
+        );
+        assert_eq!(
+            (e.line, e.field.as_deref()),
+            (Some(3), Some("trackers.address")),
+            "{e}"
+        );
+        // Two ports of one address are two trackers.
+        parse_slimevr_config("(trackers: [\n (address: \"10.0.0.2:6969\", side: Left, segment: Forearm),\n (address: \"10.0.0.2:6970\", side: Left, segment: UpperArm),\n])", "t.ron").unwrap();
+        let e = err("(trackers: [\n (address: \"10.0.0\", side: Left, segment: Forearm),\n])");
+        assert_eq!(
+            (e.line, e.field.as_deref()),
+            (Some(2), Some("trackers.address")),
+            "{e}"
+        );
+        assert!(e.message.contains("not an IP address"), "{e}");
+    }
+
+    #[test]
+    fn the_discovery_address_is_read_with_its_default_port_or_turned_off() {
+        let read = |text: &str| parse_slimevr_config(text, "t.ron");
+        assert_eq!(
+            read("(trackers: [])").unwrap().discovery,
+            Some(DEFAULT_DISCOVERY)
+        );
+        assert_eq!(
+            read("(discovery: None, trackers: [])").unwrap().discovery,
+            None
+        );
+        let at = |a: &str| Some(a.parse::<SocketAddr>().unwrap());
+        assert_eq!(
+            read("(discovery: \"192.168.1.255\", trackers: [])")
+                .unwrap()
+                .discovery,
+            at("192.168.1.255:6969")
+        );
+        assert_eq!(
+            read("(discovery: Some(\"127.0.0.1:7000\"), trackers: [])")
+                .unwrap()
+                .discovery,
+            at("127.0.0.1:7000")
+        );
+        let err = read("(\n  discovery: \"everyone\",\n  trackers: [],\n)").unwrap_err();
+        assert_eq!(
+            (err.line, err.field.as_deref()),
+            (Some(2), Some("discovery")),
+            "{err}"
+        );
+        assert!(err.message.contains("255.255.255.255:6969"), "{err}");
+    }
+
+    #[test]
+    fn a_server_on_loopback_sends_discovery_nowhere_else() {
+        let loopback: SocketAddr = "127.0.0.1:6969".parse().unwrap();
+        let everywhere: SocketAddr = "0.0.0.0:6969".parse().unwrap();
+        let tracker: SocketAddr = "127.0.0.1:40000".parse().unwrap();
+        assert_eq!(discovery_target(loopback, Some(DEFAULT_DISCOVERY)), None);
+        assert_eq!(discovery_target(loopback, Some(tracker)), Some(tracker));
+        assert_eq!(
+            discovery_target(everywhere, Some(DEFAULT_DISCOVERY)),
+            Some(DEFAULT_DISCOVERY)
+        );
+        assert_eq!(discovery_target(everywhere, None), None);
+        // Nothing is sent: the server is bound to loopback.
+        let server = SlimeVrServer::bind("127.0.0.1:0")
+            .unwrap()
+            .with_discovery(Some(DEFAULT_DISCOVERY))
+            .unwrap();
+        assert_eq!(server.discovery(), None);
+        let err = SlimeVrServer::bind("127.0.0.1:0")
+            .unwrap()
+            .with_discovery(Some("[::1]:6969".parse().unwrap()))
+            .unwrap_err();
+        assert!(err.contains("IPv6"), "{err}");
+    }
+
+    #[test]
+    fn the_servers_own_discovery_heard_back_is_no_stranger() {
+        // A broadcast reaches the sender's own port; on loopback, a discovery sent to itself.
+        let server = SlimeVrServer::bind("127.0.0.1:0").unwrap();
+        let own = server.local_addr();
+        let mut server = server.with_discovery(own).unwrap();
+        let counters = server.counters();
+        let t0 = Instant::now();
+        let mut events = Vec::new();
+        let deadline = Instant::now() + Duration::from_secs(30);
+        while counters.echoes.load(Ordering::Relaxed) == 0 {
+            assert!(Instant::now() < deadline, "the discovery did not come back");
+            server.poll_at(t0, t0, &mut events);
+        }
+        assert_eq!(counters.discoveries.load(Ordering::Relaxed), 1);
+        assert_eq!(counters.rejected(), 0);
+        assert!(events.is_empty());
+        // The same bytes from another port are a stranger's.
+        let other = UdpSocket::bind("127.0.0.1:0").unwrap();
+        other.send_to(&discovery_packet(), own.unwrap()).unwrap();
+        while !server.poll_at(t0, t0, &mut events) {
+            assert!(Instant::now() < deadline, "the datagram did not arrive");
+        }
+        assert_eq!(counters.strangers.load(Ordering::Relaxed), 1);
+        assert_eq!(counters.echoes.load(Ordering::Relaxed), 1);
+    }
+
+    #[test]
+    fn the_discovery_packet_is_a_bare_header_of_type_0() {
+        assert_eq!(discovery_packet(), [0u8; 12]);
+        assert!(is_discovery(&[0; 12]));
+        assert!(!is_discovery(&[0; 13]));
+        assert!(!is_discovery(&server_heartbeat()));
+    }
+
+    #[test]
+    fn sensor_status_is_read_by_firmware_family() {
+        use FirmwareFamily::{Cpp, Rust};
+        let family = |firmware: &str| {
+            Handshake {
+                firmware: firmware.into(),
+                ..handshake(None)
+            }
+            .family()
+        };
+        assert_eq!(family("SlimeVR-Rust"), Rust);
+        for cpp in ["0.5.3", "v0.6.1", "main", "git-1a2b3c4", "UNKNOWN", ""] {
+            assert_eq!(family(cpp), Cpp, "{cpp:?}");
+        }
+        for (byte, cpp, rust) in [
+            (0, SensorStatus::Offline, SensorStatus::Ok),
+            (1, SensorStatus::Ok, SensorStatus::Offline),
+            (2, SensorStatus::Error, SensorStatus::Other(2)),
+            (9, SensorStatus::Other(9), SensorStatus::Other(9)),
+        ] {
+            assert_eq!(SensorStatus::from_wire(byte, Cpp), cpp);
+            assert_eq!(SensorStatus::from_wire(byte, Rust), rust);
+            assert_eq!(cpp.to_wire(Cpp), byte);
+            assert_eq!(rust.to_wire(Rust), byte);
+        }
+    }
+
+    #[test]
     fn mac_addresses_print_and_parse() {
         let mac = MacAddress([0x0a, 0xbb, 0, 1, 0xff, 0x10]);
         assert_eq!(mac.to_string(), "0A:BB:00:01:FF:10");
@@ -1594,6 +2103,29 @@ fn default_address() -> String {
     DEFAULT_ADDRESS.to_string()
 }
 
+fn default_discovery() -> Option<SocketAddr> {
+    Some(DEFAULT_DISCOVERY)
+}
+
+/// Reads the config's `discovery`: `None`, or an address as text (its port 6969 when it gives
+/// none), written bare or in `Some(…)`.
+fn deserialize_discovery<'de, D: serde::Deserializer<'de>>(
+    deserializer: D,
+) -> Result<Option<SocketAddr>, D::Error> {
+    let Some(text) = Option::<String>::deserialize(deserializer)? else {
+        return Ok(None);
+    };
+    let address: TrackerAddress = text.parse().map_err(|_| {
+        serde::de::Error::custom(format!(
+            "{text:?} is not an address like 255.255.255.255:6969 (or None, to send no discovery)"
+        ))
+    })?;
+    Ok(Some(SocketAddr::new(
+        address.ip,
+        address.port.unwrap_or(DEFAULT_PORT),
+    )))
+}
+
 fn is_x(axis: &[f32; 3]) -> bool {
     *axis == [1.0, 0.0, 0.0]
 }
@@ -1602,13 +2134,111 @@ fn x_axis() -> [f32; 3] {
     [1.0, 0.0, 0.0]
 }
 
+/// A tracker's IP address, and its port where given: how a trackers file names a tracker that
+/// sends no MAC address (SlimeVR-Rust's firmware sends `00:00:00:00:00:00`, the owoTrack app
+/// none), which the server knows by the address it sends from ([`TrackerKey::Address`]).
+///
+/// Written `"192.168.1.40"` (any port) or `"192.168.1.40:6969"` (that port only;
+/// `"[fe80::1]:6969"` for IPv6). SlimeVR-Rust's firmware always sends from port 6969; other
+/// trackers may send from a new port after each restart, so the IP alone is the usual choice.
+/// Give the tracker a fixed IP address in the Wi-Fi router (a DHCP reservation), or it may come
+/// back on another one.
+///
+/// ```
+/// use limbfuse_io::slimevr::TrackerAddress;
+///
+/// let any_port: TrackerAddress = "192.168.1.40".parse()?;
+/// assert!(any_port.matches("192.168.1.40:51000".parse().unwrap()));
+/// let one_port: TrackerAddress = "192.168.1.40:6969".parse()?;
+/// assert!(!one_port.matches("192.168.1.40:51000".parse().unwrap()));
+/// assert_eq!(one_port.to_string(), "192.168.1.40:6969");
+/// # Ok::<(), String>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct TrackerAddress {
+    /// The IP address.
+    pub ip: IpAddr,
+    /// The port; `None` for any.
+    pub port: Option<u16>,
+}
+
+impl TrackerAddress {
+    /// Whether a tracker sending from `from` is the one this names.
+    pub fn matches(&self, from: SocketAddr) -> bool {
+        // An IPv4 tracker reaching a dual-stack server arrives as ::ffff:a.b.c.d.
+        from.ip().to_canonical() == self.ip.to_canonical()
+            && self.port.is_none_or(|port| port == from.port())
+    }
+
+    /// Whether some address matches both.
+    pub fn overlaps(&self, other: &TrackerAddress) -> bool {
+        self.ip.to_canonical() == other.ip.to_canonical()
+            && (self.port.is_none() || other.port.is_none() || self.port == other.port)
+    }
+}
+
+impl std::fmt::Display for TrackerAddress {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.port {
+            Some(port) => write!(f, "{}", SocketAddr::new(self.ip, port)),
+            None => write!(f, "{}", self.ip),
+        }
+    }
+}
+
+impl std::str::FromStr for TrackerAddress {
+    type Err = String;
+
+    /// Reads `192.168.1.40` or `192.168.1.40:6969` (IPv6: `fe80::1` or `[fe80::1]:6969`).
+    fn from_str(s: &str) -> Result<TrackerAddress, String> {
+        if let Ok(address) = s.parse::<SocketAddr>() {
+            return Ok(TrackerAddress {
+                ip: address.ip(),
+                port: Some(address.port()),
+            });
+        }
+        s.parse::<IpAddr>()
+            .map(|ip| TrackerAddress { ip, port: None })
+            .map_err(|_| {
+                format!("{s:?} is not an IP address like 192.168.1.40 or 192.168.1.40:6969")
+            })
+    }
+}
+
+impl serde::Serialize for TrackerAddress {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_str(self)
+    }
+}
+
+/// Written in a config as the text `"192.168.1.40"` or `"192.168.1.40:6969"`; a malformed one is
+/// an error at its place in the file.
+impl<'de> serde::Deserialize<'de> for TrackerAddress {
+    fn deserialize<D: serde::Deserializer<'de>>(
+        deserializer: D,
+    ) -> Result<TrackerAddress, D::Error> {
+        let text = String::deserialize(deserializer)?;
+        text.parse().map_err(serde::de::Error::custom)
+    }
+}
+
 /// One tracker sensor on one segment.
+///
+/// The tracker is named by exactly one of `mac` and `address`: its MAC address, or, for a
+/// tracker that sends none (all zeros), its IP address. An `address` entry matches only a
+/// tracker without a MAC address: one that sends a MAC address is known by it, wherever it sends
+/// from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrackerPlacement {
     /// The tracker's MAC address, as its handshake (and the SlimeVR server's tracker list) shows
-    /// it.
-    pub mac: MacAddress,
+    /// it. Not `00:00:00:00:00:00`: a tracker that sends that has none, and is named by its
+    /// `address`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mac: Option<MacAddress>,
+    /// The IP address (and port, where given) of a tracker that sends no MAC address.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub address: Option<TrackerAddress>,
     /// The sensor on the tracker: 0 the main IMU, 1 an extension (0 when left out).
     #[serde(default)]
     pub sensor: u8,
@@ -1625,25 +2255,111 @@ pub struct TrackerPlacement {
     pub bone_axis: [f32; 3],
 }
 
-/// Where to listen for SlimeVR trackers and which sensor sits on which segment.
+impl TrackerPlacement {
+    /// Sensor `sensor` of the tracker with this MAC address on `side`'s `segment`: device id by
+    /// its index, x axis along the bone.
+    pub fn by_mac(mac: MacAddress, sensor: u8, side: Side, segment: Segment) -> TrackerPlacement {
+        TrackerPlacement {
+            mac: Some(mac),
+            ..TrackerPlacement::unnamed(sensor, side, segment)
+        }
+    }
+
+    /// Sensor `sensor` of the tracker without a MAC address at this address on `side`'s
+    /// `segment`: device id by its index, x axis along the bone.
+    pub fn by_address(
+        address: TrackerAddress,
+        sensor: u8,
+        side: Side,
+        segment: Segment,
+    ) -> TrackerPlacement {
+        TrackerPlacement {
+            address: Some(address),
+            ..TrackerPlacement::unnamed(sensor, side, segment)
+        }
+    }
+
+    fn unnamed(sensor: u8, side: Side, segment: Segment) -> TrackerPlacement {
+        TrackerPlacement {
+            mac: None,
+            address: None,
+            sensor,
+            side,
+            segment,
+            device_id: None,
+            bone_axis: x_axis(),
+        }
+    }
+
+    /// Whether this entry names the tracker the server knows as `key`: by its MAC address, or,
+    /// for a tracker without one, by the address it sends from.
+    pub fn names(&self, key: TrackerKey) -> bool {
+        match key {
+            TrackerKey::Mac(mac) => self.mac == Some(mac),
+            TrackerKey::Address(from) => self.address.is_some_and(|a| a.matches(from)),
+        }
+    }
+
+    /// The tracker as the entry names it: its MAC address or its IP address, as written.
+    pub fn tracker_name(&self) -> String {
+        match (self.mac, self.address) {
+            (Some(mac), _) => mac.to_string(),
+            (None, Some(address)) => address.to_string(),
+            (None, None) => "no tracker".into(),
+        }
+    }
+
+    /// Whether this entry and `other` name a tracker in common (the same MAC address, or
+    /// overlapping addresses).
+    fn same_tracker(&self, other: &TrackerPlacement) -> bool {
+        self.mac.is_some() && self.mac == other.mac
+            || self
+                .address
+                .zip(other.address)
+                .is_some_and(|(a, b)| a.overlaps(&b))
+    }
+}
+
+/// Where to listen for SlimeVR trackers, where to send the discovery packet, and which sensor
+/// sits on which segment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SlimeVrConfig {
-    /// The address to listen on ([`DEFAULT_ADDRESS`] when left out).
+    /// The address to listen on ([`DEFAULT_ADDRESS`] when left out). Trackers running
+    /// SlimeVR-Rust's firmware answer discovery at port 6969 whatever port it came from, so they
+    /// reach a server on port 6969 only.
     #[serde(default = "default_address")]
     pub address: String,
+    /// Where to send the discovery packet while no tracker is active, so that trackers running
+    /// SlimeVR-Rust's firmware shake hands ([`SlimeVrServer`]'s docs); `None` to send none.
+    /// [`DEFAULT_DISCOVERY`] (the IPv4 broadcast address, port 6969) when left out. Written
+    /// `"192.168.1.255:6969"` (or without the port: 6969) or `None`. A server listening on a
+    /// loopback address sends none elsewhere ([`discovery_target`]).
+    #[serde(
+        default = "default_discovery",
+        deserialize_with = "deserialize_discovery"
+    )]
+    pub discovery: Option<SocketAddr>,
     /// The tracker sensors in use; readings of any other are counted
     /// ([`crate::source::slimevr_trackers`]) and dropped.
     pub trackers: Vec<TrackerPlacement>,
 }
 
 impl SlimeVrConfig {
-    /// Listening on `address` for the given trackers.
+    /// Listening on `address` for the given trackers, sending discovery to [`DEFAULT_DISCOVERY`]
+    /// ([`SlimeVrConfig::with_discovery`] to change it).
     pub fn new(address: impl Into<String>, trackers: Vec<TrackerPlacement>) -> SlimeVrConfig {
         SlimeVrConfig {
             address: address.into(),
+            discovery: default_discovery(),
             trackers,
         }
+    }
+
+    /// The same, sending the discovery packet to `to` (`None`: none).
+    pub fn with_discovery(mut self, to: Option<SocketAddr>) -> SlimeVrConfig {
+        self.discovery = to;
+        self
     }
 
     /// The device id of tracker entry `index`.
@@ -1661,19 +2377,20 @@ impl SlimeVrConfig {
     }
 
     /// The entry for a tracker's sensor, with its device id.
-    pub fn find(&self, mac: MacAddress, sensor: u8) -> Option<(u32, &TrackerPlacement)> {
-        self.index_of(mac, sensor)
+    pub fn find(&self, tracker: TrackerKey, sensor: u8) -> Option<(u32, &TrackerPlacement)> {
+        self.index_of(tracker, sensor)
             .map(|i| (self.device_id(i), &self.trackers[i]))
     }
 
-    fn index_of(&self, mac: MacAddress, sensor: u8) -> Option<usize> {
+    fn index_of(&self, tracker: TrackerKey, sensor: u8) -> Option<usize> {
         self.trackers
             .iter()
-            .position(|t| t.mac == mac && t.sensor == sensor)
+            .position(|t| t.names(tracker) && t.sensor == sensor)
     }
 
-    /// Checks the map: one entry per sensor, one device id per entry, bone axes that are
-    /// directions.
+    /// Checks the map: each entry names its tracker by exactly one of a MAC address (not all
+    /// zeros) and an IP address, one entry per sensor, one device id per entry, bone axes that
+    /// are directions.
     ///
     /// # Errors
     ///
@@ -1687,14 +2404,48 @@ impl SlimeVrConfig {
     fn problem(&self) -> Option<EntryProblem> {
         let problem = |entry, field, reason| Some(EntryProblem::new(entry, field, reason));
         for (i, t) in self.trackers.iter().enumerate() {
+            match (t.mac, t.address) {
+                (None, None) => {
+                    return problem(
+                        i,
+                        "trackers.mac",
+                        "names no tracker: give its `mac`, or its `address` for a tracker that \
+                         sends no MAC address",
+                    );
+                }
+                (Some(_), Some(_)) => {
+                    return problem(
+                        i,
+                        "trackers.address",
+                        "gives both `mac` and `address`: name the tracker by one, its MAC \
+                         address, or its IP address where it sends no MAC address",
+                    );
+                }
+                (Some(MacAddress([0, 0, 0, 0, 0, 0])), None) => {
+                    return problem(
+                        i,
+                        "trackers.mac",
+                        "00:00:00:00:00:00 is no MAC address: a tracker that sends it (as \
+                         SlimeVR-Rust's firmware does) is known by its IP address; write \
+                         `address: \"192.168.1.40\"` (its IP address, or \"IP:PORT\" for one \
+                         port) in place of `mac`",
+                    );
+                }
+                _ => {}
+            }
             let earlier = &self.trackers[..i];
-            if earlier
+            if let Some(e) = earlier
                 .iter()
-                .any(|e| e.mac == t.mac && e.sensor == t.sensor)
+                .find(|e| e.same_tracker(t) && e.sensor == t.sensor)
             {
+                let field = if e.mac.is_some() {
+                    "trackers.mac"
+                } else {
+                    "trackers.address"
+                };
                 return problem(
                     i,
-                    "trackers.mac",
+                    field,
                     "an earlier entry names the same tracker and sensor",
                 );
             }
@@ -1712,6 +2463,25 @@ impl SlimeVrConfig {
         }
         None
     }
+
+    /// Where in the file a problem of entry `entry` with `field` stands: the `n`-th key of
+    /// the path returned. The entry's own key for a field it writes (entries may write `mac` or
+    /// `address`, so the `n`-th entry's is not the `n`-th such key), else its `side`, a key every
+    /// entry has.
+    fn key_of(&self, entry: usize, field: &str) -> (&'static str, usize) {
+        let written = |f: fn(&TrackerPlacement) -> bool| {
+            f(&self.trackers[entry]).then(|| self.trackers[..entry].iter().filter(|t| f(t)).count())
+        };
+        let place = match field {
+            "trackers.mac" => written(|t| t.mac.is_some()).map(|n| ("trackers.mac", n)),
+            "trackers.address" => written(|t| t.address.is_some()).map(|n| ("trackers.address", n)),
+            "trackers.device_id" => {
+                written(|t| t.device_id.is_some()).map(|n| ("trackers.device_id", n))
+            }
+            _ => None,
+        };
+        place.unwrap_or(("trackers.side", entry))
+    }
 }
 
 /// Parses and validates a [`SlimeVrConfig`] from RON; `origin` names it in errors.
@@ -1719,11 +2489,34 @@ impl SlimeVrConfig {
 /// # Errors
 ///
 /// A [`ConfigFileError`] naming the line and field: RON that does not parse, an unknown field, a
-/// malformed MAC address, or what [`SlimeVrConfig::validate`] refuses.
+/// malformed MAC or IP address, or what [`SlimeVrConfig::validate`] refuses (a MAC address of all
+/// zeros among them: the message says to write the tracker's `address` instead).
+///
+/// ```
+/// use limbfuse_io::slimevr::parse_slimevr_config;
+///
+/// let text = "(trackers: [\n  (mac: \"00:00:00:00:00:00\", side: Left, segment: Forearm),\n])";
+/// let err = parse_slimevr_config(text, "trackers.ron").unwrap_err();
+/// assert_eq!((err.line, err.field.as_deref()), (Some(2), Some("trackers.mac")));
+/// assert!(err.message.contains("address: \"192.168.1.40\""), "{err}");
+/// ```
 pub fn parse_slimevr_config(text: &str, origin: &str) -> Result<SlimeVrConfig, ConfigFileError> {
-    // The RON first; then what is wrong with an entry, placed at that entry (its `mac` key: every
-    // entry has one) rather than at the first key of the name.
-    parse_entries(text, origin, "trackers.mac", SlimeVrConfig::problem)
+    // The RON first; then what is wrong with an entry, placed at that entry's key for the field.
+    let config: SlimeVrConfig = parse_validated(text, origin, |_| Ok(()))?;
+    match config.problem() {
+        Some(p) => {
+            let (anchor, n) = config.key_of(p.entry, p.field);
+            Err(error_at_nth(
+                text,
+                origin,
+                anchor,
+                n,
+                p.field,
+                format!("entry {}: {}{}", p.entry + 1, p.reason, p.detail),
+            ))
+        }
+        None => Ok(config),
+    }
 }
 
 /// Reads, parses and validates the [`SlimeVrConfig`] file at `path`.
@@ -1766,12 +2559,8 @@ impl TrackerSamples {
         let TrackerEvent::Reading(reading) = event else {
             return None;
         };
-        let found = match reading.tracker {
-            TrackerKey::Mac(mac) => self.config.index_of(mac, reading.sensor_id),
-            // Without a MAC address the tracker cannot be told from another across restarts.
-            TrackerKey::Address(_) => None,
-        };
-        let Some(index) = found else {
+        // By MAC address, or by the address it sends from for a tracker without one.
+        let Some(index) = self.config.index_of(reading.tracker, reading.sensor_id) else {
             self.unmapped += 1;
             return None;
         };
@@ -1794,24 +2583,21 @@ impl TrackerSamples {
     }
 
     /// The reset a server event asks for: a reset button ([`UserAction::reset`]) pressed on a
-    /// tracker the config maps (any of its sensors). A tracker the config does not map, or one
-    /// that reports no MAC address, resets nothing: it may be someone else's on the network.
+    /// tracker the config maps (any of its sensors; by MAC address, or by IP address for a
+    /// tracker without one). A tracker the config does not map resets nothing: it may be someone
+    /// else's on the network.
     pub fn reset(&self, event: &TrackerEvent) -> Option<Reset> {
-        let TrackerEvent::UserAction {
-            tracker: TrackerKey::Mac(mac),
-            action,
-        } = event
-        else {
+        let TrackerEvent::UserAction { tracker, action } = event else {
             return None;
         };
-        if !self.config.trackers.iter().any(|t| t.mac == *mac) {
+        if !self.config.trackers.iter().any(|t| t.names(*tracker)) {
             return None;
         }
         action.reset()
     }
 
-    /// Readings from sensors the config does not map (or from trackers that report no MAC
-    /// address), dropped.
+    /// Readings from sensors the config does not map (among them trackers without a MAC address
+    /// that no `address` entry names), dropped.
     pub fn unmapped(&self) -> u64 {
         self.unmapped
     }

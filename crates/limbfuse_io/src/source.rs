@@ -551,16 +551,19 @@ pub fn udp_skeletons(address: &str) -> Result<ThreadSource, String> {
 
 /// SlimeVR trackers ([`crate::slimevr`]) as a source: the server side of their protocol on
 /// `config.address`, bound at once so a bad or busy address (another SlimeVR server running?) is
-/// an error here. It answers handshakes so trackers stream, and hands on each rotation of a
-/// tracker sensor the config maps as an [`limbfuse::OrientationSample`] in limbfuse's frame
+/// an error here. It sends the discovery packet to `config.discovery` while no tracker is active
+/// (trackers running SlimeVR-Rust's firmware wait for it;
+/// [`crate::slimevr::SlimeVrServer::with_discovery`]), answers handshakes so trackers stream, and
+/// hands on each rotation of a tracker sensor the config maps (by MAC address, or by IP address
+/// for a tracker without one) as an [`limbfuse::OrientationSample`] in limbfuse's frame
 /// ([`crate::slimevr::to_limbfuse_orientation`]), with the sensor's acceleration where one came.
 /// The source declares the config's placements ([`SampleSource::placements`]).
 ///
 /// Counted as [`SampleSource::malformed`] and dropped: datagrams that are no tracker packet,
 /// packet types not read, packets from addresses that never shook hands, repeated or reordered
 /// packets ([`crate::slimevr::SlimeVrCounters::rejected`]), and readings from sensors the config
-/// does not map (a count that climbs with trackers streaming says a MAC address is missing from
-/// the config).
+/// does not map (a count that climbs with trackers streaming says a tracker's MAC address, or
+/// the IP address of one without a MAC address, is missing from the config).
 ///
 /// A tracker's reset button (user actions 2, 3 and 4: full, yaw and mounting reset) on a tracker
 /// the config maps is handed on as a [`Reset`] ([`SampleSource::take_resets`];
@@ -568,9 +571,11 @@ pub fn udp_skeletons(address: &str) -> Result<ThreadSource, String> {
 ///
 /// # Errors
 ///
-/// The address cannot be parsed or bound; the message names it.
+/// The address cannot be parsed or bound, or the socket cannot be allowed to broadcast the
+/// discovery packet; the message names it.
 pub fn slimevr_trackers(config: crate::slimevr::SlimeVrConfig) -> Result<ThreadSource, String> {
-    let mut server = crate::slimevr::SlimeVrServer::bind(&config.address)?;
+    let mut server =
+        crate::slimevr::SlimeVrServer::bind(&config.address)?.with_discovery(config.discovery)?;
     let name = format!(
         "slimevr {}",
         server

@@ -19,12 +19,8 @@ const MAC: MacAddress = MacAddress([0x24, 0x0a, 0xc4, 0x11, 0x22, 0x33]);
 
 fn placement(sensor: u8, segment: Segment, device_id: u32) -> TrackerPlacement {
     TrackerPlacement {
-        mac: MAC,
-        sensor,
-        side: Side::Left,
-        segment,
         device_id: Some(device_id),
-        bone_axis: [1.0, 0.0, 0.0],
+        ..TrackerPlacement::by_mac(MAC, sensor, Side::Left, segment)
     }
 }
 
@@ -90,13 +86,15 @@ fn garbage(state: &mut u64, len: usize) -> Vec<u8> {
 
 #[test]
 fn a_tracker_streams_orientations_that_record_and_replay_exactly() {
+    // The tracker shakes hands by itself, as the C++ firmware does: no discovery.
     let config = SlimeVrConfig::new(
         "127.0.0.1:0",
         vec![
             placement(0, Segment::UpperArm, 4),
             placement(1, Segment::Forearm, 5),
         ],
-    );
+    )
+    .with_discovery(None);
     let mut source = slimevr_trackers(config.clone()).unwrap();
     let server: std::net::SocketAddr = source
         .name()
