@@ -57,6 +57,7 @@ fn one_arm_session(
                 }
                 SensorEvent::Imu(sample) => sample.device_id += first_device,
                 SensorEvent::Orientation(sample) => sample.device_id += first_device,
+                SensorEvent::Floor(_) => {}
             }
             e
         })

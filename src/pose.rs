@@ -3,7 +3,7 @@
 use bevy::math::{Quat, Vec3};
 use bevy::prelude::{Component, ReflectComponent, ReflectDefault, ReflectResource, Resource};
 use bevy::reflect::Reflect;
-use limbfuse::Side;
+use limbfuse::{FloorPlane, Side};
 
 use limbfuse::fusion::ArmPose;
 pub use limbfuse::fusion::Provenance;
@@ -161,6 +161,10 @@ pub struct FusedLimbPoses {
     pub player: Option<u32>,
     /// The session time this frame processed samples up to, seconds.
     pub session_time: f64,
+    /// The floor as the camera last reported it, camera space, where it reports one (a Kinect
+    /// bridge over UDP, a recorded session): the ground the avatar and the VMC output stand on.
+    /// `None` for a camera that reports none; they take the ground from the feet then.
+    pub floor: Option<FloorPlane>,
 }
 
 impl FusedLimbPoses {

@@ -209,11 +209,7 @@ impl SampleSource for SimulatorSource {
 /// The session's events moved `offset_s` later.
 fn shifted_script(session: &SimSession, offset_s: f64) -> ScriptedSource {
     let shifted = session.events.iter().cloned().map(|mut e| {
-        match &mut e {
-            SensorEvent::Skeleton(frame) => frame.timestamp += offset_s,
-            SensorEvent::Imu(sample) => sample.timestamp += offset_s,
-            SensorEvent::Orientation(sample) => sample.timestamp += offset_s,
-        }
+        *e.timestamp_mut() += offset_s;
         e
     });
     ScriptedSource::new("simulator", shifted.collect())

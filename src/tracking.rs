@@ -352,6 +352,8 @@ fn guard_samples(mut queue: ResMut<SampleQueue>, mut state: ResMut<Trackers>) {
             }
             Err(_) => false,
         },
+        // A plane of zeros or NaNs is no floor: People keeps the last one found.
+        SensorEvent::Floor(floor) => floor.is_found(),
     });
 }
 
@@ -398,6 +400,7 @@ fn fuse(
                     state.fresh.entry(body_id).or_default()[placement.side as usize] = true;
                 }
             }
+            SensorEvent::Floor(_) => {}
         }
     }
     // Bodies the camera stopped reporting are lost on the session clock, events or not.
@@ -520,6 +523,7 @@ fn write_poses(
         bodies: all,
         player: state.people.player(),
         session_time: now,
+        floor: state.people.floor(),
     };
 }
 
@@ -536,11 +540,7 @@ fn body_pose(
     pose.facing_deg = decision.alpha_deg;
     pose.kinect_reliable = decision.is_reliable();
     let arms = [Side::Left, Side::Right].map(|side| tracker.arm(side));
-    pose.set_camera_body(
-        tracker
-            .corrected_frame()
-            .and_then(|frame| WholeBody::from_parts(frame, [arms[0].as_ref(), arms[1].as_ref()])),
-    );
+    pose.set_camera_body(WholeBody::of_tracker(tracker));
     for side in [Side::Left, Side::Right] {
         let limb = arms[side as usize].map(|arm| {
             limb_pose(

@@ -10,9 +10,9 @@
 //! [`BodyPose::camera_body`](crate::pose::BodyPose::camera_body): the camera's torso, head and
 //! legs with the fused arms, the user's own sides (never mirrored). Coordinates are Unity's, as
 //! the protocol's are: Y up, left-handed, the avatar facing +Z. The hips carry the body's position
-//! (the floor at height 0, from a running estimate of the feet unless
-//! [`VmcSender::set_floor`] gives the camera's floor plane; the horizontal origin under the first
-//! body's hips) and rotation; every other bone's rotation is relative to its parent with the
+//! (the floor at height 0: the camera's floor plane where a source reports one,
+//! [`FusedLimbPoses::floor`], or one given by [`VmcSender::set_floor`], and otherwise a running
+//! estimate of the feet; the horizontal origin under the first body's hips) and rotation; every other bone's rotation is relative to its parent with the
 //! T-pose as identity, which is how VRM avatars' normalised humanoid bones rest.
 //!
 //! Point a receiver at it: in VSeeFace, General settings → "OSC/VMC receiver" on, port 39539,
@@ -21,6 +21,7 @@
 use std::net::{SocketAddr, UdpSocket};
 
 use bevy::prelude::*;
+use limbfuse::FloorPlane;
 use limbfuse_io::character::Ground;
 use limbfuse_io::vmc::VmcStream;
 
@@ -56,6 +57,8 @@ pub struct VmcSender {
     period_s: f64,
     next_s: f64,
     stream: VmcStream,
+    /// The camera's floor the stream stands on, as last taken from the poses.
+    camera_floor: Option<FloorPlane>,
     /// Bundles sent.
     pub sent: u64,
     /// Why sending stopped or never started.
@@ -63,9 +66,10 @@ pub struct VmcSender {
 }
 
 impl VmcSender {
-    /// Places the floor from the camera's floor plane from now on (a source that reports one,
-    /// e.g. a UDP bridge's [`limbfuse_io::udp::SkeletonDatagram::floor`] through
-    /// [`Ground::from_floor_plane`]); `None` goes back to the feet's running estimate.
+    /// Places the floor from now on (for instance a floor plane measured apart from the camera,
+    /// through [`Ground::from_floor_plane`]); `None` goes back to the feet's running estimate.
+    /// The camera's own floor plane ([`FusedLimbPoses::floor`]) is taken without this, and
+    /// replaces this one when it moves.
     pub fn set_floor(&mut self, floor: Option<Ground>) {
         self.stream.set_floor(floor);
     }
@@ -96,6 +100,7 @@ impl Plugin for LimbFuseVmcPlugin {
             period_s: 1.0 / self.rate_hz.max(1.0),
             next_s: 0.0,
             stream: VmcStream::new(),
+            camera_floor: None,
             sent: 0,
             error,
         })
@@ -117,6 +122,13 @@ fn send_vmc(poses: Option<Res<FusedLimbPoses>>, mut sender: ResMut<VmcSender>) {
     let sender = &mut *sender;
     if sender.socket.is_none() {
         return;
+    }
+    if poses.floor.is_some() && poses.floor != sender.camera_floor {
+        sender.camera_floor = poses.floor;
+        let ground = poses.floor.and_then(|f| Ground::from_floor_plane(f.plane));
+        if ground.is_some() {
+            sender.stream.set_floor(ground);
+        }
     }
     match sender.stream.datagram(body, now) {
         Ok(bytes) => {

@@ -100,11 +100,7 @@ fn after(session: &SimSession, t: f64) -> Vec<SensorEvent> {
         .filter(|e| e.timestamp() > t)
         .cloned()
         .map(|mut e| {
-            match &mut e {
-                SensorEvent::Skeleton(frame) => frame.timestamp -= t,
-                SensorEvent::Imu(sample) => sample.timestamp -= t,
-                SensorEvent::Orientation(sample) => sample.timestamp -= t,
-            }
+            *e.timestamp_mut() -= t;
             e
         })
         .collect()

@@ -49,11 +49,14 @@ fn a_udp_skeleton_stream_drives_the_pose_and_bad_datagrams_are_counted() {
     ))
     .unwrap();
     let sender = UdpSocket::bind("127.0.0.1:0").unwrap();
+    // The bridge's floor plane comes with the first frame only: the camera's floor from then on.
+    let plane = [0.0, 0.984_807_7, 0.173_648_18, 1.1];
+    let mut floor = Some(plane);
     for event in session.events.iter().take(30) {
         if let limbfuse::SensorEvent::Skeleton(frame) = event {
             sender
                 .send_to(
-                    &bevy_limbfuse::io::udp::encode_skeleton(frame, None),
+                    &bevy_limbfuse::io::udp::encode_skeleton(frame, floor.take()),
                     &address,
                 )
                 .unwrap();
@@ -69,13 +72,14 @@ fn a_udp_skeleton_stream_drives_the_pose_and_bad_datagrams_are_counted() {
     let status = app.world().resource::<TrackingStatus>();
     assert_eq!(status.sources[0].state, SourceState::Running);
     assert_eq!(
-        status.sources[0].events, 30,
-        "malformed datagrams are dropped"
+        status.sources[0].events, 31,
+        "30 frames and the floor: malformed datagrams are dropped"
     );
     assert_eq!(status.sources[0].dropped, 0);
     let poses = app.world().resource::<FusedLimbPoses>();
     let body = poses.player().expect("the stream's body");
     assert!(body.arm(LimbSide::Left).is_some() && body.leg(LimbSide::Right).is_some());
+    assert_eq!(poses.floor.map(|f| f.plane), Some(plane));
 }
 
 #[cfg(unix)]

@@ -278,7 +278,7 @@ fn overlay_on_top(mut store: ResMut<GizmoConfigStore>) {
 fn keep_raw_skeleton(queue: Res<SampleQueue>, mut raw: ResMut<RawSkeleton>) {
     if let Some(frame) = queue.0.iter().rev().find_map(|e| match e {
         SensorEvent::Skeleton(frame) => Some(frame),
-        SensorEvent::Imu(_) | SensorEvent::Orientation(_) => None,
+        _ => None,
     }) {
         raw.0 = Some((**frame).clone());
     }

@@ -3,9 +3,10 @@
 use serde::{Deserialize, Serialize};
 
 use crate::imu::{ImuSample, OrientationSample};
-use crate::skeleton::{Side, SkeletonFrame};
+use crate::skeleton::{FloorPlane, Side, SkeletonFrame};
 
-/// A skeleton frame, an IMU sample or an orientation fused by a device.
+/// A skeleton frame, an IMU sample, an orientation fused by a device, or the floor the camera
+/// sees.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum SensorEvent {
     /// A skeleton frame from the camera (boxed: a frame is seven times the size of an IMU
@@ -15,6 +16,10 @@ pub enum SensorEvent {
     Imu(ImuSample),
     /// An orientation from a device that fuses its own (a SlimeVR tracker).
     Orientation(OrientationSample),
+    /// The floor as the camera sees it (Kinect's floor clip plane), where the camera reports
+    /// one: sent when it changes, not with every frame. Fusion does not use it; the character
+    /// outputs stand on it ([`FloorPlane`]).
+    Floor(FloorPlane),
 }
 
 impl SensorEvent {
@@ -24,13 +29,26 @@ impl SensorEvent {
             SensorEvent::Skeleton(frame) => frame.timestamp,
             SensorEvent::Imu(sample) => sample.timestamp,
             SensorEvent::Orientation(sample) => sample.timestamp,
+            SensorEvent::Floor(floor) => floor.timestamp,
         }
     }
 
-    /// The device an IMU or orientation sample came from; `None` for a skeleton frame.
+    /// The event's timestamp, to move it (a recording replayed from a later start, a script
+    /// shifted in time).
+    pub fn timestamp_mut(&mut self) -> &mut f64 {
+        match self {
+            SensorEvent::Skeleton(frame) => &mut frame.timestamp,
+            SensorEvent::Imu(sample) => &mut sample.timestamp,
+            SensorEvent::Orientation(sample) => &mut sample.timestamp,
+            SensorEvent::Floor(floor) => &mut floor.timestamp,
+        }
+    }
+
+    /// The device an IMU or orientation sample came from; `None` for a skeleton frame or a
+    /// floor.
     pub fn device_id(&self) -> Option<u32> {
         match self {
-            SensorEvent::Skeleton(_) => None,
+            SensorEvent::Skeleton(_) | SensorEvent::Floor(_) => None,
             SensorEvent::Imu(sample) => Some(sample.device_id),
             SensorEvent::Orientation(sample) => Some(sample.device_id),
         }

@@ -59,6 +59,7 @@ pub mod depth;
 pub mod event;
 pub mod exercise;
 pub mod facing;
+pub mod feet;
 pub mod fusion;
 pub mod gyro_bias;
 pub mod imu;
@@ -78,7 +79,7 @@ pub use glam;
 pub use config::{ConfigError, LimbFuseConfig};
 pub use event::{ImuPlacement, Segment, SensorEvent};
 pub use imu::{ImuSample, OrientationSample};
-pub use skeleton::{Joint, JointId, Side, SkeletonFrame, TrackingState};
+pub use skeleton::{FloorPlane, Joint, JointId, Side, SkeletonFrame, TrackingState};
 
 /// Standard gravity in m/s², the magnitude an accelerometer at rest reads.
 pub const STANDARD_GRAVITY: f32 = 9.806_65;

@@ -57,7 +57,7 @@ use crate::config::LimbFuseConfig;
 use crate::event::{ImuPlacement, SensorEvent};
 use crate::fusion::{FusionMethod, LimbTracker, Reset, RestoreError, SavedCalibration};
 use crate::imu::{ImuSample, OrientationSample};
-use crate::skeleton::{JointId, SkeletonFrame};
+use crate::skeleton::{FloorPlane, JointId, SkeletonFrame};
 use motion_match::{BoneTurn, ImuSwing};
 
 /// A body not seen for this long has left, s.
@@ -212,6 +212,8 @@ pub struct People {
     changes: Vec<PeopleChange>,
     unknown_devices: u64,
     ignored_frames: u64,
+    /// The latest floor the camera found.
+    floor: Option<FloorPlane>,
 }
 
 /// The method for bodies that wear no IMUs: the camera, corrected unless the method is the raw
@@ -286,6 +288,7 @@ impl People {
             changes: Vec::new(),
             unknown_devices: 0,
             ignored_frames: 0,
+            floor: None,
         }
     }
 
@@ -330,7 +333,29 @@ impl People {
             SensorEvent::Skeleton(frame) => self.on_skeleton(frame),
             SensorEvent::Imu(sample) => self.on_imu(sample),
             SensorEvent::Orientation(sample) => self.on_orientation(sample),
+            SensorEvent::Floor(floor) => self.on_floor(floor),
         }
+    }
+
+    /// Takes the floor the camera reports: kept as [`People::floor`] where the camera found one
+    /// (a plane of zeros, not found, keeps the last one found).
+    pub fn on_floor(&mut self, floor: &FloorPlane) {
+        if !floor.is_found() {
+            return;
+        }
+        self.floor = Some(*floor);
+        // Every tracker measures its feet against it; trackers made later get it when made.
+        for wearing in &mut self.sets {
+            wearing.tracker.on_floor(floor);
+        }
+        for tracker in self.bodies.values_mut().filter_map(|b| b.tracker.as_mut()) {
+            tracker.on_floor(floor);
+        }
+    }
+
+    /// The latest floor the camera found, camera space: everyone in view stands on it.
+    pub fn floor(&self) -> Option<FloorPlane> {
+        self.floor
     }
 
     /// Moves the clock to `t`, the time of an event: forward, or, far back, from `t` afresh.
@@ -442,10 +467,13 @@ impl People {
         match self.sets.iter_mut().find(|w| w.body == Some(body_id)) {
             Some(wearing) => wearing.tracker.on_skeleton(frame),
             None => {
-                let (method, config) = (camera_method(self.method), &self.config);
+                let (method, config, floor) =
+                    (camera_method(self.method), &self.config, self.floor);
                 if let Some(body) = self.bodies.get_mut(&body_id) {
                     body.tracker
-                        .get_or_insert_with(|| LimbTracker::new(method, config, &[]))
+                        .get_or_insert_with(|| {
+                            on_floor(LimbTracker::new(method, config, &[]), floor)
+                        })
                         .on_skeleton(frame);
                 }
             }
@@ -818,7 +846,8 @@ impl People {
 
     fn start_afresh(&mut self, set: usize) {
         let wearing = &mut self.sets[set];
-        wearing.tracker = LimbTracker::new(self.method, &self.config, &wearing.set.placements);
+        let tracker = LimbTracker::new(self.method, &self.config, &wearing.set.placements);
+        wearing.tracker = on_floor(tracker, self.floor);
     }
 
     fn wear(&mut self, set: usize, body_id: u32, from: Option<u32>) {
@@ -833,6 +862,14 @@ impl People {
         self.changes
             .push(PeopleChange::Bound { set, body_id, from });
     }
+}
+
+/// `tracker` told of the camera's floor, where there is one.
+fn on_floor(mut tracker: LimbTracker, floor: Option<FloorPlane>) -> LimbTracker {
+    if let Some(floor) = floor {
+        tracker.on_floor(&floor);
+    }
+    tracker
 }
 
 #[cfg(test)]

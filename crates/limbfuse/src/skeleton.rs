@@ -207,6 +207,40 @@ impl Joint {
     }
 }
 
+/// The floor as the camera sees it at one instant: the plane `a x + b y + c z + d = 0` in camera
+/// space (Kinect's `vFloorClipPlane`: `(a, b, c)` the floor's up, `d` the camera's height above
+/// it, m, for a unit normal).
+///
+/// A camera tilted toward the floor sees the floor's up lean toward it; the character outputs
+/// (BVH, VMC, the avatar) take their ground from it where there is one, and from the feet
+/// otherwise. A camera that has not found the floor reports all zeros.
+///
+/// ```
+/// use limbfuse::FloorPlane;
+///
+/// // A camera 1.2 m above a level floor.
+/// let floor = FloorPlane { timestamp: 0.5, plane: [0.0, 1.0, 0.0, 1.2] };
+/// assert!(floor.is_found());
+/// assert!(!FloorPlane { timestamp: 0.5, plane: [0.0; 4] }.is_found());
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
+pub struct FloorPlane {
+    /// Seconds from the session epoch.
+    pub timestamp: f64,
+    /// `[a, b, c, d]`, camera space.
+    pub plane: [f32; 4],
+}
+
+impl FloorPlane {
+    /// Whether the camera found a floor: finite, with a normal of some length (a camera that has
+    /// not found one reports all zeros).
+    pub fn is_found(&self) -> bool {
+        let [a, b, c, _] = self.plane;
+        self.plane.iter().all(|v| v.is_finite()) && (a * a + b * b + c * c) > 1e-12
+    }
+}
+
 /// One skeleton of one body, as the camera reports it at one instant.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SkeletonFrame {

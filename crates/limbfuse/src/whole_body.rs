@@ -37,7 +37,9 @@
 
 use glam::{Mat3, Quat, Vec3};
 
-use crate::fusion::ArmPose;
+pub use crate::feet::StandingFeet;
+use crate::feet::{rest_foot_direction, slope_turn};
+use crate::fusion::{ArmPose, LimbTracker};
 use crate::skeleton::{JointId, Side, SkeletonFrame};
 
 /// A humanoid bone, named as VRM and Unity's `HumanBodyBones` name it (and VMC sends it).
@@ -282,6 +284,9 @@ pub struct WholeBody {
     tails: [Vec3; Bone::COUNT],
     frames: [Quat; Bone::COUNT],
     seen: [bool; Bone::COUNT],
+    /// Each foot's rest slope toward the floor, radians, left then right
+    /// ([`WholeBody::with_standing_feet`]; 0, a level foot, by default).
+    foot_slopes: [f32; 2],
 }
 
 impl WholeBody {
@@ -313,6 +318,7 @@ impl WholeBody {
             tails: [Vec3::ZERO; Bone::COUNT],
             frames: [Quat::IDENTITY; Bone::COUNT],
             seen: [false; Bone::COUNT],
+            foot_slopes: [0.0; 2],
         };
         let hips_left = hip_left - hip_right;
         let shoulders_left = shoulder_left - shoulder_right;
@@ -385,6 +391,60 @@ impl WholeBody {
         Some(body)
     }
 
+    /// The tracker's whole body as of its latest frame: [`WholeBody::from_parts`] of its
+    /// corrected frame and fused arms, the feet at rest as the user stood at calibration
+    /// ([`LimbTracker::standing_feet`]). `None` before a frame shows the torso.
+    pub fn of_tracker(tracker: &LimbTracker) -> Option<WholeBody> {
+        let arms = [Side::Left, Side::Right].map(|side| tracker.arm(side));
+        tracker
+            .corrected_frame()
+            .and_then(|frame| WholeBody::from_parts(frame, [arms[0].as_ref(), arms[1].as_ref()]))
+            .map(|body| body.with_standing_feet(tracker.standing_feet()))
+    }
+
+    /// The body with each foot's rest sloping as `feet` measured the user standing: a foot
+    /// turns from its rest ([`WholeBody::from_t_pose`]) only as far as it turns from how the user
+    /// stood, so a standing user's feet are level in a character however the camera places its
+    /// foot joint. A foot the camera did not see keeps its parent's turn.
+    pub fn with_standing_feet(mut self, feet: &StandingFeet) -> WholeBody {
+        for side in [Side::Left, Side::Right] {
+            let slope = feet.slope_rad(side).unwrap_or(0.0);
+            let foot = leg_bones(side)[2];
+            let i = foot as usize;
+            self.foot_slopes[side as usize] = slope;
+            if !self.seen[i] {
+                // Placed by its parent's turn from the level rest: keep that turn.
+                let frame = self.frames[i] * slope_turn(slope);
+                self.frames[i] = frame.normalize();
+                self.tails[i] = self.heads[i] + frame * Vec3::X * foot.typical_length_m();
+            }
+        }
+        self
+    }
+
+    /// The foot's rest slope toward the floor, radians (0 for a level rest foot): see
+    /// [`WholeBody::with_standing_feet`].
+    pub fn foot_slope_rad(&self, side: Side) -> f32 {
+        self.foot_slopes[side as usize]
+    }
+
+    /// The bone's direction at rest, head to tail, in the body's frame (x the user's left, y up, z
+    /// forward): [`Bone::t_pose_direction`], a foot sloping by its rest slope.
+    pub fn rest_direction(&self, bone: Bone) -> Vec3 {
+        match bone.kind() {
+            Kind::Foot => rest_foot_direction(self.rest_slope(bone)),
+            _ => bone.t_pose_direction(),
+        }
+    }
+
+    /// A foot's rest slope, 0 for any other bone.
+    fn rest_slope(&self, bone: Bone) -> f32 {
+        match (bone.kind(), bone.side()) {
+            (Kind::Foot, Some(side)) => self.foot_slopes[side as usize],
+            _ => 0.0,
+        }
+    }
+
     /// A user standing in a T-pose facing the camera with the hip centre at `hips`, typical bone
     /// lengths: a reference pose for tests and rest skeletons.
     pub fn t_pose(hips: Vec3) -> WholeBody {
@@ -394,6 +454,7 @@ impl WholeBody {
             tails: [hips; Bone::COUNT],
             frames: [Quat::IDENTITY; Bone::COUNT],
             seen: [true; Bone::COUNT],
+            foot_slopes: [0.0; 2],
         };
         for bone in Bone::ALL {
             let frame = facing_the_camera() * bone.t_pose_frame();
@@ -453,7 +514,20 @@ impl WholeBody {
     /// away from the sensor); conjugate by that turn for a frame that faces the user's way (BVH's,
     /// a character's).
     pub fn from_t_pose(&self, bone: Bone) -> Quat {
-        (self.segment(bone) * bone.t_pose_frame().inverse()).normalize()
+        (self.posed_frame(bone) * bone.t_pose_frame().inverse()).normalize()
+    }
+
+    /// The frame the bone's T-pose frame is turned to, camera space: its [segment
+    /// frame](WholeBody::segment), except a foot's, which is turned back by the foot's rest slope
+    /// (so a foot standing as the user stood has a level posed frame). What a character's bone is
+    /// turned by: [`WholeBody::from_t_pose`] is this against the T-pose frame.
+    pub fn posed_frame(&self, bone: Bone) -> Quat {
+        match bone.kind() {
+            Kind::Foot => {
+                (self.segment(bone) * slope_turn(self.rest_slope(bone)).inverse()).normalize()
+            }
+            _ => self.segment(bone),
+        }
     }
 
     fn set(&mut self, bone: Bone, head: Vec3, tail: Vec3, frame: Quat) {
@@ -616,6 +690,51 @@ mod tests {
             body.segment(Bone::LeftLowerArm) * Vec3::Y,
         );
         assert!(upper_y.dot(fore_y).abs() < 1e-5, "{upper_y} {fore_y}");
+    }
+
+    /// The T-pose body's frame with each foot joint `slope_deg` below the ankle's horizontal.
+    fn frame_with_feet_down(slope_deg: f32) -> SkeletonFrame {
+        let truth = WholeBody::t_pose(Vec3::new(0.1, -0.2, 2.4));
+        let mut frame = frame_of(&truth);
+        let down = slope_deg.to_radians();
+        for side in [Side::Left, Side::Right] {
+            let [_, _, ankle, foot] = JointId::leg(side);
+            let at = frame.joint(ankle).position;
+            // Forward, for a user facing the camera, is camera −z.
+            *frame.joint_mut(foot) =
+                Joint::tracked(at + Vec3::new(0.0, -down.sin(), -down.cos()) * 0.1);
+        }
+        frame
+    }
+
+    #[test]
+    fn a_foot_standing_as_at_calibration_is_at_rest_and_turns_from_there() {
+        let standing = frame_with_feet_down(30.0);
+        let mut feet = StandingFeet::default();
+        feet.update(&standing, false);
+        let level = WholeBody::from_parts(&standing, [None, None]).expect("torso in view");
+        // Without the standing feet the camera's sloping foot joint dips the toes 30°.
+        let dipped = level
+            .from_t_pose(Bone::LeftFoot)
+            .angle_between(facing_the_camera());
+        assert!((dipped.to_degrees() - 30.0).abs() < 0.01, "{dipped}");
+        let body = level.with_standing_feet(&feet);
+        for foot in [Bone::LeftFoot, Bone::RightFoot] {
+            let turn = body.from_t_pose(foot).angle_between(facing_the_camera());
+            assert!(turn.to_degrees() < 0.01, "{foot:?}: {}°", turn.to_degrees());
+            // The rest foot slopes as the camera's did: at rest its tail is the camera's foot.
+            let rest = body.rest_direction(foot);
+            assert!((rest.angle_between(Vec3::Z).to_degrees() - 30.0).abs() < 0.01);
+        }
+        // The toes 25° further down: the foot turns 25° from rest, toes down (its forward axis
+        // below the horizontal).
+        let down = WholeBody::from_parts(&frame_with_feet_down(55.0), [None, None])
+            .expect("torso in view")
+            .with_standing_feet(&feet);
+        let turn = down.from_t_pose(Bone::RightFoot) * facing_the_camera().inverse();
+        assert!((turn.angle_between(Quat::IDENTITY).to_degrees() - 25.0).abs() < 0.01);
+        let forward = down.from_t_pose(Bone::RightFoot) * Vec3::Z;
+        assert!(forward.y < -0.4, "{forward}");
     }
 
     #[test]

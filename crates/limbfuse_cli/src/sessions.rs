@@ -10,9 +10,9 @@ use limbfuse::glam::Vec3;
 use limbfuse::input::InputGuard;
 use limbfuse::people::PeopleChange;
 use limbfuse::whole_body::{Bone, WholeBody};
-use limbfuse::{ImuPlacement, LimbFuseConfig, SensorEvent, Side};
+use limbfuse::{FloorPlane, ImuPlacement, LimbFuseConfig, SensorEvent, Side};
 use limbfuse_eval::session::{UserEvaluation, evaluate, has_several_people, router};
-use limbfuse_io::character::GroundSource;
+use limbfuse_io::character::{Ground, GroundSource};
 use limbfuse_io::serial::SerialImuConfig;
 use limbfuse_io::session::{
     ArmTruth, SessionHeader, SessionRecord, SessionWriter, TruthRecord, read_session,
@@ -354,6 +354,8 @@ fn record_devices(
     }
     if let Some(address) = &sources.udp {
         devices.add(udp_skeletons(address)?);
+        // A skeleton datagram may carry the camera's floor plane, recorded when it moves.
+        header = header.with_floor_plane();
     }
     let mut writer = SessionWriter::create(out, &header).map_err(|e| e.to_string())?;
     let epoch = Instant::now();
@@ -567,8 +569,19 @@ pub fn replay(
             SensorEvent::Imu(sample) => guard.check_imu(*sample).map(drop),
             SensorEvent::Orientation(sample) => guard.check_orientation(*sample).map(drop),
             SensorEvent::Skeleton(frame) => guard.check_skeleton((**frame).clone()).map(drop),
+            SensorEvent::Floor(_) => Ok(()),
         };
         people.process(event);
+        // The BVH stands on the first floor the camera reported (one ground for the file, as
+        // its origin is under the first hips); the VMC stream on the latest.
+        if let Some(floor) = people.floor() {
+            if let Some(ex) = exporter.as_mut() {
+                ex.stand_on(floor);
+            }
+            if let Some(out) = vmc.as_mut() {
+                out.stand_on(floor);
+            }
+        }
         changes.extend(
             people
                 .take_changes()
@@ -936,21 +949,14 @@ pub fn write_imported(
     ))
 }
 
-/// The tracker's whole body (the camera's torso and legs, the fused arms), camera space, where the
-/// camera sees the torso.
-fn whole_body(tracker: &LimbTracker) -> Option<WholeBody> {
-    let arms = [Side::Left, Side::Right].map(|side| tracker.arm(side));
-    tracker
-        .corrected_frame()
-        .and_then(|frame| WholeBody::from_parts(frame, [arms[0].as_ref(), arms[1].as_ref()]))
-}
-
 /// `replay --vmc`: the whole body to a VMC receiver, through the encoder the plugin uses.
 struct VmcOut {
     socket: UdpSocket,
     target: SocketAddr,
     address: String,
     stream: VmcStream,
+    /// The camera's floor the stream stands on, once the session reported one.
+    floor: Option<FloorPlane>,
     /// Bundles made (at `--rate`, the clock of the rows), sent or not.
     bundles: u64,
     /// Bundles the socket took.
@@ -978,16 +984,27 @@ impl VmcOut {
             target,
             address: address.to_string(),
             stream: VmcStream::new(),
+            floor: None,
             bundles: 0,
             sent: 0,
             error: None,
         })
     }
 
+    /// The camera reported its floor: the stream stands on it from now on.
+    fn stand_on(&mut self, plane: FloorPlane) {
+        if self.floor != Some(plane) {
+            self.floor = Some(plane);
+            if let Some(ground) = Ground::from_floor_plane(plane.plane) {
+                self.stream.set_floor(Some(ground));
+            }
+        }
+    }
+
     /// Sends the tracker's whole body, stamped `t` (session seconds from the first event); false
     /// when the camera does not see the torso (nothing sent).
     fn send(&mut self, t: f64, tracker: &LimbTracker) -> bool {
-        let Some(body) = whole_body(tracker) else {
+        let Some(body) = WholeBody::of_tracker(tracker) else {
             return false;
         };
         self.bundles += 1;
@@ -1034,6 +1051,8 @@ enum Exporter {
         path: std::path::PathBuf,
         frame_time_s: f64,
         frames: Vec<WholeBody>,
+        /// The first floor the camera reported, where it did.
+        floor: Option<Ground>,
     },
 }
 
@@ -1058,12 +1077,22 @@ impl Exporter {
                     path: path.to_path_buf(),
                     frame_time_s: 1.0 / rate.unwrap_or(30.0),
                     frames: Vec::new(),
+                    floor: None,
                 })
             }
             _ => Err(format!(
                 "{}: the export's file name must end in .csv or .bvh",
                 path.display()
             )),
+        }
+    }
+
+    /// The camera reported its floor: a BVH stands on the first one (a CSV has no ground).
+    fn stand_on(&mut self, plane: FloorPlane) {
+        if let Exporter::Bvh { floor, .. } = self
+            && floor.is_none()
+        {
+            *floor = Ground::from_floor_plane(plane.plane);
         }
     }
 
@@ -1084,7 +1113,9 @@ impl Exporter {
             }
             Exporter::Bvh { frames, .. } => {
                 // A frame without the torso holds the last pose, so the file keeps time.
-                if let Some(body) = whole_body(tracker).or_else(|| frames.last().copied()) {
+                if let Some(body) =
+                    WholeBody::of_tracker(tracker).or_else(|| frames.last().copied())
+                {
                     frames.push(body);
                 }
                 Ok(())
@@ -1132,9 +1163,10 @@ impl Exporter {
                 path,
                 frame_time_s,
                 frames,
+                floor,
             } => {
-                // Session files carry no floor plane: the floor is the feet's.
-                let bvh = limbfuse_io::export::write_bvh(&path, &frames, frame_time_s, None)
+                // The camera's floor where the session recorded one, otherwise the feet's.
+                let bvh = limbfuse_io::export::write_bvh(&path, &frames, frame_time_s, floor)
                     .map_err(|e| e.to_string())?;
                 let hips = frames
                     .first()

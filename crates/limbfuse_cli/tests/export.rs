@@ -224,9 +224,9 @@ fn median(mut values: Vec<f32>) -> f64 {
     f64::from(values[rank])
 }
 
-/// The lower foot's end height of one frame: forward kinematics over the file's own hierarchy,
-/// as a reader does it, m.
-fn lower_foot(bvh: &Bvh, values: &[f64]) -> f64 {
+/// Each joint's head (cm) and global rotation in one frame: forward kinematics over the file's
+/// own hierarchy, as a reader does it.
+fn forward_kinematics(bvh: &Bvh, values: &[f64]) -> (Vec<DVec3>, Vec<DQuat>) {
     let mut heads = vec![DVec3::ZERO; bvh.joints.len()];
     let mut turns = vec![DQuat::IDENTITY; bvh.joints.len()];
     let mut at = 0;
@@ -247,6 +247,19 @@ fn lower_foot(bvh: &Bvh, values: &[f64]) -> f64 {
             }
         }
     }
+    (heads, turns)
+}
+
+fn joint_index(bvh: &Bvh, name: &str) -> usize {
+    bvh.joints
+        .iter()
+        .position(|j| j.name == name)
+        .unwrap_or_else(|| panic!("no joint {name}"))
+}
+
+/// The lower foot's end height of one frame, m.
+fn lower_foot(bvh: &Bvh, values: &[f64]) -> f64 {
+    let (heads, turns) = forward_kinematics(bvh, values);
     ["LeftFoot", "RightFoot"]
         .map(|name| {
             let i = bvh.joints.iter().position(|j| j.name == name).unwrap();
@@ -334,10 +347,7 @@ fn bvh_reads_back_the_whole_body_standing_on_its_ground() {
             if arms.iter().all(Option::is_none) {
                 break;
             }
-            let body = tracker
-                .corrected_frame()
-                .and_then(|f| WholeBody::from_parts(f, [arms[0].as_ref(), arms[1].as_ref()]))
-                .or_else(|| bodies.last().copied());
+            let body = WholeBody::of_tracker(&tracker).or_else(|| bodies.last().copied());
             match body {
                 Some(body) => bodies.push(body),
                 None => break,
@@ -382,8 +392,16 @@ fn bvh_reads_back_the_whole_body_standing_on_its_ground() {
                 "{bone:?}: offset {offset:?} against a median length of {median_cm} cm"
             );
             let direction = DVec3::from_array(offset) / length(offset);
-            let expected = bone.t_pose_direction().as_dvec3();
-            assert!(direction.distance(expected) < 1e-6, "{bone:?}: {direction}");
+            // A foot's rest slopes as the user stood (the median over the frames, as its length).
+            let expected = match (bone, bone.side()) {
+                (Bone::LeftFoot | Bone::RightFoot, Some(side)) => {
+                    let slopes = bodies.iter().map(|b| b.foot_slope_rad(side)).collect();
+                    limbfuse::feet::rest_foot_direction(median(slopes) as f32)
+                }
+                _ => bone.t_pose_direction(),
+            }
+            .as_dvec3();
+            assert!(direction.distance(expected) < 1e-5, "{bone:?}: {direction}");
         }
     }
     // The hips' children, the legs, hang at the hip joints: below and to either side.
@@ -438,6 +456,149 @@ fn bvh_reads_back_the_whole_body_standing_on_its_ground() {
     );
     let hips_height = bvh.frames[0][1] / 100.0;
     assert!((0.7..1.2).contains(&hips_height), "hips {hips_height} m up");
+}
+
+/// The trunk's mean direction (hips to neck) over the BVH's first `seconds`, in the file's world.
+fn trunk_up(bvh: &Bvh, seconds: f64) -> DVec3 {
+    let frames = (seconds / bvh.frame_time) as usize;
+    let (hips, neck) = (joint_index(bvh, "Hips"), joint_index(bvh, "Neck"));
+    bvh.frames
+        .iter()
+        .take(frames)
+        .map(|values| {
+            let (heads, _) = forward_kinematics(bvh, values);
+            (heads[neck] - heads[hips]).normalize()
+        })
+        .sum::<DVec3>()
+        .normalize()
+}
+
+/// `session` seen by a camera pitched `pitch_deg` down about its own x axis (its origin where it
+/// was), written to `out`; with `floor`, the camera reports the floor `floor_below_m` under it.
+fn tilted_session(
+    session: &limbfuse_io::session::Session,
+    pitch_deg: f32,
+    floor_below_m: f32,
+    floor: bool,
+    out: &std::path::Path,
+) {
+    use limbfuse::glam::Vec3;
+    use limbfuse::{FloorPlane, SensorEvent};
+    use limbfuse_io::session::{SessionRecord, SessionWriter};
+    // A point the level camera sees at p, the pitched camera sees at turn · p.
+    let turn = Quat::from_rotation_x(pitch_deg.to_radians()).inverse();
+    let mut header = session.header.clone();
+    // The truth records stay behind: the level camera's.
+    header.has_truth = false;
+    if floor {
+        header = header.with_floor_plane();
+    }
+    let mut writer = SessionWriter::create(out, &header).unwrap();
+    if floor {
+        let up = turn * Vec3::Y;
+        writer
+            .write(&SessionRecord::Floor(FloorPlane {
+                timestamp: session.events[0].timestamp(),
+                plane: [up.x, up.y, up.z, floor_below_m],
+            }))
+            .unwrap();
+    }
+    for event in &session.events {
+        let mut event = event.clone();
+        if let SensorEvent::Skeleton(frame) = &mut event {
+            for joint in frame.joints.iter_mut() {
+                joint.position = turn * joint.position;
+            }
+        }
+        writer.write(&SessionRecord::from_event(&event)).unwrap();
+    }
+}
+
+#[test]
+fn a_tilted_camera_with_its_floor_plane_stands_the_bvh_on_level_ground() {
+    use limbfuse::JointId;
+
+    let level = scratch("tilt-level.session");
+    ok(&limbfuse(&[
+        "record",
+        "--simulate",
+        "--seed",
+        "5",
+        "--seconds",
+        "8",
+        "--out",
+        level.to_str().unwrap(),
+    ]));
+    let session = read_session(&level).unwrap();
+    // The floor under the level camera: where the feet stand (their lowest tenth).
+    let mut feet: Vec<f32> = session
+        .events
+        .iter()
+        .filter_map(|e| match e {
+            limbfuse::SensorEvent::Skeleton(f) => Some(
+                f.joint(JointId::FootLeft)
+                    .position
+                    .y
+                    .min(f.joint(JointId::FootRight).position.y),
+            ),
+            _ => None,
+        })
+        .collect();
+    feet.sort_by(f32::total_cmp);
+    let floor_below_m = -feet[feet.len() / 10];
+    let (with_plane, without_plane) = (scratch("tilt-plane.session"), scratch("tilt-none.session"));
+    tilted_session(&session, 10.0, floor_below_m, true, &with_plane);
+    tilted_session(&session, 10.0, floor_below_m, false, &without_plane);
+    assert!(
+        std::fs::read_to_string(&with_plane)
+            .unwrap()
+            .lines()
+            .nth(1)
+            .is_some_and(|l| l.starts_with("Floor(")),
+        "the floor is recorded"
+    );
+
+    let export = |session: &PathBuf, name: &str| {
+        let bvh_file = scratch(name);
+        let out = ok(&limbfuse(&[
+            "replay",
+            session.to_str().unwrap(),
+            "--export",
+            bvh_file.to_str().unwrap(),
+            "--rate",
+            "30",
+        ]));
+        (out, parse_bvh(&std::fs::read_to_string(&bvh_file).unwrap()))
+    };
+    let (_, level_bvh) = export(&level, "tilt-level.bvh");
+    let (plane_out, plane_bvh) = export(&with_plane, "tilt-plane.bvh");
+    let (none_out, none_bvh) = export(&without_plane, "tilt-none.bvh");
+    assert!(
+        plane_out.contains("floor from the camera's floor plane"),
+        "{plane_out}"
+    );
+    assert!(none_out.contains("floor from the feet"), "{none_out}");
+    // Standing in the calibration pose: the trunk as upright as the level camera shows it.
+    let up = trunk_up(&level_bvh, 2.5);
+    let off_level = |bvh: &Bvh| trunk_up(bvh, 2.5).angle_between(up).to_degrees();
+    let (with, without) = (off_level(&plane_bvh), off_level(&none_bvh));
+    eprintln!(
+        "camera pitched 10°: the BVH's ground {with:.2}° from level with the floor plane, \
+         {without:.2}° without"
+    );
+    assert!(with < 1.0, "{with}° from level with the floor plane");
+    assert!(
+        without > 8.0,
+        "{without}° without: the feet alone cannot tell the tilt"
+    );
+    // And the character stands on that ground.
+    let worst = plane_bvh
+        .frames
+        .iter()
+        .map(|values| lower_foot(&plane_bvh, values).abs())
+        .fold(0.0, f64::max);
+    eprintln!("with the floor plane, the lower foot is at most {worst:.3} m from the ground");
+    assert!(worst < 0.05, "the lower foot is {worst} m from the ground");
 }
 
 #[test]

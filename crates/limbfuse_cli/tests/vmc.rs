@@ -7,6 +7,8 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use common::{limbfuse, ok, scratch};
+use limbfuse::glam::Vec3;
+use limbfuse_io::vmc::from_unity;
 use rosc::{OscMessage, OscPacket, OscType};
 
 /// Every bone a humanoid receiver needs, by its VRM name.
@@ -103,6 +105,7 @@ fn replay_sends_every_bone_and_the_root_to_a_vmc_receiver() {
         bundles.len()
     );
 
+    let mut standing_feet_deg: Vec<f32> = Vec::new();
     for (k, bytes) in bundles.iter().enumerate() {
         let (_, packet) = rosc::decoder::decode_udp(bytes).unwrap();
         let OscPacket::Bundle(bundle) = packet else {
@@ -147,12 +150,61 @@ fn replay_sends_every_bone_and_the_root_to_a_vmc_receiver() {
         // The hips stand above the floor the feet are on, about a metre up.
         let hips = floats(bones[0]);
         assert!((0.6..1.3).contains(&hips[1]), "datagram {k}: hips {hips:?}");
-        assert!(messages.iter().any(|m| m.addr == "/VMC/Ext/T"));
+        // Standing in the calibration pose (the protocol's first 3 s), the feet are level: the
+        // rest foot is the one the camera saw standing, not a level line from the ankle.
+        let time = messages
+            .iter()
+            .find(|m| m.addr == "/VMC/Ext/T")
+            .and_then(|m| match m.args[0] {
+                OscType::Float(t) => Some(t),
+                _ => None,
+            })
+            .unwrap_or_else(|| panic!("datagram {k}: no time"));
+        if time < 2.5 {
+            standing_feet_deg.extend(feet_elevation_deg(&bones).map(f32::abs));
+        }
         assert_eq!(
             messages.last().map(|m| m.addr.as_str()),
             Some("/VMC/Ext/OK")
         );
     }
+    // The rest foot takes the camera's standing slope away (it was 28° toes down); what is left
+    // is the camera's own wander of the ankle and foot joints (5 mm each over a 9 cm foot in the
+    // simulator: about 4° of pitch), which a bundle shows as it is.
+    standing_feet_deg.sort_by(f32::total_cmp);
+    let n = standing_feet_deg.len();
+    assert!(n > 60, "{n} feet standing");
+    let mean = standing_feet_deg.iter().sum::<f32>() / n as f32;
+    let p95 = standing_feet_deg[n * 95 / 100];
+    let worst = standing_feet_deg[n - 1];
+    eprintln!(
+        "standing in the calibration pose ({} bundles): feet from level {mean:.2}° mean, \
+         {p95:.2}° 95th percentile, {worst:.2}° worst",
+        n / 2
+    );
+    assert!(mean < 2.0, "the feet are {mean}° from level on average");
+    assert!(p95 < 5.0, "95 % of the feet within {p95}° of level");
+}
+
+/// Each foot's forward axis above (+) or below (−) the receiver's horizontal, degrees, left then
+/// right: the bones' local rotations composed down the leg from the hips.
+fn feet_elevation_deg(bones: &[&OscMessage]) -> [f32; 2] {
+    let rotation = |name: &str| {
+        let bone = bones
+            .iter()
+            .find(|m| m.args[0] == OscType::String(name.into()))
+            .unwrap_or_else(|| panic!("no {name}"));
+        let v = floats(bone);
+        from_unity([v[0], v[1], v[2]], [v[3], v[4], v[5], v[6]]).1
+    };
+    ["Left", "Right"].map(|side| {
+        let global = rotation("Hips")
+            * rotation(&format!("{side}UpperLeg"))
+            * rotation(&format!("{side}LowerLeg"))
+            * rotation(&format!("{side}Foot"));
+        // The rest frame's forward is +Z, up +Y.
+        (global * Vec3::Z).y.clamp(-1.0, 1.0).asin().to_degrees()
+    })
 }
 
 #[test]

@@ -55,7 +55,7 @@ pub fn remount_at_random(session: &mut Session, seed: u64) -> Vec<(u32, Quat)> {
                 sample.acceleration = sample.acceleration.map(|a| m.inverse() * a);
                 sample.rotation_rate = sample.rotation_rate.map(|r| m.inverse() * r);
             }
-            SensorEvent::Skeleton(_) => {}
+            SensorEvent::Skeleton(_) | SensorEvent::Floor(_) => {}
         }
     }
     session.header.config.fusion.mounting = limbfuse::mounting::Mounting::Find;
@@ -170,7 +170,7 @@ pub fn several_bodies(session: &Session) -> bool {
     let mut first = None;
     session.events.iter().any(|e| match e {
         SensorEvent::Skeleton(frame) => *first.get_or_insert(frame.body_id) != frame.body_id,
-        SensorEvent::Imu(_) | SensorEvent::Orientation(_) => false,
+        SensorEvent::Imu(_) | SensorEvent::Orientation(_) | SensorEvent::Floor(_) => false,
     })
 }
 

@@ -35,6 +35,8 @@
 
 use std::collections::VecDeque;
 
+use limbfuse::Side;
+use limbfuse::feet::rest_foot_direction;
 use limbfuse::glam::{Quat, Vec3};
 use limbfuse::whole_body::{Bone, WholeBody};
 
@@ -277,6 +279,9 @@ pub struct RestSkeleton {
     lengths: [f32; Bone::COUNT],
     /// The hip joints (the upper legs' heads) from the hips' head, rest frame, left then right.
     hip_joints: [Vec3; 2],
+    /// Each foot's rest slope toward the floor, radians, left then right
+    /// ([`WholeBody::foot_slope_rad`]).
+    foot_slopes: [f32; 2],
 }
 
 impl RestSkeleton {
@@ -308,9 +313,17 @@ impl RestSkeleton {
         }
     }
 
-    /// The bone's tail relative to its head, rest frame, m: a leaf's BVH `End Site`.
+    /// The bone's tail relative to its head, rest frame, m: a leaf's BVH `End Site`. A foot
+    /// slopes toward the floor as the user stood ([`WholeBody::with_standing_feet`]), so a
+    /// standing foot's tail is where the camera saw it.
     pub fn end(&self, bone: Bone) -> Vec3 {
-        bone.t_pose_direction() * self.length(bone)
+        let direction = match (bone, bone.side()) {
+            (Bone::LeftFoot | Bone::RightFoot, Some(side)) => {
+                rest_foot_direction(self.foot_slopes[side as usize])
+            }
+            _ => bone.t_pose_direction(),
+        };
+        direction * self.length(bone)
     }
 }
 
@@ -321,6 +334,8 @@ pub struct SkeletonEstimate {
     lengths: Vec<RecentValues>,
     /// Per side, per axis of the rest frame.
     hip_joints: Vec<RecentValues>,
+    /// Per side.
+    foot_slopes: Vec<RecentValues>,
 }
 
 impl SkeletonEstimate {
@@ -337,7 +352,8 @@ impl SkeletonEstimate {
     fn with(empty: RecentValues) -> SkeletonEstimate {
         SkeletonEstimate {
             lengths: vec![empty.clone(); Bone::COUNT],
-            hip_joints: vec![empty; 6],
+            hip_joints: vec![empty.clone(); 6],
+            foot_slopes: vec![empty; 2],
         }
     }
 
@@ -347,8 +363,11 @@ impl SkeletonEstimate {
         self.hip_joints[0].len()
     }
 
-    /// Adds a body's lengths.
+    /// Adds a body's lengths and its feet's rest slopes.
     pub fn add(&mut self, body: &WholeBody) {
+        for side in [Side::Left, Side::Right] {
+            self.foot_slopes[side as usize].push(body.foot_slope_rad(side));
+        }
         for bone in Bone::ALL {
             if body.seen(bone) {
                 self.lengths[bone as usize].push(body.length(bone));
@@ -369,7 +388,7 @@ impl SkeletonEstimate {
         }
     }
 
-    /// The skeleton: median lengths, typical ones for bones never seen.
+    /// The skeleton: median lengths (and feet's rest slopes), typical ones for bones never seen.
     pub fn skeleton(&self) -> RestSkeleton {
         let typical = WholeBody::t_pose(Vec3::ZERO);
         let mut lengths = [0.0; Bone::COUNT];
@@ -395,6 +414,7 @@ impl SkeletonEstimate {
                 hip_joint(0, Bone::LeftUpperLeg),
                 hip_joint(1, Bone::RightUpperLeg),
             ],
+            foot_slopes: [0, 1].map(|side| self.foot_slopes[side].quantile(0.5).unwrap_or(0.0)),
         }
     }
 }

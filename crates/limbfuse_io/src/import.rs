@@ -58,6 +58,7 @@ fn sort(records: &mut [SessionRecord]) {
         SessionRecord::Mocap(m) => m.timestamp,
         SessionRecord::Orientation(o) => o.timestamp,
         SessionRecord::DeviceOrientation(o) => o.timestamp,
+        SessionRecord::Floor(f) => f.timestamp,
     };
     records.sort_by(|a, b| t(a).total_cmp(&t(b)));
 }

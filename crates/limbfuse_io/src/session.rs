@@ -40,6 +40,19 @@
 //! (format:"limbfuse-session",version:3,…,devices:[(device_id:0,side:Left,segment:Forearm)],orientation_devices:[0],…)
 //! DeviceOrientation((timestamp:0.51,device_id:0,orientation:(0.0,0.0,0.38268343,0.9238795),acceleration:Some((0.0,0.1,0.0))))
 //! ```
+//!
+//! # The floor the camera sees
+//!
+//! A camera that reports its floor plane (a Kinect bridge over [UDP](crate::udp)) has it recorded
+//! as [`SessionRecord::Floor`] lines, the first one and then each time it moves, so a replay's
+//! BVH, VMC and avatar stand on the camera's floor rather than on one guessed from the feet. The
+//! header says they may come ([`SessionHeader::floor_plane`]); version 4 of the format is version
+//! 3 with these, and a file without them is written as before.
+//!
+//! ```text
+//! (format:"limbfuse-session",version:4,…,floor_plane:true,…)
+//! Floor((timestamp:0.0333,plane:(0.0,0.9848,0.1736,1.2)))
+//! ```
 
 use std::fmt;
 use std::fs::File;
@@ -47,15 +60,19 @@ use std::io::{BufWriter, Write};
 use std::path::Path;
 
 use limbfuse::{
-    ImuPlacement, ImuSample, LimbFuseConfig, OrientationSample, SensorEvent, SkeletonFrame,
+    FloorPlane, ImuPlacement, ImuSample, LimbFuseConfig, OrientationSample, SensorEvent,
+    SkeletonFrame,
 };
 use serde::{Deserialize, Serialize};
 
 /// The format's name, in every header.
 pub const FORMAT: &str = "limbfuse-session";
-/// The newest format version this crate reads, and the one it writes for a session with devices
-/// that fuse their own orientation (see the module docs).
-pub const VERSION: u32 = ORIENTATION_VERSION;
+/// The newest format version this crate reads, and the one it writes for a session with the
+/// camera's floor plane (see the module docs).
+pub const VERSION: u32 = FLOOR_VERSION;
+/// The version that added the camera's floor plane ([`SessionHeader::floor_plane`],
+/// [`SessionRecord::Floor`]).
+pub const FLOOR_VERSION: u32 = 4;
 /// The version that added devices fusing their own orientation
 /// ([`SessionHeader::orientation_devices`], [`SessionRecord::DeviceOrientation`]).
 pub const ORIENTATION_VERSION: u32 = 3;
@@ -92,6 +109,10 @@ pub struct SessionHeader {
     /// empty.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub orientation_devices: Vec<u32>,
+    /// Whether the camera may report its floor plane: [`SessionRecord::Floor`] lines may follow.
+    /// Version 4 when true.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub floor_plane: bool,
     /// The config in force while recording.
     pub config: LimbFuseConfig,
     /// Whether `Truth` records follow (simulated sessions).
@@ -119,6 +140,7 @@ impl SessionHeader {
             extra_imu_sets: Vec::new(),
             people: 1,
             orientation_devices: Vec::new(),
+            floor_plane: false,
             config,
             has_truth: false,
             notes: String::new(),
@@ -146,9 +168,19 @@ impl SessionHeader {
         self
     }
 
+    /// Declares that the camera may report its floor plane (a UDP skeleton stream can carry one),
+    /// and sets the version this needs (4).
+    pub fn with_floor_plane(mut self) -> SessionHeader {
+        self.floor_plane = true;
+        self.version = self.version.max(self.version_needed());
+        self
+    }
+
     /// The oldest format version that can carry what this header declares.
     pub fn version_needed(&self) -> u32 {
-        if !self.orientation_devices.is_empty() {
+        if self.floor_plane {
+            FLOOR_VERSION
+        } else if !self.orientation_devices.is_empty() {
             ORIENTATION_VERSION
         } else if self.people > 1 || !self.extra_imu_sets.is_empty() {
             SEVERAL_PEOPLE_VERSION
@@ -257,6 +289,8 @@ pub enum SessionRecord {
     Orientation(OrientationRecord),
     /// An orientation a device fused itself (a SlimeVR tracker), as fusion took it. Version 3.
     DeviceOrientation(OrientationSample),
+    /// The floor as the camera saw it, from then on. Version 4.
+    Floor(FloorPlane),
 }
 
 impl SessionRecord {
@@ -266,6 +300,7 @@ impl SessionRecord {
             SessionRecord::Skeleton(frame) => Some(SensorEvent::Skeleton(Box::new(frame))),
             SessionRecord::Imu(sample) => Some(SensorEvent::Imu(sample)),
             SessionRecord::DeviceOrientation(sample) => Some(SensorEvent::Orientation(sample)),
+            SessionRecord::Floor(floor) => Some(SensorEvent::Floor(floor)),
             SessionRecord::Truth(_) | SessionRecord::Mocap(_) | SessionRecord::Orientation(_) => {
                 None
             }
@@ -278,6 +313,7 @@ impl SessionRecord {
             SensorEvent::Skeleton(frame) => SessionRecord::Skeleton((**frame).clone()),
             SensorEvent::Imu(sample) => SessionRecord::Imu(*sample),
             SensorEvent::Orientation(sample) => SessionRecord::DeviceOrientation(*sample),
+            SensorEvent::Floor(floor) => SessionRecord::Floor(*floor),
         }
     }
 }
@@ -476,7 +512,8 @@ impl SessionWriter {
     /// record is an orientation sample and the header's version is older than
     /// [`ORIENTATION_VERSION`] (declare the device with
     /// [`SessionHeader::with_orientation_devices`]): an older limbfuse would read the file
-    /// without a word and lose the device.
+    /// without a word and lose the device. Likewise a floor plane needs [`FLOOR_VERSION`]
+    /// ([`SessionHeader::with_floor_plane`]).
     pub fn write(&mut self, record: &SessionRecord) -> Result<(), SessionError> {
         let path = self.path.clone();
         let fail = move |e: String| SessionError {
@@ -490,6 +527,13 @@ impl SessionWriter {
             return Err(fail(format!(
                 "an orientation sample needs format version {ORIENTATION_VERSION}, and this file's \
                  header is version {}: declare the device in orientation_devices",
+                self.version
+            )));
+        }
+        if matches!(record, SessionRecord::Floor(_)) && self.version < FLOOR_VERSION {
+            return Err(fail(format!(
+                "a floor plane needs format version {FLOOR_VERSION}, and this file's header is \
+                 version {}: declare it with floor_plane",
                 self.version
             )));
         }
@@ -621,10 +665,10 @@ mod tests {
         let err = parse_session("(format: \"other\", version: 1)\n", "a.session").unwrap_err();
         assert!(err.message.contains("\"other\""));
         let err =
-            parse_session("(format: \"limbfuse-session\", version: 4)\n", "a.session").unwrap_err();
+            parse_session("(format: \"limbfuse-session\", version: 5)\n", "a.session").unwrap_err();
         assert!(
             err.to_string()
-                .starts_with("a.session:1: format version 4 is newer"),
+                .starts_with("a.session:1: format version 5 is newer"),
             "{err}"
         );
         let good = ron::to_string(&header()).unwrap();
@@ -702,12 +746,12 @@ mod tests {
         let s = read_session(&path).unwrap();
         assert_eq!(s.header, two);
         assert_eq!(s.truth, vec![t]);
-        // A reader of version 1 only refuses it (as this one refuses version 4).
+        // A reader of version 1 only refuses it (as this one refuses version 5).
         let text = std::fs::read_to_string(&path).unwrap();
         assert!(text.starts_with("(format:\"limbfuse-session\",version:2,"));
-        let newer = text.replacen("version:2,", "version:4,", 1);
+        let newer = text.replacen("version:2,", "version:5,", 1);
         let err = parse_session(&newer, "newer.session").unwrap_err();
-        assert!(err.message.contains("version 4 is newer"), "{err}");
+        assert!(err.message.contains("version 5 is newer"), "{err}");
     }
 
     #[test]
@@ -770,6 +814,41 @@ mod tests {
                 .unwrap()
                 .contains("orientation_devices")
         );
+    }
+
+    #[test]
+    fn floor_planes_round_trip_in_version_4_and_a_file_without_them_is_as_before() {
+        let floor = FloorPlane {
+            timestamp: 0.0333,
+            plane: [0.0, 0.984_807_7, 0.173_648_18, 1.2],
+        };
+        let v4 = header().with_floor_plane();
+        assert_eq!(v4.version, FLOOR_VERSION);
+        let path = scratch("floor");
+        let mut w = SessionWriter::create(&path, &v4).unwrap();
+        w.write(&SessionRecord::Floor(floor)).unwrap();
+        w.write(&records()[1]).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(
+            text.starts_with("(format:\"limbfuse-session\",version:4,"),
+            "{text}"
+        );
+        assert!(text.contains("floor_plane:true"), "{text}");
+        assert_eq!(
+            text.lines().nth(1),
+            Some("Floor((timestamp:0.0333,plane:(0.0,0.9848077,0.17364818,1.2)))")
+        );
+        let s = read_session(&path).unwrap();
+        assert_eq!(s.header, v4);
+        assert_eq!(s.events[0], SensorEvent::Floor(floor), "bit for bit");
+        assert!(matches!(s.events[1], SensorEvent::Skeleton(_)));
+
+        // A file that did not declare it cannot take one: an older reader would stop at it.
+        let path = scratch("floor-v1");
+        let mut w = SessionWriter::create(&path, &header()).unwrap();
+        let err = w.write(&SessionRecord::Floor(floor)).unwrap_err();
+        assert!(err.message.contains("version 4"), "{err}");
+        assert!(!ron::to_string(&header()).unwrap().contains("floor_plane"));
     }
 
     #[test]

@@ -22,6 +22,10 @@
 //! sock.sendto(msg, ("127.0.0.1", 7300))
 //! ```
 //!
+//! A floor plane is handed on as a [`SensorEvent::Floor`] before its frame, the first one and
+//! then whenever it moves (its up by more than 0.2°, its height by more than 5 mm), so a session
+//! records it and the character outputs stand on it.
+//!
 //! The receiver binds 127.0.0.1 by default, reads at most [`MAX_DATAGRAM`] bytes, and counts and
 //! drops anything malformed or oversized; nothing a sender does can stop it.
 
@@ -30,7 +34,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use limbfuse::glam::Vec3;
-use limbfuse::{Joint, JointId, SensorEvent, SkeletonFrame, TrackingState};
+use limbfuse::{FloorPlane, Joint, JointId, SensorEvent, SkeletonFrame, TrackingState};
 
 use crate::serial::DeviceClock;
 
@@ -195,6 +199,7 @@ impl UdpSkeletonReceiver {
     ) {
         let mut buffer = vec![0u8; MAX_DATAGRAM + 1];
         let mut device_clock = DeviceClock::default();
+        let mut last_floor = None;
         while !stop.load(Ordering::Relaxed) {
             let n = match self.socket.recv_from(&mut buffer) {
                 Ok((n, _)) => n,
@@ -212,6 +217,20 @@ impl UdpSkeletonReceiver {
                     frame.timestamp =
                         device_clock.session_time(sender, clock.elapsed().as_secs_f64());
                     counters.frames.fetch_add(1, Ordering::Relaxed);
+                    // The floor before the frame it came with, and only when it moved: a sensor
+                    // sends it with every frame, and it changes when the sensor is moved.
+                    if let Some(plane) = datagram.floor
+                        && floor_moved(last_floor, plane)
+                    {
+                        last_floor = Some(plane);
+                        let floor = FloorPlane {
+                            timestamp: frame.timestamp,
+                            plane,
+                        };
+                        if !emit(SensorEvent::Floor(floor)) {
+                            return;
+                        }
+                    }
                     if !emit(SensorEvent::Skeleton(Box::new(frame))) {
                         return;
                     }
@@ -220,6 +239,27 @@ impl UdpSkeletonReceiver {
                     counters.malformed.fetch_add(1, Ordering::Relaxed);
                 }
             }
+        }
+    }
+}
+
+/// Whether `plane` is a floor other than `last` (the one handed on before): its up turned by
+/// more than 0.2°, or its height changed by more than 5 mm. A plane that is not a floor at all
+/// (all zeros, not finite) never is.
+fn floor_moved(last: Option<[f32; 4]>, plane: [f32; 4]) -> bool {
+    let unit = |[a, b, c, d]: [f32; 4]| {
+        let normal = Vec3::new(a, b, c);
+        let length = normal.length();
+        (length.is_finite() && d.is_finite() && length > 1e-6)
+            .then(|| (normal / length, d / length))
+    };
+    let Some((up, height)) = unit(plane) else {
+        return false;
+    };
+    match last.and_then(unit) {
+        None => true,
+        Some((last_up, last_height)) => {
+            up.angle_between(last_up).to_degrees() > 0.2 || (height - last_height).abs() > 0.005
         }
     }
 }
@@ -240,6 +280,25 @@ mod tests {
             assert_eq!(back.floor, floor);
         }
         assert_eq!(encode_skeleton(&frame, None).len(), 280);
+    }
+
+    #[test]
+    fn a_floor_is_handed_on_when_it_moves() {
+        let level = [0.0, 1.0, 0.0, 1.2];
+        assert!(floor_moved(None, level));
+        assert!(
+            !floor_moved(Some(level), [0.0, 2.0, 0.0, 2.4]),
+            "the same plane, scaled"
+        );
+        assert!(!floor_moved(Some(level), [0.0, 1.0, 0.001, 1.203]));
+        assert!(floor_moved(Some(level), [0.0, 1.0, 0.0, 1.21]));
+        let tilted = 1f32.to_radians();
+        assert!(floor_moved(
+            Some(level),
+            [0.0, tilted.cos(), tilted.sin(), 1.2]
+        ));
+        assert!(!floor_moved(None, [0.0; 4]), "no floor found");
+        assert!(!floor_moved(Some(level), [f32::NAN, 1.0, 0.0, 1.2]));
     }
 
     #[test]

@@ -7,7 +7,7 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use limbfuse::glam::Vec3;
-use limbfuse::{Joint, JointId, SensorEvent, SkeletonFrame};
+use limbfuse::{FloorPlane, Joint, JointId, SensorEvent, SkeletonFrame};
 use limbfuse_io::udp::{UdpCounters, UdpSkeletonReceiver, encode_skeleton};
 
 #[test]
@@ -59,7 +59,7 @@ fn frames_arrive_and_garbage_is_counted_not_fatal() {
         let left = deadline.saturating_duration_since(Instant::now());
         match rx.recv_timeout(left).expect("frames did not arrive") {
             SensorEvent::Skeleton(f) => frames.push(*f),
-            SensorEvent::Imu(_) | SensorEvent::Orientation(_) => panic!("only frames"),
+            other => panic!("only frames: {other:?}"),
         }
     }
     stop.store(true, Ordering::Relaxed);
@@ -131,4 +131,78 @@ fn the_udp_source_counts_bad_datagrams_as_malformed() {
         (1, 3, 0)
     );
     assert_eq!(source.state(), SourceState::Running);
+}
+
+#[test]
+fn the_floor_comes_before_its_frame_and_again_only_when_it_moves() {
+    let receiver = UdpSkeletonReceiver::bind("127.0.0.1:0").unwrap();
+    let address = receiver.local_addr().unwrap();
+    let counters = Arc::new(UdpCounters::default());
+    let stop = Arc::new(AtomicBool::new(false));
+    let (tx, rx) = mpsc::channel();
+    let thread = {
+        let (counters, stop) = (counters.clone(), stop.clone());
+        std::thread::spawn(move || {
+            receiver.run(Instant::now(), &counters, &stop, |e| tx.send(e).is_ok())
+        })
+    };
+    let sender = UdpSocket::bind("127.0.0.1:0").unwrap();
+    // A sensor 1.1 m up, pitched 10° down; then moved: its floor found 2 cm lower. A frame
+    // without a plane between them, and the same plane with Kinect's jitter, change nothing.
+    let pitch = 10f32.to_radians();
+    let plane = [0.0, pitch.cos(), pitch.sin(), 1.1];
+    let jittered = [0.0, pitch.cos(), pitch.sin() + 1e-4, 1.1005];
+    let moved = [0.0, pitch.cos(), pitch.sin(), 1.12];
+    let floors = [
+        Some(plane),
+        None,
+        Some(jittered),
+        Some(plane),
+        Some(moved),
+        Some(moved),
+    ];
+    for (i, floor) in floors.iter().enumerate() {
+        let frame = SkeletonFrame::empty(i as f64 / 30.0, 1);
+        sender
+            .send_to(&encode_skeleton(&frame, *floor), address)
+            .unwrap();
+    }
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let mut events = Vec::new();
+    while events
+        .iter()
+        .filter(|e| matches!(e, SensorEvent::Skeleton(_)))
+        .count()
+        < floors.len()
+    {
+        let left = deadline.saturating_duration_since(Instant::now());
+        events.push(rx.recv_timeout(left).expect("frames did not arrive"));
+    }
+    stop.store(true, Ordering::Relaxed);
+    thread.join().unwrap();
+    let kinds: Vec<&str> = events
+        .iter()
+        .map(|e| match e {
+            SensorEvent::Floor(_) => "floor",
+            SensorEvent::Skeleton(_) => "frame",
+            _ => "other",
+        })
+        .collect();
+    assert_eq!(
+        kinds,
+        [
+            "floor", "frame", "frame", "frame", "frame", "floor", "frame", "frame"
+        ]
+    );
+    let planes: Vec<[f32; 4]> = events
+        .iter()
+        .filter_map(|e| match e {
+            SensorEvent::Floor(FloorPlane { plane, .. }) => Some(*plane),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(planes, [plane, moved]);
+    // Each on its frame's session time.
+    assert_eq!(events[0].timestamp(), events[1].timestamp());
+    assert_eq!(events[5].timestamp(), events[6].timestamp());
 }

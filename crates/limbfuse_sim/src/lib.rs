@@ -197,6 +197,8 @@ impl SimSession {
                 }
                 SensorEvent::Imu(sample) => worn(sample.device_id),
                 SensorEvent::Orientation(sample) => worn(sample.device_id),
+                // Everyone stands on the camera's floor.
+                SensorEvent::Floor(_) => true,
             })
             .cloned()
             .collect();

@@ -178,7 +178,9 @@ fn both_lost_at_once_hold_and_recover() {
     let r = run(&s, |e| match e {
         SensorEvent::Skeleton(f) => !(START..START + 10.0).contains(&f.timestamp),
         SensorEvent::Imu(i) => !(i.device_id == 1 && (START..START + 10.0).contains(&i.timestamp)),
-        SensorEvent::Orientation(_) => unreachable!("the simulator sends raw samples"),
+        SensorEvent::Orientation(_) | SensorEvent::Floor(_) => {
+            unreachable!("the simulator sends raw samples and no floor")
+        }
     });
     let (_, during, recovery) = row(
         "Kinect and the left forearm IMU both lost 10 s",

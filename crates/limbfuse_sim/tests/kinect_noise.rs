@@ -20,7 +20,7 @@ fn model_noise_deg() -> (f64, f64) {
     });
     let frames = session.events.iter().filter_map(|e| match e {
         SensorEvent::Skeleton(f) => Some(f),
-        SensorEvent::Imu(_) | SensorEvent::Orientation(_) => None,
+        _ => None,
     });
     let mut residuals: [Vec<DVec3>; 4] = Default::default();
     for (frame, truth) in frames.zip(&session.truth) {

@@ -67,7 +67,7 @@ fn routing(session: &SimSession) -> (Vec<(f64, PeopleChange)>, Vec<Wearers>) {
 fn frames(session: &SimSession) -> impl Iterator<Item = &limbfuse::SkeletonFrame> {
     session.events.iter().filter_map(|e| match e {
         SensorEvent::Skeleton(f) => Some(&**f),
-        SensorEvent::Imu(_) | SensorEvent::Orientation(_) => None,
+        _ => None,
     })
 }
 

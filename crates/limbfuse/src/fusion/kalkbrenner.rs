@@ -270,11 +270,8 @@ mod tests {
         let away = Vec3::new(0.0, 0.0, 1.5);
         let mut events = Synthetic::new(synthetic::still).events(4.0);
         for event in events.iter_mut() {
-            match event {
-                SensorEvent::Skeleton(frame) => {
-                    frame.joints.iter_mut().for_each(|j| j.position += away)
-                }
-                SensorEvent::Imu(_) | SensorEvent::Orientation(_) => {}
+            if let SensorEvent::Skeleton(frame) = event {
+                frame.joints.iter_mut().for_each(|j| j.position += away)
             }
         }
         events.retain(|e| !matches!(e, SensorEvent::Imu(s) if s.device_id >= 2));

@@ -42,11 +42,12 @@ use crate::config::LimbFuseConfig;
 use crate::depth::DepthCorrection;
 use crate::event::{ImuPlacement, Segment, SensorEvent};
 use crate::facing::{FacingDecision, FacingGate};
+use crate::feet::StandingFeet;
 use crate::imu::{ImuSample, OrientationSample};
 use crate::input::{InputGuard, RejectionCounts};
 use crate::joint_filter::SkeletonFilter;
 use crate::mounting::Mounting;
-use crate::skeleton::{JointId, Side, SkeletonFrame};
+use crate::skeleton::{FloorPlane, JointId, Side, SkeletonFrame};
 
 pub use calibration::CalibrationWait;
 use calibration::{ArmCalibration, ArmCalibrator, CalibrationStep, align_imu};
@@ -511,6 +512,8 @@ pub struct LimbTracker {
     bare_arm_filter: Option<SkeletonFilter>,
     /// The latest frame after the Kinect path.
     last_frame: Option<SkeletonFrame>,
+    /// Each foot as the user stands, measured at calibration.
+    feet: StandingFeet,
     /// IMU samples from devices no placement names.
     unknown_devices: u64,
 }
@@ -580,6 +583,7 @@ impl LimbTracker {
             arms,
             bare_arm_filter,
             last_frame: None,
+            feet: StandingFeet::default(),
             unknown_devices: 0,
         }
     }
@@ -632,6 +636,12 @@ impl LimbTracker {
         self.last_frame.as_ref()
     }
 
+    /// Each foot as the user stood while the body calibrated: the feet's rest in
+    /// [`WholeBody::of_tracker`](crate::whole_body::WholeBody::of_tracker).
+    pub fn standing_feet(&self) -> &StandingFeet {
+        &self.feet
+    }
+
     /// Samples rejected by the input guard, by reason.
     pub fn rejections(&self) -> RejectionCounts {
         self.guard.counts()
@@ -653,7 +663,14 @@ impl LimbTracker {
             SensorEvent::Skeleton(frame) => self.on_skeleton(frame),
             SensorEvent::Imu(sample) => self.on_imu(sample),
             SensorEvent::Orientation(sample) => self.on_orientation(sample),
+            SensorEvent::Floor(floor) => self.on_floor(floor),
         }
+    }
+
+    /// Takes the floor the camera reports: the feet's rest is measured against it
+    /// ([`StandingFeet::stand_on`]); the limbs do not use it.
+    pub fn on_floor(&mut self, floor: &FloorPlane) {
+        self.feet.stand_on(floor);
     }
 
     /// Takes one IMU sample.
@@ -824,6 +841,7 @@ impl LimbTracker {
                 _ => latency.forget_trails(),
             }
         }
+        self.feet.update(&frame, self.calibrated);
         self.last_frame = Some(frame);
     }
 

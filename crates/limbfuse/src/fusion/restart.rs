@@ -204,6 +204,8 @@ impl LimbTracker {
                 for side in [Side::Left, Side::Right] {
                     self.forget_arm(side);
                 }
+                // The next still pose may be someone else's stance.
+                self.feet.forget();
             }
             Reset::Yaw if limbfuse => {
                 for arm in &self.arms {
