@@ -14,7 +14,12 @@
 //! A bone whose confidence drops below [`Avatar::min_confidence`] (a joint the camera lost, a
 //! body out of view) eases back to its rest pose over [`Avatar::ease_s`] instead of snapping, and
 //! eases in again when it returns. The character stays where you put it: its root's transform
-//! places and turns it, the pose moves its bones.
+//! places and turns it, the pose moves its bones. With [`Avatar::root_motion`] on, the root
+//! follows the body instead: it stands under the hips and turns with their heading, on the ground.
+//!
+//! Where the camera reports its floor ([`FusedLimbPoses::floor`]), that floor is the character's
+//! ground: the pose is levelled on it before [`SensorPose`] places it, so a camera tilted toward
+//! the user leans no character (and [`SensorPose::tilt_deg`] is not applied on top).
 //!
 //! It reads only what any plugin could: the body entities' [`BodyPose`] and [`SensorPose`].
 //!
@@ -38,7 +43,7 @@ pub mod retarget;
 use bevy::asset::LoadState;
 use bevy::platform::collections::HashSet;
 use bevy::prelude::*;
-use limbfuse::Side;
+use limbfuse::{FloorPlane, Side};
 
 pub use bone_map::{AvatarBoneMap, AvatarBoneMapLoader, BoneMapError};
 pub use limbfuse::whole_body::Bone;
@@ -119,6 +124,10 @@ pub struct Avatar {
     /// The rig's bone names, for a rig no [`RigNaming`] matches.
     #[reflect(ignore)]
     pub bone_map: Option<Handle<AvatarBoneMap>>,
+    /// Move the character with the body (off by default): its root's x and z follow the hips
+    /// in the world ([`SensorPose::point`]) and its rotation their heading about +y, while the
+    /// hips are seen; its height stays yours. The bones then carry the pose without the heading.
+    pub root_motion: bool,
 }
 
 impl Default for Avatar {
@@ -128,6 +137,7 @@ impl Default for Avatar {
             ease_s: 0.3,
             min_confidence: 0.3,
             bone_map: None,
+            root_motion: false,
         }
     }
 }
@@ -145,6 +155,14 @@ impl Avatar {
     pub fn with_bone_map(self, map: Handle<AvatarBoneMap>) -> Avatar {
         Avatar {
             bone_map: Some(map),
+            ..self
+        }
+    }
+
+    /// A character that moves with the body ([`Avatar::root_motion`]).
+    pub fn with_root_motion(self) -> Avatar {
+        Avatar {
+            root_motion: true,
             ..self
         }
     }
@@ -296,10 +314,52 @@ fn find_rigs(
     }
 }
 
+/// Camera space as the sensor places it in the world, levelled on the camera's floor where it
+/// reports one.
+#[derive(Debug, Clone, Copy)]
+struct Placement {
+    sensor: SensorPose,
+    /// Turns the floor's up onto the camera's y.
+    level: Quat,
+}
+
+impl Placement {
+    fn new(sensor: SensorPose, floor: Option<FloorPlane>) -> Placement {
+        let up = floor
+            .filter(FloorPlane::is_found)
+            .and_then(|f| Vec3::new(f.plane[0], f.plane[1], f.plane[2]).try_normalize())
+            // As `Ground::from_floor_plane`: a floor more than 60° off is none.
+            .filter(|up| up.y > 0.5);
+        match up {
+            // The floor says how the camera is tilted: the sensor's own tilt is not added.
+            Some(up) => Placement {
+                sensor: SensorPose {
+                    tilt_deg: 0.0,
+                    ..sensor
+                },
+                level: Quat::from_rotation_arc(up, Vec3::Y),
+            },
+            None => Placement {
+                sensor,
+                level: Quat::IDENTITY,
+            },
+        }
+    }
+
+    fn segment_rotation(&self, camera: Quat) -> Quat {
+        self.sensor.segment_rotation(self.level * camera)
+    }
+
+    fn point(&self, camera: Vec3) -> Vec3 {
+        self.sensor.point(self.level * camera)
+    }
+}
+
 /// Each bone's rotation from the T-pose in the world and its confidence, for one body: the
 /// camera's whole body through the sensor's pose (and mirror), the arms' confidences from the
 /// fused arms.
-fn pose_of(body: &BodyPose, sensor: &SensorPose) -> ([Quat; Bone::COUNT], [f32; Bone::COUNT]) {
+fn pose_of(body: &BodyPose, placement: &Placement) -> ([Quat; Bone::COUNT], [f32; Bone::COUNT]) {
+    let sensor = &placement.sensor;
     let mut from_t_pose = [Quat::IDENTITY; Bone::COUNT];
     let mut confidence = [0.0; Bone::COUNT];
     let Some(whole) = body.camera_body() else {
@@ -309,7 +369,8 @@ fn pose_of(body: &BodyPose, sensor: &SensorPose) -> ([Quat; Bone::COUNT], [f32; 
     for bone in Bone::ALL {
         // The pose's bone shows the user's bone on the mirrored side.
         let source = if sensor.mirror { bone.mirrored() } else { bone };
-        let world = sensor.segment_rotation(whole.segment(source));
+        // The posed frame, not the segment: a foot at rest is level however the camera places it.
+        let world = placement.segment_rotation(whole.posed_frame(source));
         from_t_pose[bone as usize] = (world * bone.t_pose_frame().inverse()).normalize();
         confidence[bone as usize] = if whole.seen(source) { torso } else { 0.0 };
     }
@@ -349,10 +410,24 @@ fn pose_of(body: &BodyPose, sensor: &SensorPose) -> ([Quat; Bone::COUNT], [f32; 
     (from_t_pose, confidence)
 }
 
-/// `Drive`: poses every character's bones from its body's pose.
+/// The turn about +y that faces the body's frame (x left, y up, z forward) where `hips` (the hips'
+/// rotation from the T-pose, world) faces on the ground.
+fn heading_of(hips: Quat) -> Quat {
+    let forward = hips * Vec3::Z;
+    // A body lying face up or down has no heading on the ground; its hips' up does instead.
+    let along = if forward.x.hypot(forward.z) > 1e-3 {
+        forward
+    } else {
+        hips * Vec3::Y
+    };
+    Quat::from_rotation_y(along.x.atan2(along.z))
+}
+
+/// `Drive`: poses every character's bones from its body's pose, and moves the roots of those
+/// with root motion.
 #[allow(clippy::too_many_arguments)]
 fn drive_avatars(
-    mut avatars: Query<(&Avatar, &mut AvatarRig)>,
+    mut avatars: Query<(Entity, &Avatar, &mut AvatarRig)>,
     player: Query<&BodyPose, With<Player>>,
     bodies: Query<&BodyPose>,
     poses: Option<Res<FusedLimbPoses>>,
@@ -361,19 +436,36 @@ fn drive_avatars(
     mut transforms: Query<&mut Transform>,
 ) {
     let sensor = sensor.map(|s| *s).unwrap_or_default();
+    let placement = Placement::new(sensor, poses.as_ref().and_then(|p| p.floor));
     // Session time where the stages run, so easing is the same at any frame rate.
     let now = poses
         .as_ref()
         .map_or(time.elapsed_secs_f64(), |p| p.session_time);
-    for (avatar, mut rig) in &mut avatars {
+    for (root, avatar, mut rig) in &mut avatars {
         let body = match avatar.follows {
             AvatarFollows::Player => player.iter().next(),
             AvatarFollows::Body(entity) => bodies.get(entity).ok(),
         };
-        let (from_t_pose, confidence) = body
+        let (mut from_t_pose, confidence) = body
             .map_or(([Quat::IDENTITY; Bone::COUNT], [0.0; Bone::COUNT]), |b| {
-                pose_of(b, &sensor)
+                pose_of(b, &placement)
             });
+        if avatar.root_motion
+            && confidence[Bone::Hips as usize] >= avatar.min_confidence
+            && let Some(hips) = body.and_then(BodyPose::camera_body)
+        {
+            let heading = heading_of(from_t_pose[Bone::Hips as usize]);
+            // The root carries the heading; the bones the rest of the pose.
+            for rotation in &mut from_t_pose {
+                *rotation = (heading.inverse() * *rotation).normalize();
+            }
+            if let Ok(mut transform) = transforms.get_mut(root) {
+                let at = placement.point(hips.head(Bone::Hips));
+                transform.translation.x = at.x;
+                transform.translation.z = at.z;
+                transform.rotation = heading;
+            }
+        }
         let rig = &mut *rig;
         let dt = rig.last_time.map_or(0.0, |t| (now - t).max(0.0)) as f32;
         rig.last_time = Some(now);

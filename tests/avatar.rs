@@ -15,7 +15,7 @@ use bevy_limbfuse::prelude::*;
 use bevy_limbfuse::{LegPose, LimbFuseSchedulePlugin};
 use limbfuse::fusion::{ArmPose, PoseSource};
 use limbfuse::whole_body::{Bone, WholeBody};
-use limbfuse::{Joint, JointId, Side, SkeletonFrame};
+use limbfuse::{FloorPlane, Joint, JointId, Side, SkeletonFrame};
 use rigs::{Node, mannequin, mixamo_a_pose};
 
 const DIRECTION_TOLERANCE_DEG: f32 = 1.0;
@@ -44,8 +44,15 @@ fn arm_bones(side: Side) -> (Bone, Bone) {
 
 /// The body pose a tracker would publish for `spec`: the camera's frame and the fused arms.
 fn body_pose(spec: &PoseSpec, sensor: &SensorPose) -> (BodyPose, WholeBody) {
+    body_pose_seen(spec, sensor, Quat::IDENTITY)
+}
+
+/// [`body_pose`] seen by a camera turned by `camera` about its origin: what the level camera sees
+/// at `p`, it sees at `camera · p`.
+fn body_pose_seen(spec: &PoseSpec, sensor: &SensorPose, camera: Quat) -> (BodyPose, WholeBody) {
     let hips = Vec3::new(0.1, -0.1, 2.5);
-    let to_camera = |b: Vec3| hips + facing() * b;
+    let facing = || camera * facing();
+    let to_camera = |b: Vec3| camera * hips + facing() * b;
     let torso = |b: Vec3| to_camera(spec.torso * b);
     let mut frame = SkeletonFrame::empty(1.0, 1);
     let mut put = |id: JointId, p: Vec3| *frame.joint_mut(id) = Joint::tracked(p);
@@ -281,6 +288,48 @@ impl Scene {
 #[derive(Resource, Clone)]
 struct GlobalTransforms(Vec<GlobalTransform>);
 
+/// Each driven bone of the rig, its node and its world direction, head to tail (the next bone's
+/// head, else the mean of the node's children).
+fn bone_directions(
+    scene: &Scene,
+    nodes: &[Node],
+    globals: &[GlobalTransform],
+) -> Vec<(Bone, usize, Vec3)> {
+    let position = |i: usize| globals[i].translation();
+    let mut out = Vec::new();
+    for bone in Bone::ALL {
+        let Some(node) = scene.node(bone) else {
+            continue;
+        };
+        let tail = bone
+            .next_in_chain()
+            .and_then(|b| scene.node(b))
+            .map(position)
+            .or_else(|| {
+                let children: Vec<Vec3> = nodes
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, n)| n.parent == Some(node))
+                    .map(|(i, _)| position(i))
+                    .collect();
+                (!children.is_empty())
+                    .then(|| children.iter().sum::<Vec3>() / children.len() as f32)
+            });
+        if let Some(tail) = tail {
+            out.push((bone, node, (tail - position(node)).normalize()));
+        }
+    }
+    out
+}
+
+/// The world direction the pose gives `bone` (the user's other side's under a mirror).
+fn pose_direction(whole: &WholeBody, sensor: &SensorPose, bone: Bone) -> Vec3 {
+    let source = if sensor.mirror { bone.mirrored() } else { bone };
+    sensor
+        .direction(whole.tail(source) - whole.head(source))
+        .normalize()
+}
+
 /// Checks every driven bone of the rig against the poses; returns the worst direction error and
 /// the worst roll error, degrees.
 fn check_rig(
@@ -296,32 +345,8 @@ fn check_rig(
         let (pose, whole) = body_pose(&spec, &sensor);
         let globals = scene.show(pose).0.clone();
         assert_eq!(scene.rig().naming, naming);
-        let position = |i: usize| globals[i].translation();
-        for bone in Bone::ALL {
-            let Some(node) = scene.node(bone) else {
-                continue;
-            };
-            // The rig's tail: the next bone's head, else the mean of the node's children.
-            let tail = bone
-                .next_in_chain()
-                .and_then(|b| scene.node(b))
-                .map(position)
-                .or_else(|| {
-                    let children: Vec<Vec3> = nodes
-                        .iter()
-                        .enumerate()
-                        .filter(|(_, n)| n.parent == Some(node))
-                        .map(|(i, _)| position(i))
-                        .collect();
-                    (!children.is_empty())
-                        .then(|| children.iter().sum::<Vec3>() / children.len() as f32)
-                });
-            let Some(tail) = tail else { continue };
-            let shown = (tail - position(node)).normalize();
-            let source = if sensor.mirror { bone.mirrored() } else { bone };
-            let expected = sensor
-                .direction(whole.tail(source) - whole.head(source))
-                .normalize();
+        for (bone, node, shown) in bone_directions(&scene, &nodes, &globals) {
+            let expected = pose_direction(&whole, &sensor, bone);
             let error = shown.angle_between(expected).to_degrees();
             assert!(
                 error < DIRECTION_TOLERANCE_DEG,
@@ -609,5 +634,104 @@ fn a_rig_no_scheme_knows_is_driven_through_a_bone_map_file() {
     assert!(
         message.contains("typo.bones.ron") && message.contains("LeftUperArm"),
         "{message}"
+    );
+}
+
+#[test]
+fn with_root_motion_the_character_stands_under_the_hips_and_turns_with_them() {
+    let sensor = plain();
+    let nodes = mannequin();
+    let mut moving = scene(&nodes, Transform::from_xyz(0.0, 0.05, -2.0), sensor);
+    moving
+        .app
+        .world_mut()
+        .get_mut::<Avatar>(moving.root)
+        .expect("avatar")
+        .root_motion = true;
+    // In a T-pose, turned a quarter about the vertical (and so moved about the camera).
+    let turn = Quat::from_rotation_y(90f32.to_radians());
+    let spec = poses()[0];
+    let (pose, whole) = body_pose_seen(&spec, &sensor, turn);
+    let globals = moving.show(pose).0.clone();
+    let root = *moving
+        .app
+        .world()
+        .get::<Transform>(moving.root)
+        .expect("root");
+    let hips = sensor.point(whole.head(Bone::Hips));
+    let heading = root.rotation.angle_between(turn).to_degrees();
+    println!(
+        "root motion: root at ({:.3}, {:.3}, {:.3}), hips at ({:.3}, {:.3}), heading {heading:.3}° off",
+        root.translation.x, root.translation.y, root.translation.z, hips.x, hips.z
+    );
+    assert!(
+        (root.translation.x - hips.x).abs() < 1e-5 && (root.translation.z - hips.z).abs() < 1e-5
+    );
+    assert_eq!(root.translation.y, 0.05, "the height stays the game's");
+    assert!(
+        heading < 0.5,
+        "the root turns with the hips: {heading}° off"
+    );
+    // The arms and torso still point where the user's do: the heading moved to the root.
+    for (bone, _, shown) in bone_directions(&moving, &nodes, &globals) {
+        let error = shown
+            .angle_between(pose_direction(&whole, &sensor, bone))
+            .to_degrees();
+        assert!(
+            error < DIRECTION_TOLERANCE_DEG,
+            "{}: {error:.2}° off",
+            bone.name()
+        );
+    }
+    // Off by default: the root stays where the game put it.
+    let mut fixed = scene(&nodes, Transform::from_xyz(0.0, 0.05, -2.0), sensor);
+    let (pose, _) = body_pose_seen(&spec, &sensor, turn);
+    fixed.show(pose);
+    let root = fixed
+        .app
+        .world()
+        .get::<Transform>(fixed.root)
+        .expect("root");
+    assert_eq!(*root, Transform::from_xyz(0.0, 0.05, -2.0));
+}
+
+#[test]
+fn a_camera_tilted_toward_the_floor_leans_no_character_once_it_reports_the_floor() {
+    let sensor = plain();
+    let nodes = mannequin();
+    // Pitched 10° down toward the user: the level camera's up leans toward it.
+    let camera = Quat::from_rotation_x(-10f32.to_radians());
+    let spec = poses()[1];
+    let (_, level) = body_pose(&spec, &sensor);
+    let worst = |floor: Option<FloorPlane>| {
+        let mut scene = scene(&nodes, Transform::default(), sensor);
+        scene.app.insert_resource(FusedLimbPoses {
+            floor,
+            ..FusedLimbPoses::default()
+        });
+        let (pose, _) = body_pose_seen(&spec, &sensor, camera);
+        let globals = scene.show(pose).0.clone();
+        bone_directions(&scene, &nodes, &globals)
+            .into_iter()
+            .map(|(bone, _, shown)| {
+                shown
+                    .angle_between(pose_direction(&level, &sensor, bone))
+                    .to_degrees()
+            })
+            .fold(0.0f32, f32::max)
+    };
+    let up = camera * Vec3::Y;
+    let with = worst(Some(FloorPlane {
+        timestamp: 0.0,
+        plane: [up.x, up.y, up.z, 1.1],
+    }));
+    let without = worst(None);
+    println!(
+        "camera pitched 10°: worst bone {with:.3}° from the level pose with its floor plane, {without:.3}° without"
+    );
+    assert!(with < DIRECTION_TOLERANCE_DEG, "{with}° with the floor");
+    assert!(
+        without > 9.0,
+        "{without}°: without the floor the tilt shows"
     );
 }

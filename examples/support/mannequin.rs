@@ -6,23 +6,21 @@
 use bevy::mesh::skinning::SkinnedMesh;
 use bevy::mesh::{Mesh, VertexAttributeValues};
 use bevy::prelude::*;
-use bevy_limbfuse::avatar::{Avatar, AvatarRig, LimbFuseAvatarPlugin};
-use bevy_limbfuse::prelude::*;
-use limbfuse::whole_body::Bone;
+use bevy_limbfuse::avatar::{Avatar, LimbFuseAvatarPlugin};
 
 use super::humanoid::{ARM_ORANGE, BODY_BLUE, LEG_GREY, SKIN};
 
 /// The model, in the asset folder.
 pub const MODEL: &str = "models/human-male.glb";
 
-/// Spawns the mannequin and keeps it under the player.
+/// Spawns the mannequin, which stands under the player ([`Avatar::root_motion`]).
 pub struct MannequinPlugin;
 
 impl Plugin for MannequinPlugin {
     fn build(&self, app: &mut App) {
         app.add_plugins(LimbFuseAvatarPlugin)
             .add_systems(Startup, spawn_mannequin)
-            .add_systems(Update, (paint_by_body_part, stand_under_the_player));
+            .add_systems(Update, paint_by_body_part);
     }
 }
 
@@ -37,7 +35,8 @@ pub struct Painted;
 fn spawn_mannequin(mut commands: Commands, assets: Res<AssetServer>) {
     commands.spawn((
         Mannequin,
-        Avatar::default(),
+        // Standing under the player's hips, turned with them.
+        Avatar::default().with_root_motion(),
         WorldAssetRoot(assets.load(GltfAssetLabel::Scene(0).from_asset(MODEL))),
         // Facing the game's camera (+z) until the player is seen.
         Transform::from_xyz(0.0, 0.05, -2.2),
@@ -117,26 +116,5 @@ fn paint_by_body_part(
                 ..default()
             })),
         ));
-    }
-}
-
-/// Moves the mannequin's root to the player's hips on the floor (the avatar plugin poses its bones;
-/// where it stands is the game's choice).
-fn stand_under_the_player(
-    player: Query<&BodyPose, With<Player>>,
-    sensor: Res<SensorPose>,
-    mut mannequin: Query<&mut Transform, (With<Mannequin>, With<AvatarRig>)>,
-) {
-    let Some(hips) = player
-        .iter()
-        .next()
-        .and_then(|p| p.camera_body())
-        .map(|b| sensor.point(b.head(Bone::Hips)))
-    else {
-        return;
-    };
-    for mut transform in &mut mannequin {
-        transform.translation.x = hips.x;
-        transform.translation.z = hips.z;
     }
 }
