@@ -17,9 +17,10 @@
 //! places and turns it, the pose moves its bones. With [`Avatar::root_motion`] on, the root
 //! follows the body instead: it stands under the hips and turns with their heading, on the ground.
 //!
-//! Where the camera reports its floor ([`FusedLimbPoses::floor`]), that floor is the character's
-//! ground: the pose is levelled on it before [`SensorPose`] places it, so a camera tilted toward
-//! the user leans no character (and [`SensorPose::tilt_deg`] is not applied on top).
+//! Where the camera reports its floor ([`FusedLimbPoses::floor`]), the pose is levelled on it
+//! before [`SensorPose`] places it, so a camera tilted toward the user leans no character (and
+//! [`SensorPose::tilt_deg`] is not applied on top). Only its tilt is taken: the character's height
+//! is the root's. The body's published joint positions ([`BodyPose`]) are not levelled.
 //!
 //! It reads only what any plugin could: the body entities' [`BodyPose`] and [`SensorPose`].
 //!
@@ -124,9 +125,11 @@ pub struct Avatar {
     /// The rig's bone names, for a rig no [`RigNaming`] matches.
     #[reflect(ignore)]
     pub bone_map: Option<Handle<AvatarBoneMap>>,
-    /// Move the character with the body (off by default): its root's x and z follow the hips
-    /// in the world ([`SensorPose::point`]) and its rotation their heading about +y, while the
-    /// hips are seen; its height stays yours. The bones then carry the pose without the heading.
+    /// Move the character with the body (off by default): while the hips are seen, its root's
+    /// local x and z are set to the hips' place in the world (through [`SensorPose`], levelled
+    /// on the camera's floor where it reports one) and its rotation to their heading about +y;
+    /// its height stays yours. The bones then carry the pose without that heading. Meant for a
+    /// root without a parent (its local transform is the world's).
     pub root_motion: bool,
 }
 
@@ -185,6 +188,9 @@ pub struct AvatarRig {
     targets: [f32; Bone::COUNT],
     #[reflect(ignore)]
     last_time: Option<f64>,
+    /// The heading root motion last turned the root by.
+    #[reflect(ignore)]
+    heading: Option<Quat>,
 }
 
 impl AvatarRig {
@@ -303,6 +309,7 @@ fn find_rigs(
                     weights: [0.0; Bone::COUNT],
                     targets: [0.0; Bone::COUNT],
                     last_time: None,
+                    heading: None,
                 });
             }
             Err(e) => {
@@ -325,12 +332,7 @@ struct Placement {
 
 impl Placement {
     fn new(sensor: SensorPose, floor: Option<FloorPlane>) -> Placement {
-        let up = floor
-            .filter(FloorPlane::is_found)
-            .and_then(|f| Vec3::new(f.plane[0], f.plane[1], f.plane[2]).try_normalize())
-            // As `Ground::from_floor_plane`: a floor more than 60° off is none.
-            .filter(|up| up.y > 0.5);
-        match up {
+        match floor.and_then(|f| f.up_and_height()).map(|(up, _)| up) {
             // The floor says how the camera is tilted: the sensor's own tilt is not added.
             Some(up) => Placement {
                 sensor: SensorPose {
@@ -413,13 +415,10 @@ fn pose_of(body: &BodyPose, placement: &Placement) -> ([Quat; Bone::COUNT], [f32
 /// The turn about +y that faces the body's frame (x left, y up, z forward) where `hips` (the hips'
 /// rotation from the T-pose, world) faces on the ground.
 fn heading_of(hips: Quat) -> Quat {
-    let forward = hips * Vec3::Z;
-    // A body lying face up or down has no heading on the ground; its hips' up does instead.
-    let along = if forward.x.hypot(forward.z) > 1e-3 {
-        forward
-    } else {
-        hips * Vec3::Y
-    };
+    let (forward, up) = (hips * Vec3::Z, hips * Vec3::Y);
+    // The more the body leans, the more its up tells the heading (lying face down, only it
+    // does): forward and up lean opposite ways along the heading, and blend with no jump.
+    let along = forward - up * forward.y;
     Quat::from_rotation_y(along.x.atan2(along.z))
 }
 
@@ -450,23 +449,28 @@ fn drive_avatars(
             .map_or(([Quat::IDENTITY; Bone::COUNT], [0.0; Bone::COUNT]), |b| {
                 pose_of(b, &placement)
             });
-        if avatar.root_motion
-            && confidence[Bone::Hips as usize] >= avatar.min_confidence
-            && let Some(hips) = body.and_then(BodyPose::camera_body)
-        {
-            let heading = heading_of(from_t_pose[Bone::Hips as usize]);
-            // The root carries the heading; the bones the rest of the pose.
-            for rotation in &mut from_t_pose {
-                *rotation = (heading.inverse() * *rotation).normalize();
+        let rig = &mut *rig;
+        if avatar.root_motion {
+            if confidence[Bone::Hips as usize] >= avatar.min_confidence
+                && let Some(hips) = body.and_then(BodyPose::camera_body)
+            {
+                let heading = heading_of(from_t_pose[Bone::Hips as usize]);
+                rig.heading = Some(heading);
+                if let Ok(mut transform) = transforms.get_mut(root) {
+                    let at = placement.point(hips.head(Bone::Hips));
+                    transform.translation.x = at.x;
+                    transform.translation.z = at.z;
+                    transform.rotation = heading;
+                }
             }
-            if let Ok(mut transform) = transforms.get_mut(root) {
-                let at = placement.point(hips.head(Bone::Hips));
-                transform.translation.x = at.x;
-                transform.translation.z = at.z;
-                transform.rotation = heading;
+            // The root carries the heading it was last turned by (the hips unseen, it stays);
+            // the bones the rest of the pose.
+            if let Some(heading) = rig.heading {
+                for rotation in &mut from_t_pose {
+                    *rotation = (heading.inverse() * *rotation).normalize();
+                }
             }
         }
-        let rig = &mut *rig;
         let dt = rig.last_time.map_or(0.0, |t| (now - t).max(0.0)) as f32;
         rig.last_time = Some(now);
         let step = if avatar.ease_s > 0.0 {

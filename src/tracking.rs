@@ -273,7 +273,12 @@ fn restart_on_config_change(
     // the first frame (after the plugin was built) count too.
     let differs = state.built.0 != config.0 || state.built.1 != sets.0;
     if (config.is_changed() || sets.is_changed()) && differs {
+        let floor = state.people.floor();
         state.people = People::new(config.0.fusion.method, &config.0, sets.0.clone());
+        // The camera has not moved: its floor (sent only when it moves) carries over.
+        if let Some(floor) = floor {
+            state.people.on_floor(&floor);
+        }
         warn_duplicate_devices(&state.people);
         state.built = (config.0.clone(), sets.0.clone());
         state.alerts.clear();

@@ -11,8 +11,9 @@
 //! legs with the fused arms, the user's own sides (never mirrored). Coordinates are Unity's, as
 //! the protocol's are: Y up, left-handed, the avatar facing +Z. The hips carry the body's position
 //! (the floor at height 0: the camera's floor plane where a source reports one,
-//! [`FusedLimbPoses::floor`], or one given by [`VmcSender::set_floor`], and otherwise a running
-//! estimate of the feet; the horizontal origin under the first body's hips) and rotation; every other bone's rotation is relative to its parent with the
+//! [`FusedLimbPoses::floor`], or one given by [`VmcSender::set_floor`], and otherwise a
+//! running estimate of the feet; the horizontal origin under the first body's hips) and
+//! rotation; every other bone's rotation is relative to its parent with the
 //! T-pose as identity, which is how VRM avatars' normalised humanoid bones rest.
 //!
 //! Point a receiver at it: in VSeeFace, General settings → "OSC/VMC receiver" on, port 39539,
@@ -21,7 +22,6 @@
 use std::net::{SocketAddr, UdpSocket};
 
 use bevy::prelude::*;
-use limbfuse::FloorPlane;
 use limbfuse_io::character::Ground;
 use limbfuse_io::vmc::VmcStream;
 
@@ -57,8 +57,6 @@ pub struct VmcSender {
     period_s: f64,
     next_s: f64,
     stream: VmcStream,
-    /// The camera's floor the stream stands on, as last taken from the poses.
-    camera_floor: Option<FloorPlane>,
     /// Bundles sent.
     pub sent: u64,
     /// Why sending stopped or never started.
@@ -69,7 +67,7 @@ impl VmcSender {
     /// Places the floor from now on (for instance a floor plane measured apart from the camera,
     /// through [`Ground::from_floor_plane`]); `None` goes back to the feet's running estimate.
     /// The camera's own floor plane ([`FusedLimbPoses::floor`]) is taken without this, and
-    /// replaces this one when it moves.
+    /// replaces whatever this set when it first comes and whenever it moves.
     pub fn set_floor(&mut self, floor: Option<Ground>) {
         self.stream.set_floor(floor);
     }
@@ -100,7 +98,6 @@ impl Plugin for LimbFuseVmcPlugin {
             period_s: 1.0 / self.rate_hz.max(1.0),
             next_s: 0.0,
             stream: VmcStream::new(),
-            camera_floor: None,
             sent: 0,
             error,
         })
@@ -123,12 +120,8 @@ fn send_vmc(poses: Option<Res<FusedLimbPoses>>, mut sender: ResMut<VmcSender>) {
     if sender.socket.is_none() {
         return;
     }
-    if poses.floor.is_some() && poses.floor != sender.camera_floor {
-        sender.camera_floor = poses.floor;
-        let ground = poses.floor.and_then(|f| Ground::from_floor_plane(f.plane));
-        if ground.is_some() {
-            sender.stream.set_floor(ground);
-        }
+    if let Some(floor) = poses.floor {
+        sender.stream.stand_on_camera_floor(floor);
     }
     match sender.stream.datagram(body, now) {
         Ok(bytes) => {

@@ -17,8 +17,9 @@ pub enum SensorEvent {
     /// An orientation from a device that fuses its own (a SlimeVR tracker).
     Orientation(OrientationSample),
     /// The floor as the camera sees it (Kinect's floor clip plane), where the camera reports
-    /// one: sent when it changes, not with every frame. Fusion does not use it; the character
-    /// outputs stand on it ([`FloorPlane`]).
+    /// one: sent when it changes (and now and then), not with every frame. The limbs' fusion
+    /// does not use it; the feet's rest is measured against it ([`crate::feet`]) and the
+    /// character outputs stand on it ([`FloorPlane`]).
     Floor(FloorPlane),
 }
 

@@ -8,6 +8,10 @@
 //! takes it as the foot's rest: the foot turns from rest only as far as it turns from how the user
 //! stands, so toes point down only when the foot really points down.
 //!
+//! A foot on the floor (its ankle no higher than it stood: [`StandingFeet::planted`]) is levelled
+//! on it outright: the camera's ankle and foot joints wander by several millimetres each, which
+//! over a foot's few centimetres rocks it by several degrees while it stands still.
+//!
 //! The slope is measured against the floor the camera reports ([`StandingFeet::stand_on`]), or
 //! the camera's horizontal where it reports none: the same level the character outputs stand
 //! their ground on, so a standing foot is level on it.
@@ -46,6 +50,13 @@ const SETTLED: usize = 15;
 /// A leg bent more than this at the knee is not standing, degrees.
 const STRAIGHT_KNEE_DEG: f32 = 15.0;
 
+/// An ankle at most this far above where it stood is on the floor, m (the camera's wander of it is
+/// a few millimetres).
+const PLANTED_M: f32 = 0.02;
+
+/// An ankle this far above where it stood is off the floor, m.
+const LIFTED_M: f32 = 0.05;
+
 /// Each foot's slope as the user stands, measured while the body calibrates and kept from then on.
 ///
 /// Fed every (corrected) skeleton frame with whether the body is calibrated
@@ -71,9 +82,12 @@ impl Default for StandingFeet {
 
 #[derive(Debug, Clone, PartialEq, Default)]
 struct FootSlopes {
-    /// The latest slopes, radians, oldest first (at most [`WINDOW`]).
-    slopes: Vec<f32>,
-    /// Calibrated with enough frames: `slopes` no longer change.
+    /// The latest ankle-to-foot directions of a standing leg, camera space, oldest first (at
+    /// most [`WINDOW`]): kept as directions, so a floor reported later measures them anew.
+    toes: Vec<Vec3>,
+    /// The ankle's position in the same frames, camera space.
+    ankles: Vec<Vec3>,
+    /// Calibrated with enough frames: `toes` no longer change.
     kept: bool,
 }
 
@@ -81,12 +95,15 @@ impl StandingFeet {
     /// Measures the slopes against the floor the camera reports from now on (a plane the camera
     /// has not found, or one more than 60° from the camera's up, changes nothing).
     pub fn stand_on(&mut self, floor: &FloorPlane) {
-        let [a, b, c, _] = floor.plane;
-        if let Some(up) = Vec3::new(a, b, c).try_normalize().filter(|up| up.y > 0.5)
-            && floor.is_found()
-        {
+        if let Some((up, _)) = floor.up_and_height() {
             self.up = up;
         }
+    }
+
+    /// The floor's up the slopes are measured against, camera space (+y until the camera reports
+    /// a floor).
+    pub fn floor_up(&self) -> Vec3 {
+        self.up
     }
 
     /// Forgets the slopes (a full reset: the next still pose may be someone else's stance); the
@@ -102,13 +119,15 @@ impl StandingFeet {
             if foot.kept {
                 continue;
             }
-            if let Some(slope) = standing_slope(frame, side, self.up) {
-                if foot.slopes.len() == WINDOW {
-                    foot.slopes.remove(0);
+            if let Some((ankle, toes)) = standing_toes(frame, side) {
+                if foot.toes.len() == WINDOW {
+                    foot.toes.remove(0);
+                    foot.ankles.remove(0);
                 }
-                foot.slopes.push(slope);
+                foot.toes.push(toes);
+                foot.ankles.push(ankle);
             }
-            foot.kept = calibrated && foot.slopes.len() >= SETTLED;
+            foot.kept = calibrated && foot.toes.len() >= SETTLED;
         }
     }
 
@@ -116,29 +135,56 @@ impl StandingFeet {
     /// points below the floor's horizontal (positive: toward the floor). `None` before the leg
     /// was seen straight.
     pub fn slope_rad(&self, side: Side) -> Option<f32> {
-        let slopes = &self.feet[side as usize].slopes;
-        if slopes.is_empty() {
-            return None;
+        let toes = &self.feet[side as usize].toes;
+        median(
+            toes.iter()
+                .map(|t| (-t.dot(self.up)).clamp(-1.0, 1.0).asin())
+                .collect(),
+        )
+    }
+
+    /// How far the ankle stood above the floor, along the floor's up, camera space (the camera's
+    /// origin is 0: only differences mean anything), m. `None` before the leg was seen straight.
+    pub fn standing_ankle_height_m(&self, side: Side) -> Option<f32> {
+        let ankles = &self.feet[side as usize].ankles;
+        median(ankles.iter().map(|a| a.dot(self.up)).collect())
+    }
+
+    /// How planted the foot whose ankle is at `ankle` (camera space) is, 0 to 1: 1 with the ankle
+    /// at most 2 cm above where it stood, 0 from 5 cm up (a foot lifted, or on tiptoe), smoothly
+    /// between. A planted foot lies on the floor: [`WholeBody::with_standing_feet`] levels it, so
+    /// the camera's wander of the ankle and foot joints (several degrees of pitch) does not rock
+    /// it. 0 before the leg was seen straight.
+    ///
+    /// [`WholeBody::with_standing_feet`]: crate::whole_body::WholeBody::with_standing_feet
+    pub fn planted(&self, side: Side, ankle: Vec3) -> f32 {
+        let Some(standing) = self.standing_ankle_height_m(side) else {
+            return 0.0;
+        };
+        let raised = ankle.dot(self.up) - standing;
+        let t = ((raised - PLANTED_M) / (LIFTED_M - PLANTED_M)).clamp(0.0, 1.0);
+        if t.is_finite() {
+            1.0 - t * t * (3.0 - 2.0 * t)
+        } else {
+            0.0
         }
-        let mut sorted = slopes.clone();
-        sorted.sort_by(f32::total_cmp);
-        Some(sorted[sorted.len() / 2])
     }
 
     /// Whether the foot's slope is kept (measured at calibration; it no longer changes).
     pub fn is_kept(&self, side: Side) -> bool {
         self.feet[side as usize].kept
     }
-
-    /// Both slopes, left then right, `0` where none is measured (the level rest).
-    pub fn slopes_rad(&self) -> [f32; 2] {
-        [Side::Left, Side::Right].map(|side| self.slope_rad(side).unwrap_or(0.0))
-    }
 }
 
-/// The foot's slope below the horizontal square to `up`, in a frame where the leg is straight and
-/// its four joints tracked (not inferred: an inferred foot is a guess).
-fn standing_slope(frame: &SkeletonFrame, side: Side, up: Vec3) -> Option<f32> {
+/// The median (the upper of the middle two), `None` of nothing.
+fn median(mut values: Vec<f32>) -> Option<f32> {
+    values.sort_by(f32::total_cmp);
+    values.get(values.len() / 2).copied()
+}
+
+/// The ankle and the unit direction from it to the foot joint, in a frame where the leg is
+/// straight and its four joints tracked (not inferred: an inferred foot is a guess).
+fn standing_toes(frame: &SkeletonFrame, side: Side) -> Option<(Vec3, Vec3)> {
     let [hip, knee, ankle, foot] = JointId::leg(side).map(|id| {
         let joint = frame.joint(id);
         (joint.state == TrackingState::Tracked && joint.position.is_finite())
@@ -151,7 +197,7 @@ fn standing_slope(frame: &SkeletonFrame, side: Side, up: Vec3) -> Option<f32> {
     if thigh.angle_between(shank).to_degrees() > STRAIGHT_KNEE_DEG {
         return None;
     }
-    Some((-toes.dot(up)).clamp(-1.0, 1.0).asin())
+    Some((ankle, toes))
 }
 
 /// The slope as a rotation of the foot's segment frame: about its z axis (the user's right in a
@@ -190,7 +236,6 @@ mod tests {
     fn the_slope_is_kept_once_calibrated_with_half_a_second_of_standing() {
         let mut feet = StandingFeet::default();
         assert_eq!(feet.slope_rad(Side::Left), None);
-        assert_eq!(feet.slopes_rad(), [0.0, 0.0]);
         for _ in 0..SETTLED - 1 {
             feet.update(&standing(0.05, 0.0), true);
         }
@@ -206,6 +251,25 @@ mod tests {
         // Toes down later change nothing: the rest is how the user stood.
         feet.update(&standing(0.2, 0.0), true);
         assert_eq!(feet.slope_rad(Side::Right), Some(kept));
+    }
+
+    #[test]
+    fn a_foot_at_its_standing_height_is_planted_and_a_lifted_one_is_not() {
+        let mut feet = StandingFeet::default();
+        let ankle = standing(0.05, 0.0).joint(JointId::AnkleLeft).position;
+        assert_eq!(
+            feet.planted(Side::Left, ankle),
+            0.0,
+            "not seen standing yet"
+        );
+        feet.update(&standing(0.05, 0.0), false);
+        let up = |m: f32| ankle + Vec3::Y * m;
+        assert_eq!(feet.planted(Side::Left, up(0.0)), 1.0);
+        assert_eq!(feet.planted(Side::Left, up(-0.03)), 1.0);
+        assert_eq!(feet.planted(Side::Left, up(0.02)), 1.0);
+        assert!((feet.planted(Side::Left, up(0.035)) - 0.5).abs() < 1e-4);
+        assert_eq!(feet.planted(Side::Left, up(0.05)), 0.0);
+        assert_eq!(feet.planted(Side::Left, Vec3::NAN), 0.0);
     }
 
     #[test]
@@ -242,6 +306,18 @@ mod tests {
         feet.update(&tilted, false);
         let slope = feet.slope_rad(Side::Left).expect("measured").to_degrees();
         assert!((slope - 32.005).abs() < 0.01, "{slope}");
+        // Told of the floor only after the slope was kept: the kept stance is measured anew.
+        let mut late = StandingFeet::default();
+        for _ in 0..SETTLED {
+            late.update(&tilted, true);
+        }
+        assert!(late.is_kept(Side::Left));
+        late.stand_on(&FloorPlane {
+            timestamp: 0.0,
+            plane: [up.x, up.y, up.z, 1.0],
+        });
+        let late_slope = late.slope_rad(Side::Left).expect("kept").to_degrees();
+        assert!((late_slope - 32.005).abs() < 0.01, "{late_slope}");
         // A full reset forgets the stance, not the floor.
         feet.forget();
         assert_eq!(feet.slope_rad(Side::Left), None);

@@ -894,6 +894,39 @@ mod tests {
         SensorEvent::Skeleton(Box::new(f))
     }
 
+    #[test]
+    fn the_camera_floor_reaches_every_tracker_even_those_made_after_it() {
+        let mut people = People::new(
+            FusionMethod::Limbfuse,
+            &LimbFuseConfig::default(),
+            vec![ImuSet::new(forearm_imu())],
+        );
+        assert_eq!(people.floor(), None);
+        let pitch = 10f32.to_radians();
+        let floor = FloorPlane {
+            timestamp: 0.0,
+            plane: [0.0, pitch.cos(), -pitch.sin(), 1.1],
+        };
+        people.process(&SensorEvent::Floor(floor));
+        // A plane of zeros (a camera that lost the floor) keeps the one found.
+        people.process(&SensorEvent::Floor(FloorPlane {
+            timestamp: 0.1,
+            plane: [0.0; 4],
+        }));
+        assert_eq!(people.floor(), Some(floor));
+        let up = Vec3::new(0.0, pitch.cos(), -pitch.sin());
+        // Two bodies appear after the floor came: each tracker (the wearer's, made with the
+        // people, and a bystander's, made when seen) measures its feet against it.
+        people.process(&body(0.2, 4, -0.5, 2.5, 0.0));
+        people.process(&body(0.2, 5, 0.5, 2.5, 0.0));
+        let ups: Vec<Vec3> = people
+            .bodies()
+            .map(|(_, t)| t.standing_feet().floor_up())
+            .collect();
+        assert_eq!(ups.len(), 2);
+        assert!(ups.iter().all(|u| u.angle_between(up) < 1e-5), "{ups:?}");
+    }
+
     /// One IMU on the left forearm, device `device_id`.
     fn forearm_imu_numbered(device_id: u32) -> Vec<ImuPlacement> {
         vec![ImuPlacement {

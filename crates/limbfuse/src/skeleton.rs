@@ -233,11 +233,36 @@ pub struct FloorPlane {
 }
 
 impl FloorPlane {
-    /// Whether the camera found a floor: finite, with a normal of some length (a camera that has
-    /// not found one reports all zeros).
+    /// The farthest a floor can be from the camera and still be the one the user stands on, m.
+    pub const MAX_HEIGHT_M: f32 = 20.0;
+
+    /// The floor's unit up and the camera's height above it, m (`up · p + height = 0` on the
+    /// floor), where this is a floor the user can stand on: `None` for the plane a camera reports
+    /// before it finds the floor (all zeros), a non-finite one, one whose up is more than 60° from
+    /// the camera's (no camera stands that tilted; a Kinect tilts at most 27°), or one more than
+    /// [`FloorPlane::MAX_HEIGHT_M`] away.
+    ///
+    /// ```
+    /// use limbfuse::FloorPlane;
+    ///
+    /// let floor = FloorPlane { timestamp: 0.0, plane: [0.0, 2.0, 0.0, 2.4] };
+    /// let (up, height) = floor.up_and_height().expect("a floor");
+    /// assert_eq!((up.y, height), (1.0, 1.2));
+    /// ```
+    pub fn up_and_height(&self) -> Option<(Vec3, f32)> {
+        let [a, b, c, d] = self.plane;
+        let normal = Vec3::new(a, b, c);
+        let length = normal.length();
+        if !(length.is_finite() && length > 1e-6 && d.is_finite()) {
+            return None;
+        }
+        let (up, height) = (normal / length, d / length);
+        (up.y > 0.5 && height.abs() <= Self::MAX_HEIGHT_M).then_some((up, height))
+    }
+
+    /// Whether this is a floor the user can stand on ([`FloorPlane::up_and_height`]).
     pub fn is_found(&self) -> bool {
-        let [a, b, c, _] = self.plane;
-        self.plane.iter().all(|v| v.is_finite()) && (a * a + b * b + c * c) > 1e-12
+        self.up_and_height().is_some()
     }
 }
 

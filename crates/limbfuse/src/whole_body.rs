@@ -19,7 +19,9 @@
 //! | feet | forward | up |
 //!
 //! [`WholeBody::from_t_pose`] turns a segment frame into the bone's rotation away from the T-pose,
-//! which is what BVH channels and VMC's normalised bones carry.
+//! which is what BVH channels and VMC's normalised bones carry. A foot's rest is the exception to
+//! the table: it slopes toward the floor as the user stood ([`WholeBody::with_standing_feet`],
+//! [`WholeBody::rest_direction`]), since a camera's foot joint is not at the toes.
 //!
 //! ```
 //! use limbfuse::whole_body::{Bone, WholeBody};
@@ -287,6 +289,10 @@ pub struct WholeBody {
     /// Each foot's rest slope toward the floor, radians, left then right
     /// ([`WholeBody::with_standing_feet`]; 0, a level foot, by default).
     foot_slopes: [f32; 2],
+    /// How planted each foot is, 0 to 1 ([`StandingFeet::planted`]; 0 by default).
+    foot_planted: [f32; 2],
+    /// The floor's up, camera space, that a planted foot is levelled on.
+    floor_up: Vec3,
 }
 
 impl WholeBody {
@@ -319,6 +325,8 @@ impl WholeBody {
             frames: [Quat::IDENTITY; Bone::COUNT],
             seen: [false; Bone::COUNT],
             foot_slopes: [0.0; 2],
+            foot_planted: [0.0; 2],
+            floor_up: Vec3::Y,
         };
         let hips_left = hip_left - hip_right;
         let shoulders_left = shoulder_left - shoulder_right;
@@ -405,21 +413,35 @@ impl WholeBody {
     /// The body with each foot's rest sloping as `feet` measured the user standing: a foot
     /// turns from its rest ([`WholeBody::from_t_pose`]) only as far as it turns from how the user
     /// stood, so a standing user's feet are level in a character however the camera places its
-    /// foot joint. A foot the camera did not see keeps its parent's turn.
+    /// foot joint; a foot on the floor ([`StandingFeet::planted`]) is levelled on it, keeping its
+    /// heading. A foot the camera did not see keeps its parent's turn. Given again, the new feet
+    /// replace the old.
     pub fn with_standing_feet(mut self, feet: &StandingFeet) -> WholeBody {
+        self.floor_up = feet.floor_up();
         for side in [Side::Left, Side::Right] {
             let slope = feet.slope_rad(side).unwrap_or(0.0);
             let foot = leg_bones(side)[2];
             let i = foot as usize;
-            self.foot_slopes[side as usize] = slope;
+            let before = std::mem::replace(&mut self.foot_slopes[side as usize], slope);
+            self.foot_planted[side as usize] = if self.seen[i] {
+                feet.planted(side, self.heads[i])
+            } else {
+                0.0
+            };
             if !self.seen[i] {
-                // Placed by its parent's turn from the level rest: keep that turn.
-                let frame = self.frames[i] * slope_turn(slope);
+                // Placed by its parent's turn from its rest: keep that turn from the new rest.
+                let frame = self.frames[i] * slope_turn(before).inverse() * slope_turn(slope);
                 self.frames[i] = frame.normalize();
                 self.tails[i] = self.heads[i] + frame * Vec3::X * foot.typical_length_m();
             }
         }
         self
+    }
+
+    /// How planted the foot is, 0 (in the air, or not known) to 1 (on the floor, levelled): see
+    /// [`WholeBody::with_standing_feet`].
+    pub fn foot_planted(&self, side: Side) -> f32 {
+        self.foot_planted[side as usize]
     }
 
     /// The foot's rest slope toward the floor, radians (0 for a level rest foot): see
@@ -455,6 +477,8 @@ impl WholeBody {
             frames: [Quat::IDENTITY; Bone::COUNT],
             seen: [true; Bone::COUNT],
             foot_slopes: [0.0; 2],
+            foot_planted: [0.0; 2],
+            floor_up: Vec3::Y,
         };
         for bone in Bone::ALL {
             let frame = facing_the_camera() * bone.t_pose_frame();
@@ -512,7 +536,8 @@ impl WholeBody {
     /// as a user in a T-pose *facing the camera* holds it, to where it is. A user in a T-pose
     /// facing the camera has half a turn about y here for every bone (camera space's axes face
     /// away from the sensor); conjugate by that turn for a frame that faces the user's way (BVH's,
-    /// a character's).
+    /// a character's). A foot's is from its rest ([`WholeBody::rest_direction`]), which slopes
+    /// as the user stood: applied to that direction it gives the foot's direction.
     pub fn from_t_pose(&self, bone: Bone) -> Quat {
         (self.posed_frame(bone) * bone.t_pose_frame().inverse()).normalize()
     }
@@ -522,11 +547,18 @@ impl WholeBody {
     /// (so a foot standing as the user stood has a level posed frame). What a character's bone is
     /// turned by: [`WholeBody::from_t_pose`] is this against the T-pose frame.
     pub fn posed_frame(&self, bone: Bone) -> Quat {
-        match bone.kind() {
-            Kind::Foot => {
-                (self.segment(bone) * slope_turn(self.rest_slope(bone)).inverse()).normalize()
-            }
-            _ => self.segment(bone),
+        let (Kind::Foot, Some(side)) = (bone.kind(), bone.side()) else {
+            return self.segment(bone);
+        };
+        let posed = (self.segment(bone) * slope_turn(self.rest_slope(bone)).inverse()).normalize();
+        let planted = self.foot_planted[side as usize];
+        // On the floor: level, heading kept (x forward on the floor, y the floor's up).
+        let up = self.floor_up;
+        let forward = posed * Vec3::X;
+        let on_floor = forward - up * forward.dot(up);
+        match segment_frame(on_floor, on_floor.cross(up)) {
+            Some(level) if planted > 0.0 => posed.slerp(level, planted).normalize(),
+            _ => posed,
         }
     }
 
@@ -694,11 +726,17 @@ mod tests {
 
     /// The T-pose body's frame with each foot joint `slope_deg` below the ankle's horizontal.
     fn frame_with_feet_down(slope_deg: f32) -> SkeletonFrame {
+        frame_with_feet_down_raised(slope_deg, 0.0)
+    }
+
+    /// As [`frame_with_feet_down`], each ankle `raised_m` higher than it stands (the shank along).
+    fn frame_with_feet_down_raised(slope_deg: f32, raised_m: f32) -> SkeletonFrame {
         let truth = WholeBody::t_pose(Vec3::new(0.1, -0.2, 2.4));
         let mut frame = frame_of(&truth);
         let down = slope_deg.to_radians();
         for side in [Side::Left, Side::Right] {
             let [_, _, ankle, foot] = JointId::leg(side);
+            frame.joint_mut(ankle).position.y += raised_m;
             let at = frame.joint(ankle).position;
             // Forward, for a user facing the camera, is camera −z.
             *frame.joint_mut(foot) =
@@ -726,11 +764,22 @@ mod tests {
             let rest = body.rest_direction(foot);
             assert!((rest.angle_between(Vec3::Z).to_degrees() - 30.0).abs() < 0.01);
         }
-        // The toes 25° further down: the foot turns 25° from rest, toes down (its forward axis
-        // below the horizontal).
-        let down = WholeBody::from_parts(&frame_with_feet_down(55.0), [None, None])
+        // The camera's foot joint rocked 5° down, the ankle where it stood: a foot on the floor,
+        // level.
+        let rocked = WholeBody::from_parts(&frame_with_feet_down(35.0), [None, None])
             .expect("torso in view")
             .with_standing_feet(&feet);
+        assert_eq!(rocked.foot_planted(Side::Left), 1.0);
+        let turn = rocked
+            .from_t_pose(Bone::LeftFoot)
+            .angle_between(facing_the_camera());
+        assert!(turn.to_degrees() < 0.01, "{}°", turn.to_degrees());
+        // On tiptoe, the toes 25° further down and the ankle 8 cm up: the foot turns 25° from
+        // rest, toes down (its forward axis below the horizontal).
+        let down = WholeBody::from_parts(&frame_with_feet_down_raised(55.0, 0.08), [None, None])
+            .expect("torso in view")
+            .with_standing_feet(&feet);
+        assert_eq!(down.foot_planted(Side::Right), 0.0);
         let turn = down.from_t_pose(Bone::RightFoot) * facing_the_camera().inverse();
         assert!((turn.angle_between(Quat::IDENTITY).to_degrees() - 25.0).abs() < 0.01);
         let forward = down.from_t_pose(Bone::RightFoot) * Vec3::Z;

@@ -9,7 +9,7 @@ use limbfuse::fusion::{FusionMethod, LimbTracker};
 use limbfuse::glam::Vec3;
 use limbfuse::input::InputGuard;
 use limbfuse::people::PeopleChange;
-use limbfuse::whole_body::{Bone, WholeBody};
+use limbfuse::whole_body::{Bone, StandingFeet, WholeBody};
 use limbfuse::{FloorPlane, ImuPlacement, LimbFuseConfig, SensorEvent, Side};
 use limbfuse_eval::session::{UserEvaluation, evaluate, has_several_people, router};
 use limbfuse_io::character::{Ground, GroundSource};
@@ -617,7 +617,10 @@ pub fn replay(
         }
     }
     let mut exported = match exporter {
-        Some(ex) => format!("\n{}", ex.finish()?),
+        Some(ex) => format!(
+            "\n{}",
+            ex.finish(people.set_tracker(0).map(LimbTracker::standing_feet))?
+        ),
         None => String::new(),
     };
     if let Some(out) = vmc {
@@ -955,8 +958,6 @@ struct VmcOut {
     target: SocketAddr,
     address: String,
     stream: VmcStream,
-    /// The camera's floor the stream stands on, once the session reported one.
-    floor: Option<FloorPlane>,
     /// Bundles made (at `--rate`, the clock of the rows), sent or not.
     bundles: u64,
     /// Bundles the socket took.
@@ -984,7 +985,6 @@ impl VmcOut {
             target,
             address: address.to_string(),
             stream: VmcStream::new(),
-            floor: None,
             bundles: 0,
             sent: 0,
             error: None,
@@ -993,12 +993,7 @@ impl VmcOut {
 
     /// The camera reported its floor: the stream stands on it from now on.
     fn stand_on(&mut self, plane: FloorPlane) {
-        if self.floor != Some(plane) {
-            self.floor = Some(plane);
-            if let Some(ground) = Ground::from_floor_plane(plane.plane) {
-                self.stream.set_floor(Some(ground));
-            }
-        }
+        self.stream.stand_on_camera_floor(plane);
     }
 
     /// Sends the tracker's whole body, stamped `t` (session seconds from the first event); false
@@ -1153,7 +1148,9 @@ impl Exporter {
         }
     }
 
-    fn finish(self) -> Result<String, String> {
+    /// Writes the file; a BVH's feet all rest on `feet`, the player's feet as they stood at
+    /// calibration (the rest its End Sites are drawn with).
+    fn finish(self, feet: Option<&StandingFeet>) -> Result<String, String> {
         match self {
             Exporter::Csv(mut csv, path) => {
                 csv.flush().map_err(|e| e.to_string())?;
@@ -1162,9 +1159,15 @@ impl Exporter {
             Exporter::Bvh {
                 path,
                 frame_time_s,
-                frames,
+                mut frames,
                 floor,
             } => {
+                // One rest for the file: the frames before calibration measured theirs as they went.
+                if let Some(feet) = feet {
+                    for body in &mut frames {
+                        *body = body.with_standing_feet(feet);
+                    }
+                }
                 // The camera's floor where the session recorded one, otherwise the feet's.
                 let bvh = limbfuse_io::export::write_bvh(&path, &frames, frame_time_s, floor)
                     .map_err(|e| e.to_string())?;

@@ -355,6 +355,11 @@ fn bvh_reads_back_the_whole_body_standing_on_its_ground() {
         }
         tracker.process(event);
     }
+    // Every frame on the feet's rest as the user stood at calibration, as the file is written.
+    assert!(tracker.standing_feet().is_kept(limbfuse::Side::Left));
+    for body in &mut bodies {
+        *body = body.with_standing_feet(tracker.standing_feet());
+    }
     assert_eq!(bvh.frames.len(), bodies.len());
     assert!(bodies.len() > 300, "{} frames", bodies.len());
 
@@ -392,15 +397,12 @@ fn bvh_reads_back_the_whole_body_standing_on_its_ground() {
                 "{bone:?}: offset {offset:?} against a median length of {median_cm} cm"
             );
             let direction = DVec3::from_array(offset) / length(offset);
-            // A foot's rest slopes as the user stood (the median over the frames, as its length).
-            let expected = match (bone, bone.side()) {
-                (Bone::LeftFoot | Bone::RightFoot, Some(side)) => {
-                    let slopes = bodies.iter().map(|b| b.foot_slope_rad(side)).collect();
-                    limbfuse::feet::rest_foot_direction(median(slopes) as f32)
-                }
-                _ => bone.t_pose_direction(),
+            // A foot's rest slopes as the user stood.
+            let expected = bodies[0].rest_direction(bone).as_dvec3();
+            if matches!(bone, Bone::LeftFoot | Bone::RightFoot) {
+                let slope = expected.y.asin().to_degrees();
+                assert!((-45.0..-15.0).contains(&slope), "{bone:?}: {slope}°");
             }
-            .as_dvec3();
             assert!(direction.distance(expected) < 1e-5, "{bone:?}: {direction}");
         }
     }

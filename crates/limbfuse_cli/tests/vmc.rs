@@ -53,7 +53,7 @@ fn replay_sends_every_bone_and_the_root_to_a_vmc_receiver() {
         "--seed",
         "3",
         "--seconds",
-        "8",
+        "12",
         "--out",
         session.to_str().unwrap(),
     ]));
@@ -150,8 +150,9 @@ fn replay_sends_every_bone_and_the_root_to_a_vmc_receiver() {
         // The hips stand above the floor the feet are on, about a metre up.
         let hips = floats(bones[0]);
         assert!((0.6..1.3).contains(&hips[1]), "datagram {k}: hips {hips:?}");
-        // Standing in the calibration pose (the protocol's first 3 s), the feet are level: the
-        // rest foot is the one the camera saw standing, not a level line from the ankle.
+        // The simulated user stands throughout (only the arms move): after calibration (the
+        // protocol's first 3 s), with the rest foot kept as the camera saw it standing then, the
+        // feet stay level, not turned down by the camera's ankle-to-foot slope.
         let time = messages
             .iter()
             .find(|m| m.addr == "/VMC/Ext/T")
@@ -160,7 +161,7 @@ fn replay_sends_every_bone_and_the_root_to_a_vmc_receiver() {
                 _ => None,
             })
             .unwrap_or_else(|| panic!("datagram {k}: no time"));
-        if time < 2.5 {
+        if time >= 4.0 {
             standing_feet_deg.extend(feet_elevation_deg(&bones).map(f32::abs));
         }
         assert_eq!(
@@ -173,12 +174,12 @@ fn replay_sends_every_bone_and_the_root_to_a_vmc_receiver() {
     // simulator: about 4° of pitch), which a bundle shows as it is.
     standing_feet_deg.sort_by(f32::total_cmp);
     let n = standing_feet_deg.len();
-    assert!(n > 60, "{n} feet standing");
+    assert!(n > 400, "{n} feet standing");
     let mean = standing_feet_deg.iter().sum::<f32>() / n as f32;
     let p95 = standing_feet_deg[n * 95 / 100];
     let worst = standing_feet_deg[n - 1];
     eprintln!(
-        "standing in the calibration pose ({} bundles): feet from level {mean:.2}° mean, \
+        "standing, after calibration ({} bundles): feet from level {mean:.2}° mean, \
          {p95:.2}° 95th percentile, {worst:.2}° worst",
         n / 2
     );

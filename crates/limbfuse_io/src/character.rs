@@ -35,10 +35,10 @@
 
 use std::collections::VecDeque;
 
-use limbfuse::Side;
 use limbfuse::feet::rest_foot_direction;
 use limbfuse::glam::{Quat, Vec3};
 use limbfuse::whole_body::{Bone, WholeBody};
+use limbfuse::{FloorPlane, Side};
 
 /// The floor, camera space: a plane with the side the user stands on up.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -62,21 +62,16 @@ impl Ground {
     /// The floor from the camera's floor plane `[a, b, c, d]` (`a x + b y + c z + d = 0`, camera
     /// space, Kinect's `vFloorClipPlane`: `(a, b, c)` the floor's up, `d` the sensor's height).
     ///
-    /// `None` for the plane a sensor reports when it has not found the floor (all zeros), a
-    /// non-finite one, or one whose up is more than 60° from the camera's: no sensor stands that
-    /// tilted (a Kinect tilts at most 27°), so it is not the floor the user stands on.
+    /// `None` where it is no floor the user can stand on ([`FloorPlane::up_and_height`]: all
+    /// zeros, as a sensor reports before it finds the floor, non-finite, more than 60° from the
+    /// camera's up, or too far away).
     pub fn from_floor_plane(plane: [f32; 4]) -> Option<Ground> {
-        let [a, b, c, d] = plane;
-        let normal = Vec3::new(a, b, c);
-        let length = normal.length();
-        if !(length.is_finite() && d.is_finite() && length > 1e-6) {
-            return None;
+        let (up, offset) = FloorPlane {
+            timestamp: 0.0,
+            plane,
         }
-        let up = normal / length;
-        (up.y > 0.5).then_some(Ground {
-            up,
-            offset: d / length,
-        })
+        .up_and_height()?;
+        Some(Ground { up, offset })
     }
 
     /// A level floor (the camera's y axis vertical) at camera height `floor_y`, m.

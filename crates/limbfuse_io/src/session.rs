@@ -47,7 +47,8 @@
 //! as [`SessionRecord::Floor`] lines, the first one and then each time it moves, so a replay's
 //! BVH, VMC and avatar stand on the camera's floor rather than on one guessed from the feet. The
 //! header says they may come ([`SessionHeader::floor_plane`]); version 4 of the format is version
-//! 3 with these, and a file without them is written as before.
+//! 3 with these. A recording whose camera may send a floor (a UDP skeleton stream) is written as
+//! version 4 whether or not one comes; any other file as before.
 //!
 //! ```text
 //! (format:"limbfuse-session",version:4,…,floor_plane:true,…)

@@ -1060,13 +1060,17 @@ impl SlimeVrServer {
     ///
     /// # Errors
     ///
-    /// `to` is an IPv6 address and the server listens on IPv4, or the other way round, or the
-    /// socket cannot be allowed to broadcast.
+    /// `to` is an IPv6 address and the server listens on IPv4, or the other way round (but for
+    /// [`DEFAULT_DISCOVERY`], which a server on IPv6 leaves out), or the socket cannot be allowed
+    /// to broadcast.
     pub fn with_discovery(mut self, to: Option<SocketAddr>) -> Result<SlimeVrServer, String> {
         let local = self
             .socket
             .local_addr()
             .map_err(|e| format!("UDP socket: {e}"))?;
+        // The default is IPv4's broadcast: a server on IPv6 simply has no default discovery (as
+        // before there was any); an address the user wrote in the other family is an error.
+        let to = to.filter(|to| *to != DEFAULT_DISCOVERY || local.is_ipv4());
         if let Some(to) = to
             && to.is_ipv4() != local.is_ipv4()
         {
@@ -1985,6 +1989,11 @@ mod tests {
             .with_discovery(Some("[::1]:6969".parse().unwrap()))
             .unwrap_err();
         assert!(err.contains("IPv6"), "{err}");
+        // A server on IPv6 (where the machine has it) starts without the IPv4 default.
+        if let Ok(server) = SlimeVrServer::bind("[::1]:0") {
+            let server = server.with_discovery(Some(DEFAULT_DISCOVERY)).unwrap();
+            assert_eq!(server.discovery(), None);
+        }
     }
 
     #[test]

@@ -22,9 +22,9 @@
 //! sock.sendto(msg, ("127.0.0.1", 7300))
 //! ```
 //!
-//! A floor plane is handed on as a [`SensorEvent::Floor`] before its frame, the first one and
-//! then whenever it moves (its up by more than 0.2°, its height by more than 5 mm), so a session
-//! records it and the character outputs stand on it.
+//! A floor plane is handed on as a [`SensorEvent::Floor`] before its frame: the first one, then
+//! whenever it moves (its up by more than 0.2°, its height by more than 5 mm), and otherwise once a
+//! second ([`FLOOR_RESEND_S`]), so a session records it and the character outputs stand on it.
 //!
 //! The receiver binds 127.0.0.1 by default, reads at most [`MAX_DATAGRAM`] bytes, and counts and
 //! drops anything malformed or oversized; nothing a sender does can stop it.
@@ -199,7 +199,7 @@ impl UdpSkeletonReceiver {
     ) {
         let mut buffer = vec![0u8; MAX_DATAGRAM + 1];
         let mut device_clock = DeviceClock::default();
-        let mut last_floor = None;
+        let (mut last_floor, mut last_floor_at) = (None, None);
         while !stop.load(Ordering::Relaxed) {
             let n = match self.socket.recv_from(&mut buffer) {
                 Ok((n, _)) => n,
@@ -217,18 +217,21 @@ impl UdpSkeletonReceiver {
                     frame.timestamp =
                         device_clock.session_time(sender, clock.elapsed().as_secs_f64());
                     counters.frames.fetch_add(1, Ordering::Relaxed);
-                    // The floor before the frame it came with, and only when it moved: a sensor
-                    // sends it with every frame, and it changes when the sensor is moved.
-                    if let Some(plane) = datagram.floor
-                        && floor_moved(last_floor, plane)
-                    {
-                        last_floor = Some(plane);
+                    // The floor before the frame it came with, when it moved or once a second: a
+                    // sensor sends it with every frame, and it changes when the sensor is moved.
+                    if let Some(plane) = datagram.floor {
                         let floor = FloorPlane {
                             timestamp: frame.timestamp,
                             plane,
                         };
-                        if !emit(SensorEvent::Floor(floor)) {
-                            return;
+                        let due = last_floor_at
+                            .is_none_or(|t: f64| frame.timestamp - t >= FLOOR_RESEND_S);
+                        if floor.is_found() && (due || floor_moved(last_floor, plane)) {
+                            last_floor = Some(plane);
+                            last_floor_at = Some(frame.timestamp);
+                            if !emit(SensorEvent::Floor(floor)) {
+                                return;
+                            }
                         }
                     }
                     if !emit(SensorEvent::Skeleton(Box::new(frame))) {
@@ -243,15 +246,20 @@ impl UdpSkeletonReceiver {
     }
 }
 
+/// A floor that has not moved is handed on again this often, s (session time), so a consumer that
+/// starts late, or a recording cut from the middle, has it within a second.
+pub const FLOOR_RESEND_S: f64 = 1.0;
+
 /// Whether `plane` is a floor other than `last` (the one handed on before): its up turned by
 /// more than 0.2°, or its height changed by more than 5 mm. A plane that is not a floor at all
 /// (all zeros, not finite) never is.
 fn floor_moved(last: Option<[f32; 4]>, plane: [f32; 4]) -> bool {
-    let unit = |[a, b, c, d]: [f32; 4]| {
-        let normal = Vec3::new(a, b, c);
-        let length = normal.length();
-        (length.is_finite() && d.is_finite() && length > 1e-6)
-            .then(|| (normal / length, d / length))
+    let unit = |plane| {
+        FloorPlane {
+            timestamp: 0.0,
+            plane,
+        }
+        .up_and_height()
     };
     let Some((up, height)) = unit(plane) else {
         return false;

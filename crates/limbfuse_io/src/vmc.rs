@@ -24,6 +24,7 @@
 //! A bundle of the 19 bones is about 1.7 kB, one datagram (fragmented on a network with a
 //! 1,500-byte MTU, which receivers' operating systems reassemble).
 
+use limbfuse::FloorPlane;
 use limbfuse::glam::{Quat, Vec3};
 use limbfuse::whole_body::{Bone, WholeBody};
 use rosc::{OscBundle, OscMessage, OscPacket, OscTime, OscType};
@@ -139,6 +140,8 @@ pub struct VmcStream {
     /// The estimates' latest values, and the frames added since they were taken.
     estimated: Option<(Option<Ground>, RestSkeleton)>,
     frames_since_estimate: usize,
+    /// The camera's floor last stood on ([`VmcStream::stand_on_camera_floor`]).
+    camera_floor: Option<FloorPlane>,
 }
 
 impl Default for VmcStream {
@@ -167,12 +170,25 @@ impl VmcStream {
             anchor: None,
             estimated: None,
             frames_since_estimate: 0,
+            camera_floor: None,
         }
     }
 
-    /// Uses the camera's floor plane from now on (`None`: back to the feet).
+    /// Uses this floor from now on (`None`: back to the feet).
     pub fn set_floor(&mut self, floor: Option<Ground>) {
         self.floor = floor;
+    }
+
+    /// Stands on the floor the camera reports ([`limbfuse::people::People::floor`]), from the
+    /// first one and whenever it changes; a floor given by [`VmcStream::set_floor`] holds until
+    /// then. A plane that is no floor ([`FloorPlane::up_and_height`]) changes nothing.
+    pub fn stand_on_camera_floor(&mut self, floor: FloorPlane) {
+        if self.camera_floor != Some(floor)
+            && let Some(ground) = Ground::from_floor_plane(floor.plane)
+        {
+            self.camera_floor = Some(floor);
+            self.floor = Some(ground);
+        }
     }
 
     /// Puts the origin under the next body's hips.

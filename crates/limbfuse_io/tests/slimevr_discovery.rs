@@ -271,7 +271,8 @@ fn a_tracker_that_waits_for_discovery_and_has_no_mac_connects_and_every_reading_
     // Discovery stopped once the tracker was active (it answered every heartbeat since).
     assert_eq!(discoveries, 1);
 
-    // Recorded as `limbfuse record --slimevr` does, and read back: every reading.
+    // Written to a session file (as a recording of orientation devices is) and read back: every
+    // reading.
     let path = std::env::temp_dir().join(format!(
         "limbfuse-slimevr-discovery-{}.session",
         std::process::id()

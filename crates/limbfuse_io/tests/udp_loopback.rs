@@ -147,8 +147,9 @@ fn the_floor_comes_before_its_frame_and_again_only_when_it_moves() {
         })
     };
     let sender = UdpSocket::bind("127.0.0.1:0").unwrap();
-    // A sensor 1.1 m up, pitched 10° down; then moved: its floor found 2 cm lower. A frame
-    // without a plane between them, and the same plane with Kinect's jitter, change nothing.
+    // A sensor 1.1 m up, pitched 10° up (the floor's up leans away from it); then moved: its
+    // floor found 2 cm lower. A frame without a plane between them, and the same plane with
+    // Kinect's jitter, change nothing (all within a second: no repeat is due).
     let pitch = 10f32.to_radians();
     let plane = [0.0, pitch.cos(), pitch.sin(), 1.1];
     let jittered = [0.0, pitch.cos(), pitch.sin() + 1e-4, 1.1005];
@@ -160,9 +161,16 @@ fn the_floor_comes_before_its_frame_and_again_only_when_it_moves() {
         Some(plane),
         Some(moved),
         Some(moved),
+        Some(moved),
     ];
+    let start = Instant::now();
     for (i, floor) in floors.iter().enumerate() {
-        let frame = SkeletonFrame::empty(i as f64 / 30.0, 1);
+        // The last more than a second after the floor last came (stamped as sent, as a camera
+        // stamps its frames): it comes again, for a consumer that starts late.
+        if i == floors.len() - 1 {
+            std::thread::sleep(Duration::from_millis(1100));
+        }
+        let frame = SkeletonFrame::empty(start.elapsed().as_secs_f64(), 1);
         sender
             .send_to(&encode_skeleton(&frame, *floor), address)
             .unwrap();
@@ -191,7 +199,8 @@ fn the_floor_comes_before_its_frame_and_again_only_when_it_moves() {
     assert_eq!(
         kinds,
         [
-            "floor", "frame", "frame", "frame", "frame", "floor", "frame", "frame"
+            "floor", "frame", "frame", "frame", "frame", "floor", "frame", "frame", "floor",
+            "frame"
         ]
     );
     let planes: Vec<[f32; 4]> = events
@@ -201,7 +210,7 @@ fn the_floor_comes_before_its_frame_and_again_only_when_it_moves() {
             _ => None,
         })
         .collect();
-    assert_eq!(planes, [plane, moved]);
+    assert_eq!(planes, [plane, moved, moved]);
     // Each on its frame's session time.
     assert_eq!(events[0].timestamp(), events[1].timestamp());
     assert_eq!(events[5].timestamp(), events[6].timestamp());
