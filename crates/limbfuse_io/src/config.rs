@@ -252,24 +252,28 @@ impl EntryProblem {
     }
 }
 
-/// Parses RON into `T`, then places the first problem `problem` finds at its entry: at that
-/// entry's `anchor` key (a key every entry has), as "entry N: reason".
+/// Parses RON into `T`, then places the first problem `problem` finds at its entry, as "entry N:
+/// reason": at the `n`-th key `anchor` of the text, where `place` says (`(anchor, p.entry)` for a
+/// key every entry has).
 pub(crate) fn parse_entries<T: serde::de::DeserializeOwned>(
     text: &str,
     origin: &str,
-    anchor: &str,
     problem: impl FnOnce(&T) -> Option<EntryProblem>,
+    place: impl FnOnce(&T, &EntryProblem) -> (&'static str, usize),
 ) -> Result<T, ConfigFileError> {
     let value: T = parse_validated(text, origin, |_| Ok(()))?;
     match problem(&value) {
-        Some(p) => Err(error_at_nth(
-            text,
-            origin,
-            anchor,
-            p.entry,
-            p.field,
-            format!("entry {}: {}{}", p.entry + 1, p.reason, p.detail),
-        )),
+        Some(p) => {
+            let (anchor, n) = place(&value, &p);
+            Err(error_at_nth(
+                text,
+                origin,
+                anchor,
+                n,
+                p.field,
+                format!("entry {}: {}{}", p.entry + 1, p.reason, p.detail),
+            ))
+        }
         None => Ok(value),
     }
 }

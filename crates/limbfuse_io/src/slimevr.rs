@@ -79,7 +79,7 @@ use limbfuse::{ConfigError, ImuPlacement, OrientationSample, Segment, SensorEven
 use serde::{Deserialize, Serialize};
 
 use crate::config::{
-    ConfigFileError, EntryProblem, error_at_nth, parse_validated, placements_in_order, read_text,
+    ConfigFileError, EntryProblem, parse_entries, placements_in_order, read_text,
 };
 
 /// The port SlimeVR trackers send to unless told otherwise.
@@ -2511,21 +2511,9 @@ impl SlimeVrConfig {
 /// ```
 pub fn parse_slimevr_config(text: &str, origin: &str) -> Result<SlimeVrConfig, ConfigFileError> {
     // The RON first; then what is wrong with an entry, placed at that entry's key for the field.
-    let config: SlimeVrConfig = parse_validated(text, origin, |_| Ok(()))?;
-    match config.problem() {
-        Some(p) => {
-            let (anchor, n) = config.key_of(p.entry, p.field);
-            Err(error_at_nth(
-                text,
-                origin,
-                anchor,
-                n,
-                p.field,
-                format!("entry {}: {}{}", p.entry + 1, p.reason, p.detail),
-            ))
-        }
-        None => Ok(config),
-    }
+    parse_entries(text, origin, SlimeVrConfig::problem, |config, p| {
+        config.key_of(p.entry, p.field)
+    })
 }
 
 /// Reads, parses and validates the [`SlimeVrConfig`] file at `path`.

@@ -10,8 +10,16 @@ use limbfuse::glam::Vec3;
 use limbfuse::{FloorPlane, Joint, JointId, SensorEvent, SkeletonFrame};
 use limbfuse_io::udp::{UdpCounters, UdpSkeletonReceiver, encode_skeleton};
 
-#[test]
-fn frames_arrive_and_garbage_is_counted_not_fatal() {
+/// A receiver on a free loopback port, running on its own thread, handing its events to `rx`.
+struct Receiving {
+    address: std::net::SocketAddr,
+    counters: Arc<UdpCounters>,
+    stop: Arc<AtomicBool>,
+    rx: mpsc::Receiver<SensorEvent>,
+    thread: std::thread::JoinHandle<()>,
+}
+
+fn receiving() -> Receiving {
     let receiver = UdpSkeletonReceiver::bind("127.0.0.1:0").unwrap();
     let address = receiver.local_addr().unwrap();
     let counters = Arc::new(UdpCounters::default());
@@ -23,6 +31,24 @@ fn frames_arrive_and_garbage_is_counted_not_fatal() {
             receiver.run(Instant::now(), &counters, &stop, |e| tx.send(e).is_ok())
         })
     };
+    Receiving {
+        address,
+        counters,
+        stop,
+        rx,
+        thread,
+    }
+}
+
+#[test]
+fn frames_arrive_and_garbage_is_counted_not_fatal() {
+    let Receiving {
+        address,
+        counters,
+        stop,
+        rx,
+        thread,
+    } = receiving();
 
     let sender = UdpSocket::bind("127.0.0.1:0").unwrap();
     let mut frame = SkeletonFrame::empty(100.0, 4);
@@ -135,17 +161,13 @@ fn the_udp_source_counts_bad_datagrams_as_malformed() {
 
 #[test]
 fn the_floor_comes_before_its_frame_and_again_only_when_it_moves() {
-    let receiver = UdpSkeletonReceiver::bind("127.0.0.1:0").unwrap();
-    let address = receiver.local_addr().unwrap();
-    let counters = Arc::new(UdpCounters::default());
-    let stop = Arc::new(AtomicBool::new(false));
-    let (tx, rx) = mpsc::channel();
-    let thread = {
-        let (counters, stop) = (counters.clone(), stop.clone());
-        std::thread::spawn(move || {
-            receiver.run(Instant::now(), &counters, &stop, |e| tx.send(e).is_ok())
-        })
-    };
+    let Receiving {
+        address,
+        stop,
+        rx,
+        thread,
+        ..
+    } = receiving();
     let sender = UdpSocket::bind("127.0.0.1:0").unwrap();
     // A sensor 1.1 m up, pitched 10° up (the floor's up leans away from it); then moved: its
     // floor found 2 cm lower. A frame without a plane between them, and the same plane with

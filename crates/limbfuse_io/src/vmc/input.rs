@@ -325,7 +325,9 @@ fn bone_named(name: &str) -> Option<Bone> {
 /// what [`VmcConfig::validate`] refuses (placed at the entry concerned).
 pub fn parse_vmc_config(text: &str, origin: &str) -> Result<VmcConfig, ConfigFileError> {
     // Placed at the entry's `side` key: every entry has one.
-    parse_entries(text, origin, "sources.side", VmcConfig::problem)
+    parse_entries(text, origin, VmcConfig::problem, |_, p| {
+        ("sources.side", p.entry)
+    })
 }
 
 /// Reads, parses and validates the [`VmcConfig`] file at `path`.
