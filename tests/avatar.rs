@@ -322,6 +322,10 @@ fn bone_directions(
     out
 }
 
+fn is_foot(bone: Bone) -> bool {
+    matches!(bone, Bone::LeftFoot | Bone::RightFoot)
+}
+
 /// The world direction the pose gives `bone` (the user's other side's under a mirror).
 fn pose_direction(whole: &WholeBody, sensor: &SensorPose, bone: Bone) -> Vec3 {
     let source = if sensor.mirror { bone.mirrored() } else { bone };
@@ -345,7 +349,11 @@ fn check_rig(
         let (pose, whole) = body_pose(&spec, &sensor);
         let globals = scene.show(pose).0.clone();
         assert_eq!(scene.rig().naming, naming);
-        for (bone, node, shown) in bone_directions(&scene, &nodes, &globals) {
+        // The feet rest as the model has them (`a_standing_foot_rests_as_the_model_has_it`).
+        for (bone, node, shown) in bone_directions(&scene, &nodes, &globals)
+            .into_iter()
+            .filter(|(b, _, _)| !is_foot(*b))
+        {
             let expected = pose_direction(&whole, &sensor, bone);
             let error = shown.angle_between(expected).to_degrees();
             assert!(
@@ -673,7 +681,10 @@ fn with_root_motion_the_character_stands_under_the_hips_and_turns_with_them() {
         "the root turns with the hips: {heading}° off"
     );
     // The arms and torso still point where the user's do: the heading moved to the root.
-    for (bone, _, shown) in bone_directions(&moving, &nodes, &globals) {
+    for (bone, _, shown) in bone_directions(&moving, &nodes, &globals)
+        .into_iter()
+        .filter(|(b, _, _)| !is_foot(*b))
+    {
         let error = shown
             .angle_between(pose_direction(&whole, &sensor, bone))
             .to_degrees();
@@ -702,8 +713,7 @@ fn a_camera_tilted_toward_the_floor_leans_no_character_once_it_reports_the_floor
     // Pitched 10° down toward the user: the level camera's up leans toward it.
     let camera = Quat::from_rotation_x(-10f32.to_radians());
     let spec = poses()[1];
-    let (_, level) = body_pose(&spec, &sensor);
-    let worst = |floor: Option<FloorPlane>| {
+    let shown = |floor: Option<FloorPlane>, camera: Quat| {
         let mut scene = scene(&nodes, Transform::default(), sensor);
         scene.app.insert_resource(FusedLimbPoses {
             floor,
@@ -712,11 +722,16 @@ fn a_camera_tilted_toward_the_floor_leans_no_character_once_it_reports_the_floor
         let (pose, _) = body_pose_seen(&spec, &sensor, camera);
         let globals = scene.show(pose).0.clone();
         bone_directions(&scene, &nodes, &globals)
+    };
+    // What a level camera shows, bone by bone.
+    let level = shown(None, Quat::IDENTITY);
+    let worst = |floor: Option<FloorPlane>| {
+        shown(floor, camera)
             .into_iter()
-            .map(|(bone, _, shown)| {
-                shown
-                    .angle_between(pose_direction(&level, &sensor, bone))
-                    .to_degrees()
+            .zip(&level)
+            .map(|((bone, _, tilted), (same, _, level))| {
+                assert_eq!(bone, *same);
+                tilted.angle_between(*level).to_degrees()
             })
             .fold(0.0f32, f32::max)
     };
@@ -727,11 +742,62 @@ fn a_camera_tilted_toward_the_floor_leans_no_character_once_it_reports_the_floor
     }));
     let without = worst(None);
     println!(
-        "camera pitched 10°: worst bone {with:.3}° from the level pose with its floor plane, {without:.3}° without"
+        "camera pitched 10°: worst bone {with:.3}° from the level camera's with its floor plane, {without:.3}° without"
     );
     assert!(with < DIRECTION_TOLERANCE_DEG, "{with}° with the floor");
     assert!(
         without > 9.0,
         "{without}°: without the floor the tilt shows"
     );
+}
+
+#[test]
+fn a_standing_foot_rests_as_the_model_has_it() {
+    use limbfuse::whole_body::StandingFeet;
+
+    let sensor = plain();
+    let nodes = mannequin();
+    let mut scene = scene(&nodes, Transform::default(), sensor);
+    // The rig at rest: a body it cannot see eases every bone to rest at once (ease 0).
+    let rest = scene.show(BodyPose::new(1)).0.clone();
+    let rise = |scene: &Scene, globals: &[GlobalTransform], bone: Bone| {
+        let (_, _, d) = bone_directions(scene, &nodes, globals)
+            .into_iter()
+            .find(|(b, _, _)| *b == bone)
+            .expect("a foot");
+        d.y.clamp(-1.0, 1.0).asin().to_degrees()
+    };
+    let modelled = [Bone::LeftFoot, Bone::RightFoot].map(|b| rise(&scene, &rest, b));
+    // Standing, the camera's foot joint 23° below the ankle, as the feet were measured standing.
+    let (mut pose, whole) = body_pose(&poses()[0], &sensor);
+    let mut frame = SkeletonFrame::empty(1.0, 1);
+    for side in [Side::Left, Side::Right] {
+        let [hip, knee, ankle, foot] = JointId::leg(side);
+        for (id, bone_end) in [
+            (hip, whole.head(Bone::leg(side)[0])),
+            (knee, whole.tail(Bone::leg(side)[0])),
+            (ankle, whole.tail(Bone::leg(side)[1])),
+            (foot, whole.tail(Bone::leg(side)[2])),
+        ] {
+            *frame.joint_mut(id) = Joint::tracked(bone_end);
+        }
+    }
+    let mut feet = StandingFeet::default();
+    feet.update(&frame, true);
+    pose.set_camera_body(Some(whole.with_standing_feet(&feet)));
+    let standing = scene.show(pose).0.clone();
+    for (i, bone) in [Bone::LeftFoot, Bone::RightFoot].into_iter().enumerate() {
+        let shown = rise(&scene, &standing, bone);
+        println!(
+            "{}: modelled {:.2}° from level, standing {shown:.2}°",
+            bone.name(),
+            modelled[i]
+        );
+        assert!(
+            (shown - modelled[i]).abs() < 1.0,
+            "{}: {shown}° against the model's {}°",
+            bone.name(),
+            modelled[i]
+        );
+    }
 }

@@ -5,7 +5,8 @@
 //! the character's frame). The rig's own T-pose is found from its rest pose, whatever that is: each
 //! bone is swung by the shortest arc from its rest direction (head to the next bone's head) onto
 //! its T-pose direction, so an A-pose rig, or one whose bones' local axes point anywhere, is
-//! handled the same way. A bone's target rotation in the model is then `D · T`, with `T` its
+//! handled the same way; a foot keeps its modelled slope (it rests flat on the model's floor) and
+//! is swung in heading only. A bone's target rotation in the model is then `D · T`, with `T` its
 //! rotation in the rig's T-pose; its local rotation is what its parent's pose leaves to it.
 
 use bevy::math::{Mat3, Quat, Vec3};
@@ -61,6 +62,21 @@ pub struct Rig {
     bones: Vec<DrivenBone>,
     /// The body's frame (x left, y up, z forward) in the model.
     body_to_model: Quat,
+}
+
+/// The direction, in the model, a bone resting along `rest_dir` is swung onto for the rig's T-pose:
+/// the bone's T-pose direction, except a foot's. A foot rests as the model has it, flat on its
+/// floor with its ankle-to-toe line sloping as modelled, which is how the user's foot stands at
+/// its rest ([`WholeBody::with_standing_feet`](limbfuse::whole_body::WholeBody::with_standing_feet)):
+/// only its heading is swung, onto forward.
+fn t_pose_direction(bone: Bone, rest_dir: Vec3, body_to_model: Quat) -> Vec3 {
+    let t_pose = body_to_model * bone.t_pose_direction();
+    if !matches!(bone, Bone::LeftFoot | Bone::RightFoot) {
+        return t_pose;
+    }
+    let up = body_to_model * Vec3::Y;
+    let rise = rest_dir.dot(up).clamp(-1.0, 1.0);
+    t_pose * (1.0 - rise * rise).sqrt() + up * rise
 }
 
 /// Model transforms of the rest pose (rotation and position), parents first.
@@ -144,9 +160,9 @@ impl Rig {
                         .then(|| children.iter().sum::<Vec3>() / children.len() as f32)
                 })
                 .filter(|t| t.distance(rest[node].1) > 1e-6);
-            let t_pose_dir = body_to_model * bone.t_pose_direction();
             let swing = tail.map_or(Quat::IDENTITY, |t| {
-                Quat::from_rotation_arc((t - rest[node].1).normalize(), t_pose_dir)
+                let rest_dir = (t - rest[node].1).normalize();
+                Quat::from_rotation_arc(rest_dir, t_pose_direction(bone, rest_dir, body_to_model))
             });
             let mut ancestor = None;
             let mut up_the_tree = nodes[node].parent;
