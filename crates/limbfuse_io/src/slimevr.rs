@@ -78,9 +78,7 @@ use limbfuse::glam::{Quat, Vec3};
 use limbfuse::{ConfigError, ImuPlacement, OrientationSample, Segment, SensorEvent, Side};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{
-    ConfigFileError, EntryProblem, parse_entries, placements_in_order, read_text,
-};
+use crate::config::{ConfigFileError, EntryProblem, parse_entries, placements_in_order, read_text};
 
 /// The port SlimeVR trackers send to unless told otherwise.
 pub const DEFAULT_PORT: u16 = 6969;
