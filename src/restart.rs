@@ -350,7 +350,12 @@ fn current_calibration(
                     before?.arms.iter().find(|a| a.side == side).cloned()
                 })
                 .collect();
-            SavedCalibration { arms }
+            // The feet as the tracker holds them: restored from the file (and kept) or measured;
+            // none once a restored arm proved someone else's.
+            SavedCalibration {
+                arms,
+                feet: now.feet,
+            }
         })
         .collect()
 }
@@ -366,7 +371,9 @@ fn calibration_changed(now: &[SavedCalibration], written: Option<&[SavedCalibrat
         return true;
     }
     now.iter().zip(written).any(|(a, b)| {
-        a.arms.len() != b.arms.len()
+        // A stance measured, or dropped: the rest of the stance only refines.
+        a.feet.map(|f| f.is_some()) != b.feet.map(|f| f.is_some())
+            || a.arms.len() != b.arms.len()
             || a.arms.iter().zip(&b.arms).any(|(a, b)| {
                 let lengths = [
                     (a.upper_arm_m, b.upper_arm_m),
@@ -507,6 +514,7 @@ mod tests {
         let one = |upper, mounting| {
             vec![SavedCalibration {
                 arms: vec![arm(Side::Left, upper, mounting)],
+                ..SavedCalibration::default()
             }]
         };
         let saved = one(0.30, Quat::IDENTITY);

@@ -38,6 +38,7 @@
 //! ```
 
 use glam::Vec3;
+use serde::{Deserialize, Serialize};
 
 use crate::skeleton::{FloorPlane, JointId, Side, SkeletonFrame, TrackingState};
 
@@ -56,6 +57,24 @@ const PLANTED_M: f32 = 0.02;
 
 /// An ankle this far above where it stood is off the floor, m.
 const LIFTED_M: f32 = 0.05;
+
+/// One foot as the user stood, kept across a restart ([`StandingFeet::saved`],
+/// [`crate::fusion::SavedCalibration::feet`]): the measurement nearest the median of its window,
+/// camera space.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SavedStance {
+    /// The unit direction from the ankle to the camera's foot joint.
+    pub toes: Vec3,
+    /// Where the ankle stood.
+    pub ankle: Vec3,
+}
+
+impl SavedStance {
+    /// Whether it is one a camera could have measured: finite, `toes` of unit length.
+    pub fn is_valid(&self) -> bool {
+        self.ankle.is_finite() && self.toes.is_finite() && (self.toes.length() - 1.0).abs() < 1e-3
+    }
+}
 
 /// Each foot's slope as the user stands, measured while the body calibrates and kept from then on.
 ///
@@ -170,6 +189,36 @@ impl StandingFeet {
         }
     }
 
+    /// The foot's stance to save, once kept: the measured toes nearest the median slope, and
+    /// the ankle nearest the median height.
+    pub fn saved(&self, side: Side) -> Option<SavedStance> {
+        let foot = &self.feet[side as usize];
+        if !foot.kept {
+            return None;
+        }
+        let nearest = |values: &[Vec3], of: &dyn Fn(&Vec3) -> f32| {
+            let median = median(values.iter().map(of).collect())?;
+            values
+                .iter()
+                .min_by(|a, b| (of(a) - median).abs().total_cmp(&(of(b) - median).abs()))
+                .copied()
+        };
+        let up = self.up;
+        Some(SavedStance {
+            toes: nearest(&foot.toes, &|t| -t.dot(up))?,
+            ankle: nearest(&foot.ankles, &|a| a.dot(up))?,
+        })
+    }
+
+    /// Takes a saved stance as the foot's, kept (a restart with a saved calibration).
+    pub fn restore(&mut self, side: Side, stance: SavedStance) {
+        self.feet[side as usize] = FootSlopes {
+            toes: vec![stance.toes],
+            ankles: vec![stance.ankle],
+            kept: true,
+        };
+    }
+
     /// Whether the foot's slope is kept (measured at calibration; it no longer changes).
     pub fn is_kept(&self, side: Side) -> bool {
         self.feet[side as usize].kept
@@ -270,6 +319,29 @@ mod tests {
         assert!((feet.planted(Side::Left, up(0.035)) - 0.5).abs() < 1e-4);
         assert_eq!(feet.planted(Side::Left, up(0.05)), 0.0);
         assert_eq!(feet.planted(Side::Left, Vec3::NAN), 0.0);
+    }
+
+    #[test]
+    fn a_kept_stance_is_saved_and_restores_as_kept() {
+        let mut feet = StandingFeet::default();
+        feet.update(&standing(0.05, 0.0), false);
+        assert_eq!(feet.saved(Side::Left), None, "not kept yet");
+        for _ in 0..SETTLED {
+            feet.update(&standing(0.05, 0.0), true);
+        }
+        let stance = feet.saved(Side::Left).expect("kept");
+        assert!(stance.is_valid());
+        let mut restored = StandingFeet::default();
+        restored.restore(Side::Left, stance);
+        assert!(restored.is_kept(Side::Left) && !restored.is_kept(Side::Right));
+        assert_eq!(restored.slope_rad(Side::Left), feet.slope_rad(Side::Left));
+        let ankle = standing(0.05, 0.0).joint(JointId::AnkleLeft).position;
+        assert_eq!(restored.planted(Side::Left, ankle), 1.0);
+        let bad = SavedStance {
+            toes: Vec3::new(0.0, 2.0, 0.0),
+            ..stance
+        };
+        assert!(!bad.is_valid());
     }
 
     #[test]

@@ -10,7 +10,9 @@
 //!              shoulder: Some((-0.19, 0.45, 2.0)),
 //!              imus: [(device_id: 0, segment: UpperArm, sensor_to_segment: (0.0, 0.0, 0.0, 1.0),
 //!                      segment_to_camera: None)]),
-//!         ]),
+//!         ],
+//!         // Optional: each foot as the user stood (camera space), left then right.
+//!         feet: (Some((toes: (0.0, -0.53, -0.848), ankle: (0.1, -0.85, 2.1))), None)),
 //!     ],
 //! )
 //! ```
@@ -72,6 +74,16 @@ fn problem(file: &CalibrationFile) -> Option<(&'static str, usize, &'static str)
             imu_n += 1;
         }
         arm_n += 1;
+    }
+    let stances = file.sets.iter().flat_map(|set| set.feet.iter().flatten());
+    for (n, stance) in stances.enumerate() {
+        if !stance.is_valid() {
+            return Some((
+                "sets.feet.toes",
+                n,
+                "must be a finite ankle and a unit direction to the toes",
+            ));
+        }
     }
     None
 }
@@ -140,6 +152,7 @@ pub fn save_calibration(path: impl AsRef<Path>, sets: &[SavedCalibration]) -> st
 #[cfg(test)]
 mod tests {
     use super::*;
+    use limbfuse::feet::SavedStance;
     use limbfuse::fusion::{SavedArm, SavedImu};
     use limbfuse::glam::{Quat, Vec3};
     use limbfuse::{Segment, Side};
@@ -159,6 +172,13 @@ mod tests {
                     segment_to_camera: Some(Quat::from_rotation_z(0.5)),
                 }],
             }],
+            feet: [
+                Some(SavedStance {
+                    toes: Vec3::new(0.0, -0.53, -0.848),
+                    ankle: Vec3::new(0.1, -0.85, 2.1),
+                }),
+                None,
+            ],
         }
     }
 
@@ -178,9 +198,10 @@ mod tests {
 
     #[test]
     fn the_module_docs_example_reads() {
-        let text = "(\n    version: 1,\n    sets: [\n        (arms: [\n            (side: Left, upper_arm_m: 0.30, forearm_m: 0.25, hand_m: 0.08,\n             shoulder: Some((-0.19, 0.45, 2.0)),\n             imus: [(device_id: 0, segment: UpperArm, sensor_to_segment: (0.0, 0.0, 0.0, 1.0),\n                     segment_to_camera: None)]),\n        ]),\n    ],\n)";
+        let text = "(\n    version: 1,\n    sets: [\n        (arms: [\n            (side: Left, upper_arm_m: 0.30, forearm_m: 0.25, hand_m: 0.08,\n             shoulder: Some((-0.19, 0.45, 2.0)),\n             imus: [(device_id: 0, segment: UpperArm, sensor_to_segment: (0.0, 0.0, 0.0, 1.0),\n                     segment_to_camera: None)]),\n        ],\n        feet: (Some((toes: (0.0, -0.53, -0.848), ankle: (0.1, -0.85, 2.1))), None)),\n    ],\n)";
         let sets = parse_calibration(text, "doc").unwrap();
         assert_eq!(sets[0].arms[0].imus[0].sensor_to_segment, Quat::IDENTITY);
+        assert!(sets[0].feet[0].is_some() && sets[0].feet[1].is_none());
     }
 
     #[test]
@@ -194,6 +215,12 @@ mod tests {
             .position(|l| l.contains("forearm_m"))
             .map(|i| i + 1);
         assert_eq!(err.line, line, "{err}");
+
+        // A stance no camera measured, at its line.
+        let text = calibration_to_ron(&[example()]).replace("-0.53", "-5.3");
+        let err = parse_calibration(&text, "cal.ron").unwrap_err();
+        assert_eq!(err.field.as_deref(), Some("sets.feet.toes"), "{err}");
+        assert!(err.line.is_some(), "{err}");
 
         let err = parse_calibration("(version: 2, sets: [])", "cal.ron").unwrap_err();
         assert_eq!(err.field.as_deref(), Some("version"));

@@ -203,6 +203,8 @@ fn a_saved_calibration_of_someone_else_is_dropped_and_the_arm_calibrates_anew() 
     };
     println!("rejected: upper arm saved {saved_m:.3} m, seen {seen_m:.3} m");
     assert_eq!(segment, Segment::UpperArm);
+    // Someone else's stance too: measured again at the next still pose.
+    assert!(!after.standing_feet().is_kept(Side::Left));
     assert!(after.calibration_wait(Side::Left).is_some());
     // The session's own calibration hold then calibrates it.
     run(&mut after, &session, 2.0, 6.0);
@@ -235,6 +237,14 @@ fn a_saved_calibration_that_does_not_fit_the_placements_is_refused_whole() {
     assert!(matches!(
         after.restore(&bad),
         Err(RestoreError::BadLength { .. })
+    ));
+    let mut bad_foot = saved.clone();
+    if let Some(stance) = bad_foot.feet[1].as_mut() {
+        stance.ankle.x = f32::INFINITY;
+    }
+    assert!(matches!(
+        after.restore(&bad_foot),
+        Err(RestoreError::BadStance { side: Side::Right })
     ));
     let mut kalkbrenner = LimbTracker::new(FusionMethod::Kalkbrenner, &config, &session.placements);
     assert!(matches!(
@@ -340,4 +350,29 @@ fn a_full_reset_calibrates_again_at_the_next_still_pose() {
     );
     assert!(tracker.is_calibrated());
     assert_eq!(tracker.calibration_wait(Side::Right), None);
+}
+
+#[test]
+fn the_feet_as_the_user_stood_are_saved_and_restored_kept() {
+    let session = session(7);
+    let config = LimbFuseConfig::default();
+    let mut before = tracker(&session, &config);
+    run(&mut before, &session, 0.0, 10.0);
+    let saved = before.saved_calibration();
+    assert!(saved.feet.iter().all(Option::is_some), "{:?}", saved.feet);
+    let mut after = tracker(&session, &config);
+    after.restore(&saved).expect("restorable");
+    for side in [Side::Left, Side::Right] {
+        assert!(after.standing_feet().is_kept(side));
+        let (was, is) = (
+            before.standing_feet().slope_rad(side).expect("measured"),
+            after.standing_feet().slope_rad(side).expect("restored"),
+        );
+        println!(
+            "{side:?} foot: {:.2}° saved, {:.2}° restored",
+            was.to_degrees(),
+            is.to_degrees()
+        );
+        assert!((was - is).abs() < 0.5f32.to_radians());
+    }
 }

@@ -10,14 +10,16 @@
 //!   sees the arm still where it was saved ([`SavedCalibration::STILL_THERE_M`]), the fusion
 //!   carries on from the saved pose (the heading that puts each segment where it was, the saved
 //!   shoulder); elsewhere each IMU's heading is fitted from Kinect's first views of its bone off
-//!   the vertical (a second and a half), the arm following Kinect meanwhile.
+//!   the vertical (a second and a half), the arm following Kinect meanwhile. The feet as the user
+//!   stood ([`crate::feet::SavedStance`], [`SavedCalibration::feet`]) are kept too, so the feet's
+//!   rest is not measured again from whatever stance the user restarts in.
 //! - **When a saved calibration no longer fits**: over the first
 //!   [`SavedCalibration::CHECK_FRAMES`] reliable, fully tracked frames of an arm, the camera's
 //!   bone lengths are compared with the saved ones; a bone off by more than
 //!   [`SavedCalibration::MAX_LENGTH_CHANGE`] of its length (and at least
 //!   [`SavedCalibration::MIN_LENGTH_CHANGE_M`]) means someone else, or a moved camera: the arm's
 //!   saved calibration is dropped and it calibrates from its next still pose
-//!   ([`SavedCalibrationCheck::Rejected`]).
+//!   ([`SavedCalibrationCheck::Rejected`]); the saved feet go with it.
 
 use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
@@ -27,6 +29,7 @@ use super::kinect_only::KinectArm;
 use super::limbfuse::LimbfuseArm;
 use super::{ArmBackEnd, BackEnd, FusionMethod, LimbTracker, segment_index};
 use crate::event::Segment;
+use crate::feet::SavedStance;
 use crate::skeleton::{Side, SkeletonFrame};
 
 /// What a reset starts over ([`LimbTracker::reset`]).
@@ -85,6 +88,14 @@ pub struct SavedArm {
 pub struct SavedCalibration {
     /// Each calibrated arm.
     pub arms: Vec<SavedArm>,
+    /// Each foot as the user stood at calibration, left then right, where it was measured
+    /// ([`crate::feet::StandingFeet::saved`]).
+    #[serde(default, skip_serializing_if = "no_feet")]
+    pub feet: [Option<SavedStance>; 2],
+}
+
+fn no_feet(feet: &[Option<SavedStance>; 2]) -> bool {
+    feet.iter().all(Option::is_none)
 }
 
 impl SavedCalibration {
@@ -144,6 +155,11 @@ pub enum RestoreError {
     },
     /// A mounting that is not a unit quaternion.
     BadMounting(SavedImu),
+    /// A foot's stance that no camera could have measured ([`SavedStance::is_valid`]).
+    BadStance {
+        /// The foot's side.
+        side: Side,
+    },
     /// [`crate::people::People::restore`] was given a set it does not have.
     NoSuchSet(usize),
 }
@@ -175,6 +191,10 @@ impl std::fmt::Display for RestoreError {
                 f,
                 "IMU {}'s saved mounting is not a unit quaternion",
                 imu.device_id
+            ),
+            RestoreError::BadStance { side } => write!(
+                f,
+                "the {side:?} foot's saved stance is not finite or its toes not of unit length"
             ),
             RestoreError::NoSuchSet(set) => write!(f, "there is no IMU set {set}"),
         }
@@ -302,7 +322,10 @@ impl LimbTracker {
                 });
             }
         }
-        SavedCalibration { arms }
+        SavedCalibration {
+            arms,
+            feet: [Side::Left, Side::Right].map(|side| self.feet.saved(side)),
+        }
     }
 
     /// Restores a saved calibration at start, in place of the calibration pose: see the module
@@ -338,6 +361,16 @@ impl LimbTracker {
                         device_id,
                     });
                 }
+            }
+        }
+        for (side, stance) in [Side::Left, Side::Right].into_iter().zip(saved.feet) {
+            if stance.is_some_and(|s| !s.is_valid()) {
+                return Err(RestoreError::BadStance { side });
+            }
+        }
+        for (side, stance) in [Side::Left, Side::Right].into_iter().zip(saved.feet) {
+            if let Some(stance) = stance {
+                self.feet.restore(side, stance);
             }
         }
         for arm in &saved.arms {
@@ -442,6 +475,8 @@ impl LimbTracker {
                     seen_m,
                 };
                 self.forget_arm(side);
+                // Someone else's arm: their stance is theirs too, measured at the next still pose.
+                self.feet.forget();
                 let arm = &mut self.arms[side as usize];
                 arm.restoring = Some(Restoring {
                     saved: SavedArm {
