@@ -37,6 +37,8 @@
 //! assert!((slope.to_degrees() - 32.0).abs() < 0.1);
 //! ```
 
+use std::collections::VecDeque;
+
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
@@ -103,11 +105,26 @@ impl Default for StandingFeet {
 struct FootSlopes {
     /// The latest ankle-to-foot directions of a standing leg, camera space, oldest first (at
     /// most [`WINDOW`]): kept as directions, so a floor reported later measures them anew.
-    toes: Vec<Vec3>,
+    toes: VecDeque<Vec3>,
     /// The ankle's position in the same frames, camera space.
-    ankles: Vec<Vec3>,
+    ankles: VecDeque<Vec3>,
     /// Calibrated with enough frames: `toes` no longer change.
     kept: bool,
+    /// The window's median slope and ankle height against the floor's up, taken when the window
+    /// or the floor changes (not at every read: the whole body reads them every frame).
+    medians: Option<(f32, f32)>,
+}
+
+impl FootSlopes {
+    fn measure(&mut self, up: Vec3) {
+        let slope = median(
+            self.toes
+                .iter()
+                .map(|t| (-t.dot(up)).clamp(-1.0, 1.0).asin()),
+        );
+        let height = median(self.ankles.iter().map(|a| a.dot(up)));
+        self.medians = slope.zip(height);
+    }
 }
 
 impl StandingFeet {
@@ -116,6 +133,9 @@ impl StandingFeet {
     pub fn stand_on(&mut self, floor: &FloorPlane) {
         if let Some((up, _)) = floor.up_and_height() {
             self.up = up;
+            for foot in &mut self.feet {
+                foot.measure(up);
+            }
         }
     }
 
@@ -140,11 +160,12 @@ impl StandingFeet {
             }
             if let Some((ankle, toes)) = standing_toes(frame, side) {
                 if foot.toes.len() == WINDOW {
-                    foot.toes.remove(0);
-                    foot.ankles.remove(0);
+                    foot.toes.pop_front();
+                    foot.ankles.pop_front();
                 }
-                foot.toes.push(toes);
-                foot.ankles.push(ankle);
+                foot.toes.push_back(toes);
+                foot.ankles.push_back(ankle);
+                foot.measure(self.up);
             }
             foot.kept = calibrated && foot.toes.len() >= SETTLED;
         }
@@ -154,19 +175,13 @@ impl StandingFeet {
     /// points below the floor's horizontal (positive: toward the floor). `None` before the leg
     /// was seen straight.
     pub fn slope_rad(&self, side: Side) -> Option<f32> {
-        let toes = &self.feet[side as usize].toes;
-        median(
-            toes.iter()
-                .map(|t| (-t.dot(self.up)).clamp(-1.0, 1.0).asin())
-                .collect(),
-        )
+        self.feet[side as usize].medians.map(|(slope, _)| slope)
     }
 
     /// How far the ankle stood above the floor, along the floor's up, camera space (the camera's
     /// origin is 0: only differences mean anything), m. `None` before the leg was seen straight.
     pub fn standing_ankle_height_m(&self, side: Side) -> Option<f32> {
-        let ankles = &self.feet[side as usize].ankles;
-        median(ankles.iter().map(|a| a.dot(self.up)).collect())
+        self.feet[side as usize].medians.map(|(_, height)| height)
     }
 
     /// How planted the foot whose ankle is at `ankle` (camera space) is, 0 to 1: 1 with the ankle
@@ -193,11 +208,8 @@ impl StandingFeet {
     /// the ankle nearest the median height.
     pub fn saved(&self, side: Side) -> Option<SavedStance> {
         let foot = &self.feet[side as usize];
-        if !foot.kept {
-            return None;
-        }
-        let nearest = |values: &[Vec3], of: &dyn Fn(&Vec3) -> f32| {
-            let median = median(values.iter().map(of).collect())?;
+        let (slope, height) = foot.medians.filter(|_| foot.kept)?;
+        let nearest = |values: &VecDeque<Vec3>, of: &dyn Fn(&Vec3) -> f32, median: f32| {
             values
                 .iter()
                 .min_by(|a, b| (of(a) - median).abs().total_cmp(&(of(b) - median).abs()))
@@ -205,18 +217,21 @@ impl StandingFeet {
         };
         let up = self.up;
         Some(SavedStance {
-            toes: nearest(&foot.toes, &|t| -t.dot(up))?,
-            ankle: nearest(&foot.ankles, &|a| a.dot(up))?,
+            toes: nearest(&foot.toes, &|t| (-t.dot(up)).clamp(-1.0, 1.0).asin(), slope)?,
+            ankle: nearest(&foot.ankles, &|a| a.dot(up), height)?,
         })
     }
 
     /// Takes a saved stance as the foot's, kept (a restart with a saved calibration).
     pub fn restore(&mut self, side: Side, stance: SavedStance) {
-        self.feet[side as usize] = FootSlopes {
-            toes: vec![stance.toes],
-            ankles: vec![stance.ankle],
+        let foot = &mut self.feet[side as usize];
+        *foot = FootSlopes {
+            toes: VecDeque::from([stance.toes]),
+            ankles: VecDeque::from([stance.ankle]),
             kept: true,
+            medians: None,
         };
+        foot.measure(self.up);
     }
 
     /// Whether the foot's slope is kept (measured at calibration; it no longer changes).
@@ -225,10 +240,18 @@ impl StandingFeet {
     }
 }
 
-/// The median (the upper of the middle two), `None` of nothing.
-fn median(mut values: Vec<f32>) -> Option<f32> {
-    values.sort_by(f32::total_cmp);
-    values.get(values.len() / 2).copied()
+/// The median (the upper of the middle two) of at most [`WINDOW`] values, `None` of nothing;
+/// sorted on the stack.
+fn median(values: impl Iterator<Item = f32>) -> Option<f32> {
+    let mut sorted = [0.0f32; WINDOW];
+    let mut n = 0;
+    for (slot, value) in sorted.iter_mut().zip(values) {
+        *slot = value;
+        n += 1;
+    }
+    let sorted = &mut sorted[..n];
+    sorted.sort_unstable_by(f32::total_cmp);
+    sorted.get(n / 2).copied()
 }
 
 /// The ankle and the unit direction from it to the foot joint, in a frame where the leg is

@@ -204,6 +204,17 @@ impl Bone {
         self.t_pose_frame() * Vec3::X
     }
 
+    /// The bone's direction at rest, head to tail, in the body's frame: its
+    /// [T-pose direction](Bone::t_pose_direction), a foot's sloping `foot_slope_rad` toward the
+    /// floor (its rest as the user stood: [`WholeBody::with_standing_feet`]). Other bones ignore
+    /// the slope.
+    pub fn rest_direction(self, foot_slope_rad: f32) -> Vec3 {
+        match self.kind() {
+            Kind::Foot => rest_foot_direction(foot_slope_rad),
+            _ => self.t_pose_direction(),
+        }
+    }
+
     /// The bone's segment frame in a T-pose, in the body's frame (x the user's left, y up, z
     /// forward): see the table in the [module docs](self).
     pub fn t_pose_frame(self) -> Quat {
@@ -453,10 +464,7 @@ impl WholeBody {
     /// The bone's direction at rest, head to tail, in the body's frame (x the user's left, y up, z
     /// forward): [`Bone::t_pose_direction`], a foot sloping by its rest slope.
     pub fn rest_direction(&self, bone: Bone) -> Vec3 {
-        match bone.kind() {
-            Kind::Foot => rest_foot_direction(self.rest_slope(bone)),
-            _ => bone.t_pose_direction(),
-        }
+        bone.rest_direction(self.rest_slope(bone))
     }
 
     /// A foot's rest slope, 0 for any other bone.
@@ -552,14 +560,15 @@ impl WholeBody {
         };
         let posed = (self.segment(bone) * slope_turn(self.rest_slope(bone)).inverse()).normalize();
         let planted = self.foot_planted[side as usize];
+        if planted <= 0.0 {
+            return posed;
+        }
         // On the floor: level, heading kept (x forward on the floor, y the floor's up).
         let up = self.floor_up;
         let forward = posed * Vec3::X;
         let on_floor = forward - up * forward.dot(up);
-        match segment_frame(on_floor, on_floor.cross(up)) {
-            Some(level) if planted > 0.0 => posed.slerp(level, planted).normalize(),
-            _ => posed,
-        }
+        segment_frame(on_floor, on_floor.cross(up))
+            .map_or(posed, |level| posed.slerp(level, planted).normalize())
     }
 
     fn set(&mut self, bone: Bone, head: Vec3, tail: Vec3, frame: Quat) {

@@ -35,7 +35,6 @@
 
 use std::collections::VecDeque;
 
-use limbfuse::feet::rest_foot_direction;
 use limbfuse::glam::{Quat, Vec3};
 use limbfuse::whole_body::{Bone, WholeBody};
 use limbfuse::{FloorPlane, Side};
@@ -312,13 +311,10 @@ impl RestSkeleton {
     /// slopes toward the floor as the user stood ([`WholeBody::with_standing_feet`]), so a
     /// standing foot's tail is where the camera saw it.
     pub fn end(&self, bone: Bone) -> Vec3 {
-        let direction = match (bone, bone.side()) {
-            (Bone::LeftFoot | Bone::RightFoot, Some(side)) => {
-                rest_foot_direction(self.foot_slopes[side as usize])
-            }
-            _ => bone.t_pose_direction(),
-        };
-        direction * self.length(bone)
+        let foot_slope = bone
+            .side()
+            .map_or(0.0, |side| self.foot_slopes[side as usize]);
+        bone.rest_direction(foot_slope) * self.length(bone)
     }
 }
 

@@ -199,7 +199,7 @@ impl UdpSkeletonReceiver {
     ) {
         let mut buffer = vec![0u8; MAX_DATAGRAM + 1];
         let mut device_clock = DeviceClock::default();
-        let (mut last_floor, mut last_floor_at) = (None, None);
+        let mut last_floor = None;
         while !stop.load(Ordering::Relaxed) {
             let n = match self.socket.recv_from(&mut buffer) {
                 Ok((n, _)) => n,
@@ -224,11 +224,8 @@ impl UdpSkeletonReceiver {
                             timestamp: frame.timestamp,
                             plane,
                         };
-                        let due = last_floor_at
-                            .is_none_or(|t: f64| frame.timestamp - t >= FLOOR_RESEND_S);
-                        if floor.is_found() && (due || floor_moved(last_floor, plane)) {
-                            last_floor = Some(plane);
-                            last_floor_at = Some(frame.timestamp);
+                        if floor_due(last_floor.as_ref(), &floor) {
+                            last_floor = Some(floor);
                             if !emit(SensorEvent::Floor(floor)) {
                                 return;
                             }
@@ -250,25 +247,23 @@ impl UdpSkeletonReceiver {
 /// starts late, or a recording cut from the middle, has it within a second.
 pub const FLOOR_RESEND_S: f64 = 1.0;
 
-/// Whether `plane` is a floor other than `last` (the one handed on before): its up turned by
-/// more than 0.2°, or its height changed by more than 5 mm. A plane that is not a floor at all
-/// (all zeros, not finite) never is.
-fn floor_moved(last: Option<[f32; 4]>, plane: [f32; 4]) -> bool {
-    let unit = |plane| {
-        FloorPlane {
-            timestamp: 0.0,
-            plane,
-        }
-        .up_and_height()
-    };
-    let Some((up, height)) = unit(plane) else {
+/// Whether `floor` is to be handed on after `last` (the one handed on before): a floor at all
+/// ([`FloorPlane::up_and_height`]), and the first, or [`FLOOR_RESEND_S`] after `last`, or moved
+/// from it (its up by more than 0.2°, its height by more than 5 mm).
+fn floor_due(last: Option<&FloorPlane>, floor: &FloorPlane) -> bool {
+    let Some((up, height)) = floor.up_and_height() else {
         return false;
     };
-    match last.and_then(unit) {
-        None => true,
+    let Some(last) = last else {
+        return true;
+    };
+    match last.up_and_height() {
         Some((last_up, last_height)) => {
-            up.angle_between(last_up).to_degrees() > 0.2 || (height - last_height).abs() > 0.005
+            floor.timestamp - last.timestamp >= FLOOR_RESEND_S
+                || up.angle_between(last_up).to_degrees() > 0.2
+                || (height - last_height).abs() > 0.005
         }
+        None => true,
     }
 }
 
@@ -292,21 +287,19 @@ mod tests {
 
     #[test]
     fn a_floor_is_handed_on_when_it_moves() {
-        let level = [0.0, 1.0, 0.0, 1.2];
-        assert!(floor_moved(None, level));
-        assert!(
-            !floor_moved(Some(level), [0.0, 2.0, 0.0, 2.4]),
-            "the same plane, scaled"
-        );
-        assert!(!floor_moved(Some(level), [0.0, 1.0, 0.001, 1.203]));
-        assert!(floor_moved(Some(level), [0.0, 1.0, 0.0, 1.21]));
+        let at = |timestamp: f64, plane: [f32; 4]| FloorPlane { timestamp, plane };
+        let level = at(0.0, [0.0, 1.0, 0.0, 1.2]);
+        let moved = |plane| floor_due(Some(&level), &at(0.1, plane));
+        assert!(floor_due(None, &level));
+        assert!(!moved([0.0, 2.0, 0.0, 2.4]), "the same plane, scaled");
+        assert!(!moved([0.0, 1.0, 0.001, 1.203]));
+        assert!(moved([0.0, 1.0, 0.0, 1.21]));
         let tilted = 1f32.to_radians();
-        assert!(floor_moved(
-            Some(level),
-            [0.0, tilted.cos(), tilted.sin(), 1.2]
-        ));
-        assert!(!floor_moved(None, [0.0; 4]), "no floor found");
-        assert!(!floor_moved(Some(level), [f32::NAN, 1.0, 0.0, 1.2]));
+        assert!(moved([0.0, tilted.cos(), tilted.sin(), 1.2]));
+        assert!(!floor_due(None, &at(0.0, [0.0; 4])), "no floor found");
+        assert!(!moved([f32::NAN, 1.0, 0.0, 1.2]));
+        // Unmoved, it comes again a second on.
+        assert!(floor_due(Some(&level), &at(FLOOR_RESEND_S, level.plane)));
     }
 
     #[test]
