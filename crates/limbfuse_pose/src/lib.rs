@@ -24,6 +24,7 @@ mod error;
 mod frame;
 mod landmark;
 pub mod landmark_network;
+pub mod lift;
 pub mod model;
 pub mod region;
 pub mod smoothing;
