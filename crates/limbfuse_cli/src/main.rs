@@ -17,6 +17,7 @@
 //! limbfuse import utd-mhad --skeleton FILE --inertial FILE --out FILE
 //! limbfuse import keraal --kinect FILE [--vicon FILE] --out FILE
 //! limbfuse import broad --input FILE --out FILE
+//! limbfuse pose FILE… [--model full|lite] [--hfov DEG] [--models DIR] [--json]
 //! limbfuse config check [FILE.ron]
 //! limbfuse config default
 //! ```
@@ -32,6 +33,7 @@ mod calibrate;
 mod eval;
 mod exercise;
 mod keraal;
+mod pose;
 mod sessions;
 
 use std::path::PathBuf;
@@ -75,6 +77,25 @@ enum Command {
         /// Plot the angle over time with the targets here (.png or .svg).
         #[arg(long)]
         plot: Option<PathBuf>,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// BlazePose's 33 landmarks of still images (PNG or JPEG) and the skeleton lifted from them.
+    Pose {
+        /// The images.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// The landmark network.
+        #[arg(long, value_enum, default_value_t = pose::ModelArg::Full)]
+        model: pose::ModelArg,
+        /// The camera's horizontal field of view, degrees (lifting to camera space).
+        #[arg(long, value_name = "DEG", default_value_t = limbfuse_pose::lift::CameraIntrinsics::TYPICAL_WEBCAM_HFOV_DEG)]
+        hfov: f32,
+        /// The folder holding the ONNX models (default: $LIMBFUSE_POSE_MODELS, else the
+        /// repository's assets/pose).
+        #[arg(long, value_name = "DIR")]
+        models: Option<PathBuf>,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -551,6 +572,19 @@ fn main() -> ExitCode {
                 },
             )
         }
+        Command::Pose {
+            files,
+            model,
+            hfov,
+            models,
+            json,
+        } => pose::pose(pose::PoseRequest {
+            files: &files,
+            model,
+            models_dir: models.as_deref(),
+            hfov_deg: hfov,
+            json,
+        }),
         Command::Send { file, to, speed } => sessions::send(&file, &to, speed),
         Command::Import(command) => {
             let (imported, out) = match command {
