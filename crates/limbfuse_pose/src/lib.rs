@@ -28,6 +28,7 @@ pub mod lift;
 pub mod model;
 pub mod region;
 pub mod smoothing;
+pub mod stream;
 mod tracker;
 
 pub use error::PoseError;
