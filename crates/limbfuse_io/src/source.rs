@@ -146,6 +146,11 @@ pub trait SampleSource: Send + Sync + 'static {
     fn take_resets(&mut self, out: &mut Vec<Reset>) {
         let _ = out;
     }
+
+    /// A camera source's pose inference ([`SourceStatus::pose`]); `None` by default.
+    fn pose_status(&self) -> Option<PoseSourceStatus> {
+        None
+    }
 }
 
 /// Events given in advance, released as the clock reaches their timestamps.
@@ -314,6 +319,9 @@ type Reader = Box<dyn FnOnce(SampleSender, Instant) -> Result<(), String> + Send
 /// Reads a count the reader keeps itself (see [`ThreadSource::with_malformed_count`]).
 type Counter = Box<dyn Fn() -> u64 + Send + Sync>;
 
+/// Reads the pose inference's status (see [`ThreadSource::with_pose_status`]).
+type PoseStatusReader = Box<dyn Fn() -> PoseSourceStatus + Send + Sync>;
+
 /// A device read on its own thread, its events crossing to the consumer through a bounded
 /// channel.
 ///
@@ -345,6 +353,7 @@ pub struct ThreadSource {
     reader: Option<Reader>,
     shared: Arc<Shared>,
     malformed_count: Option<Counter>,
+    pose_status: Option<PoseStatusReader>,
     placements: Option<Vec<ImuPlacement>>,
 }
 
@@ -385,6 +394,7 @@ impl ThreadSource {
             reader: Some(Box::new(reader)),
             shared,
             malformed_count: None,
+            pose_status: None,
             placements: None,
         }
     }
@@ -413,6 +423,15 @@ impl ThreadSource {
         count: impl Fn() -> u64 + Send + Sync + 'static,
     ) -> ThreadSource {
         self.malformed_count = Some(Box::new(count));
+        self
+    }
+
+    /// Reports pose inference the reader does (a camera source: [`SampleSource::pose_status`]).
+    pub fn with_pose_status(
+        mut self,
+        status: impl Fn() -> PoseSourceStatus + Send + Sync + 'static,
+    ) -> ThreadSource {
+        self.pose_status = Some(Box::new(status));
         self
     }
 
@@ -491,6 +510,10 @@ impl SampleSource for ThreadSource {
             out.extend(resets.drain(..));
         }
     }
+
+    fn pose_status(&self) -> Option<PoseSourceStatus> {
+        self.pose_status.as_ref().map(|status| status())
+    }
 }
 
 /// A serial IMU ([`crate::serial`]) as a source: read on its own thread, lost and reopened with
@@ -517,6 +540,69 @@ pub fn serial_imu(config: crate::serial::SerialImuConfig) -> ThreadSource {
         )
     })
     .with_malformed_count(move || garbage.garbage.load(Ordering::Relaxed))
+}
+
+/// A camera's frames through BlazePose ([`limbfuse_pose`]) as a skeleton source (feature
+/// `pose`): `frames` is a webcam or a folder of images ([`limbfuse_pose::stream::FrameFolder`]),
+/// `stream` the pipeline, the camera model and the body id to report.
+///
+/// Inference runs on the source's own thread, never the consumer's; a live camera's frames pass
+/// through a one-frame mailbox, so a slow machine drops frames (counted in
+/// [`PoseSourceStatus::dropped_frames`]) rather than falling behind. Each frame with a person
+/// becomes a [`SensorEvent::Skeleton`] in camera space; a frame without one is counted, and
+/// why is in [`PoseSourceStatus::no_pose`]. A camera that goes away shows as
+/// [`SourceState::Reconnecting`] until it is back; one that cannot go on fails the source.
+#[cfg(feature = "pose")]
+pub fn pose_frames(
+    frames: Box<dyn limbfuse_pose::stream::FrameSource>,
+    stream: limbfuse_pose::stream::PoseStream,
+) -> ThreadSource {
+    use limbfuse_pose::stream::{NoPoseReason, PoseEvent, PoseStats};
+    let name = frames.name();
+    let stats = Arc::new(PoseStats::default());
+    let counters = stats.clone();
+    // The reader must be `Sync`; a camera need only be `Send`, and only the reader's thread
+    // touches it.
+    let parts = Mutex::new(Some((frames, stream)));
+    ThreadSource::new(name, 64, move |sender, epoch| {
+        let Some((frames, stream)) = parts.lock().ok().and_then(|mut p| p.take()) else {
+            return Err("started twice".to_string());
+        };
+        sender.set_state(SourceState::Running);
+        let stop = sender.stop_flag();
+        stream
+            .run(frames, epoch, stop, &stats, |event| match event {
+                PoseEvent::Skeleton(lifted) => {
+                    sender.set_state(SourceState::Running);
+                    sender.send(SensorEvent::Skeleton(Box::new(lifted.frame)))
+                }
+                PoseEvent::NoPose {
+                    reason: NoPoseReason::CameraLost,
+                    ..
+                } => {
+                    sender.set_state(SourceState::Reconnecting(
+                        NoPoseReason::CameraLost.describe().into(),
+                    ));
+                    !sender.is_stopped()
+                }
+                PoseEvent::NoPose { .. } => {
+                    sender.set_state(SourceState::Running);
+                    !sender.is_stopped()
+                }
+            })
+            .map_err(|e| e.to_string())
+    })
+    .with_pose_status(move || {
+        let s = counters.snapshot();
+        PoseSourceStatus {
+            frames: s.frames,
+            dropped_frames: s.dropped,
+            posed: s.posed,
+            mean_inference_us: (s.mean_inference_ms * 1000.0) as u64,
+            last_inference_us: (s.last_inference_ms * 1000.0) as u64,
+            no_pose: s.no_pose.map(|reason| reason.describe().to_string()),
+        }
+    })
 }
 
 /// A UDP skeleton stream ([`crate::udp`]) as a source, bound at once so a bad or busy address is
@@ -698,6 +784,29 @@ pub struct SourceStatus {
     /// Input from the device that was no sample (garbage serial lines, malformed or oversized
     /// datagrams), counted and skipped.
     pub malformed: u64,
+    /// A camera source's pose inference: frames, frames dropped for newer ones, inference time,
+    /// why the last frame had no pose. `None` for other sources.
+    pub pose: Option<PoseSourceStatus>,
+}
+
+/// What a camera source's pose inference is doing ([`SourceStatus::pose`]).
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "reflect", derive(bevy_reflect::Reflect))]
+pub struct PoseSourceStatus {
+    /// Frames the camera delivered.
+    pub frames: u64,
+    /// Frames replaced by a newer one before inference reached them (inference slower than the
+    /// camera).
+    pub dropped_frames: u64,
+    /// Frames that gave a pose.
+    pub posed: u64,
+    /// Mean time a frame takes through the pose pipeline, µs.
+    pub mean_inference_us: u64,
+    /// The last frame's time through the pipeline, µs.
+    pub last_inference_us: u64,
+    /// Why the last frame gave no pose (no person in view, the person left the frame, a corrupt
+    /// frame, the camera gone); `None` while there is a pose.
+    pub no_pose: Option<String>,
 }
 
 struct Entry {
@@ -843,6 +952,7 @@ impl SourceSet {
                 events: e.events,
                 dropped: e.source.dropped(),
                 malformed: e.source.malformed(),
+                pose: e.source.pose_status(),
             })
             .collect()
     }

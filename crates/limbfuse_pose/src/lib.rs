@@ -30,6 +30,8 @@ pub mod region;
 pub mod smoothing;
 pub mod stream;
 mod tracker;
+#[cfg(feature = "webcam")]
+pub mod webcam;
 
 pub use error::PoseError;
 pub use frame::RgbFrame;

@@ -8,7 +8,7 @@
 //! the same however fast the machine is.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
@@ -225,6 +225,14 @@ pub enum NoPoseReason {
 }
 
 impl NoPoseReason {
+    const ALL: [NoPoseReason; 5] = [
+        NoPoseReason::NoPerson,
+        NoPoseReason::PersonLost,
+        NoPoseReason::NotLiftable,
+        NoPoseReason::CorruptFrame,
+        NoPoseReason::CameraLost,
+    ];
+
     /// A sentence for alerts and logs.
     pub fn describe(self) -> &'static str {
         match self {
@@ -245,6 +253,8 @@ pub struct PoseStats {
     posed: AtomicU64,
     inference_us_total: AtomicU64,
     inference_us_last: AtomicU64,
+    /// 0 before the first frame, 1 for a pose, 2 + the [`NoPoseReason`]'s index.
+    last_outcome: AtomicU8,
 }
 
 /// A reading of [`PoseStats`].
@@ -260,6 +270,8 @@ pub struct PoseStatsSnapshot {
     pub mean_inference_ms: f32,
     /// The last frame's time through the pipeline, ms.
     pub last_inference_ms: f32,
+    /// Why the last frame gave no pose; `None` when it gave one (or before the first frame).
+    pub no_pose: Option<NoPoseReason>,
 }
 
 impl PoseStats {
@@ -276,7 +288,18 @@ impl PoseStats {
                 / inferred as f32
                 / 1000.0,
             last_inference_ms: self.inference_us_last.load(Ordering::Relaxed) as f32 / 1000.0,
+            no_pose: NoPoseReason::ALL
+                .get((self.last_outcome.load(Ordering::Relaxed) as usize).wrapping_sub(2))
+                .copied(),
         }
+    }
+
+    fn record(&self, event: &PoseEvent) {
+        let code = match event {
+            PoseEvent::Skeleton(_) => 1,
+            PoseEvent::NoPose { reason, .. } => 2 + *reason as u8,
+        };
+        self.last_outcome.store(code, Ordering::Relaxed);
     }
 }
 
@@ -456,8 +479,14 @@ impl PoseStream {
         result
     }
 
-    /// One frame (or the reason there is none) through the pipeline.
+    /// One frame (or the reason there is none) through the pipeline, counted.
     fn process(&mut self, item: Delivery, stats: &PoseStats) -> Result<PoseEvent, StreamError> {
+        let event = self.infer(item, stats)?;
+        stats.record(&event);
+        Ok(event)
+    }
+
+    fn infer(&mut self, item: Delivery, stats: &PoseStats) -> Result<PoseEvent, StreamError> {
         let frame = match item {
             Delivery::Frame(frame) => frame,
             Delivery::Missing { timestamp, reason } => {

@@ -80,6 +80,7 @@ fn a_folder_gives_every_frame_in_order_and_skips_a_corrupt_one() {
     assert!((third.frame.timestamp - 0.2).abs() < 1e-12);
     let counts = stats.snapshot();
     assert_eq!((counts.frames, counts.dropped, counts.posed), (3, 0, 2));
+    assert_eq!(counts.no_pose, None);
 }
 
 #[test]
@@ -169,6 +170,7 @@ fn a_live_camera_faster_than_inference_replaces_waiting_frames() {
         }
     )));
     assert!(counts.mean_inference_ms > 0.0);
+    assert_eq!(counts.no_pose, Some(NoPoseReason::NoPerson));
 }
 
 #[test]
