@@ -85,4 +85,23 @@ pub enum TrackingAlert {
         /// Why.
         reason: String,
     },
+    /// A camera source's frames stopped giving a pose: no person in view, the person left the
+    /// frame, a corrupt frame, the camera gone (`reason` says which). Sent once when it starts
+    /// or its reason changes; tracking resumes by itself when a person is seen again, with
+    /// [`TrackingAlert::CameraSeesPerson`].
+    CameraSeesNoPerson {
+        /// The source's id in [`Sources`](crate::Sources).
+        id: SourceId,
+        /// The source's name.
+        source: String,
+        /// Why, e.g. "no person in view".
+        reason: String,
+    },
+    /// A camera source gives a pose again after [`TrackingAlert::CameraSeesNoPerson`].
+    CameraSeesPerson {
+        /// The source's id in [`Sources`](crate::Sources).
+        id: SourceId,
+        /// The source's name.
+        source: String,
+    },
 }

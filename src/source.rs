@@ -33,7 +33,7 @@
 //! assert!(app.world().resource::<TrackingStatus>().sources.is_empty());
 //! ```
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 
 use bevy::prelude::{Deref, DerefMut, Local, MessageWriter, Res, ResMut, Resource, error};
 use limbfuse::people::ImuSet;
@@ -49,7 +49,92 @@ pub use limbfuse_io::source::{
     ThreadSource, serial_imu, session_file, slimevr_trackers, udp_skeletons,
 };
 
+/// A camera's frames through BlazePose as a skeleton source (feature `pose`): see
+/// [`limbfuse_io::source::pose_frames`].
+#[cfg(feature = "pose")]
+pub use limbfuse_io::source::pose_frames;
+/// What a camera source needs besides its frames (feature `pose`).
+#[cfg(feature = "pose")]
+pub use limbfuse_pose::stream::PoseSettings;
+
 use crate::alert::TrackingAlert;
+
+/// A folder of PNG or JPEG frames at `rate_hz`, in file-name order, as the camera (feature
+/// `pose`): played like a webcam, in real time from when the source starts, each frame through
+/// BlazePose on the source's own thread (a frame inference cannot reach in time is replaced by
+/// the next, and counted). For anyone with a recording; a test that needs every frame used gives
+/// [`pose_frames`] its own [`limbfuse_pose::stream::FrameSource`].
+///
+/// # Errors
+///
+/// The folder holds no image or cannot be read, or the models cannot be loaded; the error names
+/// the folder or the model file.
+///
+/// ```no_run
+/// use bevy::prelude::*;
+/// use bevy_limbfuse::prelude::*;
+/// use bevy_limbfuse::source::{PoseSettings, Sources, frame_folder};
+///
+/// let mut app = App::new();
+/// app.add_plugins((MinimalPlugins, LimbFusePlugins::default().without_default_simulator()));
+/// let camera = frame_folder("recording/", 30.0, &PoseSettings::default())?;
+/// app.world_mut().resource_mut::<Sources>().add(camera);
+/// # Ok::<(), limbfuse_pose::stream::StreamError>(())
+/// ```
+#[cfg(feature = "pose")]
+pub fn frame_folder(
+    dir: impl AsRef<std::path::Path>,
+    rate_hz: f64,
+    settings: &PoseSettings,
+) -> Result<ThreadSource, limbfuse_pose::stream::StreamError> {
+    use limbfuse_pose::stream::{FrameFolder, StreamError};
+    let folder = FrameFolder::open(dir, rate_hz)
+        .map_err(StreamError::Source)?
+        .paced();
+    let stream = settings.stream().map_err(StreamError::Pipeline)?;
+    Ok(pose_frames(Box::new(folder), stream))
+}
+
+/// Which webcam, at what size and rate (feature `webcam`).
+#[cfg(feature = "webcam")]
+pub use limbfuse_pose::webcam::WebcamConfig;
+
+/// A webcam as the camera (feature `webcam`): its frames through BlazePose on the source's own
+/// thread, the newest frame always (one inference has not reached is replaced and counted in
+/// [`limbfuse_io::source::PoseSourceStatus::dropped_frames`]), so the game's frame never waits on
+/// inference. A camera unplugged mid-session shows as [`SourceState`]`::Reconnecting` and is
+/// reopened when it is back.
+///
+/// # Errors
+///
+/// No such camera (the error names the backend and the device, e.g. `webcam 0 (V4L2,
+/// /dev/video0): no such device`), or the models cannot be loaded.
+///
+/// ```no_run
+/// use bevy::prelude::*;
+/// use bevy_limbfuse::prelude::*;
+/// use bevy_limbfuse::source::{PoseSettings, Sources, WebcamConfig, webcam};
+///
+/// let mut app = App::new();
+/// app.add_plugins((MinimalPlugins, LimbFusePlugins::default().without_default_simulator()));
+/// let settings = PoseSettings { mirrored: false, ..PoseSettings::default() };
+/// match webcam(WebcamConfig::default(), &settings) {
+///     Ok(camera) => {
+///         app.world_mut().resource_mut::<Sources>().add(camera);
+///     }
+///     Err(error) => eprintln!("no webcam: {error}"),
+/// }
+/// ```
+#[cfg(feature = "webcam")]
+pub fn webcam(
+    config: WebcamConfig,
+    settings: &PoseSettings,
+) -> Result<ThreadSource, limbfuse_pose::stream::StreamError> {
+    use limbfuse_pose::stream::StreamError;
+    let camera = limbfuse_pose::webcam::Webcam::open(config).map_err(StreamError::Source)?;
+    let stream = settings.stream().map_err(StreamError::Pipeline)?;
+    Ok(pose_frames(Box::new(camera), stream))
+}
 use crate::status::TrackingStatus;
 
 /// The sources the plugin drains every frame, each under a stable [`SourceId`].
@@ -73,17 +158,45 @@ use crate::status::TrackingStatus;
 #[derive(Resource, Default, Debug, Deref, DerefMut)]
 pub struct Sources(pub SourceSet);
 
-/// `Publish`: every source's state and counters into [`TrackingStatus::sources`], and one
-/// [`TrackingAlert::SourceFailed`] per source that failed.
+/// `Publish`: every source's state and counters into [`TrackingStatus::sources`], one
+/// [`TrackingAlert::SourceFailed`] per source that failed, and a camera source's
+/// [`TrackingAlert::CameraSeesNoPerson`] / [`TrackingAlert::CameraSeesPerson`] as its frames stop
+/// and start giving a pose.
 pub(crate) fn publish_source_status(
     sources: Res<Sources>,
     mut status: ResMut<TrackingStatus>,
     mut alerts: MessageWriter<TrackingAlert>,
     mut reported: Local<BTreeSet<SourceId>>,
+    mut no_pose: Local<BTreeMap<SourceId, Option<String>>>,
 ) {
     status.sources = sources.status();
     // Ids are never reused, so forgetting removed ones only keeps the set small.
     reported.retain(|id| sources.get(*id).is_some());
+    no_pose.retain(|id, _| sources.get(*id).is_some());
+    for source in &status.sources {
+        let Some(pose) = &source.pose else { continue };
+        // Before the first frame there is nothing to say either way.
+        if pose.frames == 0 {
+            continue;
+        }
+        let last = no_pose.insert(source.id, pose.no_pose.clone());
+        match (last.flatten(), &pose.no_pose) {
+            (before, Some(reason)) if before.as_ref() != Some(reason) => {
+                alerts.write(TrackingAlert::CameraSeesNoPerson {
+                    id: source.id,
+                    source: source.name.clone(),
+                    reason: reason.clone(),
+                });
+            }
+            (Some(_), None) => {
+                alerts.write(TrackingAlert::CameraSeesPerson {
+                    id: source.id,
+                    source: source.name.clone(),
+                });
+            }
+            _ => {}
+        }
+    }
     for source in &status.sources {
         if let SourceState::Failed(reason) = &source.state
             && reported.insert(source.id)

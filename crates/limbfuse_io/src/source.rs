@@ -597,6 +597,7 @@ pub fn pose_frames(
         PoseSourceStatus {
             frames: s.frames,
             dropped_frames: s.dropped,
+            inferred: s.inferred,
             posed: s.posed,
             mean_inference_us: (s.mean_inference_ms * 1000.0) as u64,
             last_inference_us: (s.last_inference_ms * 1000.0) as u64,
@@ -798,6 +799,8 @@ pub struct PoseSourceStatus {
     /// Frames replaced by a newer one before inference reached them (inference slower than the
     /// camera).
     pub dropped_frames: u64,
+    /// Frames through the pose pipeline so far.
+    pub inferred: u64,
     /// Frames that gave a pose.
     pub posed: u64,
     /// Mean time a frame takes through the pose pipeline, µs.

@@ -117,6 +117,8 @@ pub struct FrameFolder {
     rate_hz: f64,
     start_s: f64,
     next: usize,
+    /// Played in real time: the session time the first frame was shown at.
+    paced: Option<Option<f64>>,
 }
 
 impl FrameFolder {
@@ -151,7 +153,18 @@ impl FrameFolder {
             rate_hz,
             start_s: 0.0,
             next: 0,
+            paced: None,
         })
+    }
+
+    /// The same frames played like a camera: in real time from when the source starts, each
+    /// timed by the session clock, and (like a camera's) replaced by the next where inference
+    /// cannot keep up. For an app that shows a recording as it would a webcam.
+    pub fn paced(self) -> FrameFolder {
+        FrameFolder {
+            paced: Some(None),
+            ..self
+        }
     }
 
     /// The same frames, the first at `start_s`.
@@ -176,14 +189,25 @@ impl FrameSource for FrameFolder {
     }
 
     fn is_live(&self) -> bool {
-        false
+        self.paced.is_some()
     }
 
-    fn next_frame(&mut self, _epoch: Instant) -> Result<Option<TimedFrame>, FrameError> {
+    fn next_frame(&mut self, epoch: Instant) -> Result<Option<TimedFrame>, FrameError> {
         let Some(path) = self.files.get(self.next) else {
             return Ok(None);
         };
-        let timestamp = self.start_s + self.next as f64 / self.rate_hz;
+        let offset = self.next as f64 / self.rate_hz;
+        let timestamp = match &mut self.paced {
+            None => self.start_s + offset,
+            Some(first) => {
+                let due = *first.get_or_insert_with(|| epoch.elapsed().as_secs_f64()) + offset;
+                let wait = due - epoch.elapsed().as_secs_f64();
+                if wait > 0.0 {
+                    std::thread::sleep(Duration::from_secs_f64(wait));
+                }
+                due
+            }
+        };
         self.next += 1;
         match RgbFrame::open(path) {
             Ok(frame) => Ok(Some(TimedFrame { frame, timestamp })),
@@ -250,6 +274,7 @@ impl NoPoseReason {
 pub struct PoseStats {
     frames: AtomicU64,
     dropped: AtomicU64,
+    inferred: AtomicU64,
     posed: AtomicU64,
     inference_us_total: AtomicU64,
     inference_us_last: AtomicU64,
@@ -264,6 +289,8 @@ pub struct PoseStatsSnapshot {
     pub frames: u64,
     /// Frames replaced in the mailbox by a newer one before inference reached them.
     pub dropped: u64,
+    /// Frames (and missing frames) through the pipeline so far.
+    pub inferred: u64,
     /// Frames that gave a pose.
     pub posed: u64,
     /// The mean time one frame took through the pipeline, ms.
@@ -279,13 +306,14 @@ impl PoseStats {
     pub fn snapshot(&self) -> PoseStatsSnapshot {
         let frames = self.frames.load(Ordering::Relaxed);
         let dropped = self.dropped.load(Ordering::Relaxed);
-        let inferred = frames.saturating_sub(dropped).max(1);
+        let inferred = self.inferred.load(Ordering::Relaxed);
         PoseStatsSnapshot {
             frames,
             dropped,
+            inferred,
             posed: self.posed.load(Ordering::Relaxed),
             mean_inference_ms: self.inference_us_total.load(Ordering::Relaxed) as f32
-                / inferred as f32
+                / inferred.max(1) as f32
                 / 1000.0,
             last_inference_ms: self.inference_us_last.load(Ordering::Relaxed) as f32 / 1000.0,
             no_pose: NoPoseReason::ALL
@@ -300,6 +328,7 @@ impl PoseStats {
             PoseEvent::NoPose { reason, .. } => 2 + *reason as u8,
         };
         self.last_outcome.store(code, Ordering::Relaxed);
+        self.inferred.fetch_add(1, Ordering::Relaxed);
     }
 }
 
@@ -386,6 +415,56 @@ pub struct PoseStream {
     /// Whether the source's frames are mirrored (a selfie view): flipped back before inference,
     /// so the person's left is their left.
     pub mirrored: bool,
+}
+
+/// What a camera source needs besides its frames: which model, where the models are, the camera's
+/// field of view, whether its frames are mirrored, and the body id to report.
+///
+/// ```no_run
+/// use limbfuse_pose::stream::PoseSettings;
+///
+/// let stream = PoseSettings { mirrored: true, ..PoseSettings::default() }.stream()?;
+/// # Ok::<(), limbfuse_pose::PoseError>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct PoseSettings {
+    /// The landmark network.
+    pub model: crate::LandmarkModel,
+    /// The folder holding the ONNX models ([`crate::default_model_dir`] by default).
+    pub model_dir: PathBuf,
+    /// The camera's horizontal field of view, degrees.
+    pub hfov_deg: f32,
+    /// Whether the frames are mirrored (a selfie view).
+    pub mirrored: bool,
+    /// The body id the skeletons carry.
+    pub body_id: u32,
+}
+
+impl Default for PoseSettings {
+    fn default() -> PoseSettings {
+        PoseSettings {
+            model: crate::LandmarkModel::Full,
+            model_dir: crate::default_model_dir(),
+            hfov_deg: crate::lift::CameraIntrinsics::TYPICAL_WEBCAM_HFOV_DEG,
+            mirrored: false,
+            body_id: 1,
+        }
+    }
+}
+
+impl PoseSettings {
+    /// Loads the models and builds the stream (video mode: tracked frame to frame).
+    pub fn stream(&self) -> Result<PoseStream, PoseError> {
+        let tracker = PoseTracker::load(&self.model_dir, self.model, crate::Mode::Video)?;
+        // Any frame size: the lifter scales the camera to each frame's.
+        let camera = crate::lift::CameraIntrinsics::from_horizontal_fov(640, 480, self.hfov_deg);
+        Ok(PoseStream {
+            tracker,
+            lifter: Lifter::new(camera),
+            body_id: self.body_id,
+            mirrored: self.mirrored,
+        })
+    }
 }
 
 /// How long a camera that is gone waits between attempts to reopen it.
