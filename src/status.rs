@@ -58,6 +58,10 @@ pub struct BodyStatus {
     /// Kinect's latency as the method estimated it from the data, s (`None` before the arms have
     /// moved enough, and under methods that do not estimate it).
     pub kinect_latency_s: Option<f64>,
+    /// How many times the camera swapped the body's left and right (a webcam's pose network
+    /// taking the front for the back) since the arms' IMUs were aligned, each put right by them
+    /// (`limbfuse::arm_sides`; needs IMUs on both arms).
+    pub camera_side_swaps: u64,
 }
 
 impl TrackingStatus {

@@ -701,6 +701,7 @@ fn write_status(mut state: ResMut<Trackers>, mut status: ResMut<TrackingStatus>)
             saved_calibration: [Side::Left, Side::Right]
                 .map(|s| tracker.saved_calibration_check(s)),
             kinect_latency_s: tracker.kinect_latency_estimate_s(),
+            camera_side_swaps: tracker.camera_side_swaps(),
         })
         .collect();
 }

@@ -54,6 +54,7 @@
 // every range check on outside input needs.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod arm_sides;
 pub mod config;
 pub mod depth;
 pub mod event;

@@ -38,6 +38,7 @@ mod synthetic;
 use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
 
+use crate::arm_sides::{ArmSides, ImuBones};
 use crate::config::LimbFuseConfig;
 use crate::depth::DepthCorrection;
 use crate::event::{ImuPlacement, Segment, SensorEvent};
@@ -516,6 +517,8 @@ pub struct LimbTracker {
     feet: StandingFeet,
     /// IMU samples from devices no placement names.
     unknown_devices: u64,
+    /// The camera's left and right, kept as the IMUs say.
+    sides: ArmSides,
 }
 
 impl LimbTracker {
@@ -585,6 +588,7 @@ impl LimbTracker {
             last_frame: None,
             feet: StandingFeet::default(),
             unknown_devices: 0,
+            sides: ArmSides::default(),
         }
     }
 
@@ -735,9 +739,13 @@ impl LimbTracker {
 
     /// Takes one skeleton frame.
     pub fn on_skeleton(&mut self, frame: &SkeletonFrame) {
-        let Ok(frame) = self.guard.check_skeleton(frame.clone()) else {
+        let Ok(mut frame) = self.guard.check_skeleton(frame.clone()) else {
             return;
         };
+        // A camera that swapped the person's sides (a webcam's pose network taking their front
+        // for their back) is put right by the arms' IMUs, once aligned.
+        let bones = self.imu_bones(frame.timestamp);
+        self.sides.update(&mut frame, &bones);
         // The Kinect path [§4.1]. An arm without IMUs under a method whose own Kinect path is raw (Kalkbrenner) follows
         // the camera corrected, as it would with no fusion at all.
         let bare_arm_frame = self
@@ -929,6 +937,24 @@ impl LimbTracker {
     /// The channel on one segment of an arm, if one is placed there.
     fn channel(&self, side: Side, segment: Segment) -> Option<&ImuChannel> {
         channel_on(&self.arms[side as usize], &self.imus, segment)
+    }
+
+    /// Each arm's bone directions from its aligned IMUs at `t`, for [`ArmSides`].
+    fn imu_bones(&self, t: f64) -> ImuBones {
+        let direction = |side: Side, segment| {
+            self.channel(side, segment)
+                .and_then(|channel| channel.bone_direction_at(t))
+        };
+        ImuBones {
+            upper_arm: [Side::Left, Side::Right].map(|side| direction(side, Segment::UpperArm)),
+            forearm: [Side::Left, Side::Right].map(|side| direction(side, Segment::Forearm)),
+        }
+    }
+
+    /// How many times the camera swapped the person's left and right since the arms' IMUs were
+    /// aligned ([`crate::arm_sides`]), each put right.
+    pub fn camera_side_swaps(&self) -> u64 {
+        self.sides.swaps()
     }
 
     /// Both segments' rotations (segment frame to camera space) from their IMUs now, once

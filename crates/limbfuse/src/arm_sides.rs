@@ -1,0 +1,266 @@
+//! Which of the camera's arms is which: worn IMUs keep a webcam's left and right.
+//!
+//! A monocular pose network can take a person's front for their back and then labels every left
+//! joint right and every right joint left; on a figure without a face it does so from one frame
+//! to the next. Once an arm's IMUs are aligned (calibrated on the camera), each knows its bone's
+//! direction in camera space whatever the camera labels. [`ArmSides`] compares the camera's arms
+//! with them, straight and crossed, and when the crossed reading fits better for a few frames in
+//! a row it takes the camera to have swapped the sides and swaps every left and right joint back
+//! until the straight reading fits better again. It counts the swaps the camera made.
+//!
+//! It can only keep the sides as they were at calibration: a camera that had them swapped when
+//! the arms were calibrated aligned the IMUs to the swapped arms, and the two then agree.
+
+use glam::Vec3;
+
+use crate::{JointId, SkeletonFrame};
+
+/// Every joint with a mirror image on the other side, left first.
+const SIDE_PAIRS: [(JointId, JointId); 8] = [
+    (JointId::ShoulderLeft, JointId::ShoulderRight),
+    (JointId::ElbowLeft, JointId::ElbowRight),
+    (JointId::WristLeft, JointId::WristRight),
+    (JointId::HandLeft, JointId::HandRight),
+    (JointId::HipLeft, JointId::HipRight),
+    (JointId::KneeLeft, JointId::KneeRight),
+    (JointId::AnkleLeft, JointId::AnkleRight),
+    (JointId::FootLeft, JointId::FootRight),
+];
+
+/// Swaps every left joint with its right one: the frame as the camera would have labelled it the
+/// other way round.
+pub fn swap_sides(frame: &mut SkeletonFrame) {
+    for (left, right) in SIDE_PAIRS {
+        frame.joints.swap(left as usize, right as usize);
+    }
+}
+
+/// The IMUs' bone directions of one frame (unit, camera space): `[left, right]` of each segment,
+/// `None` where the arm has no aligned IMU on it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ImuBones {
+    /// Upper-arm directions, shoulder to elbow.
+    pub upper_arm: [Option<Vec3>; 2],
+    /// Forearm directions, elbow to wrist.
+    pub forearm: [Option<Vec3>; 2],
+}
+
+/// Keeps the camera's arms on the sides the IMUs say (see the module docs).
+///
+/// ```
+/// use glam::Vec3;
+/// use limbfuse::arm_sides::{ArmSides, ImuBones};
+/// use limbfuse::{Joint, JointId, SkeletonFrame};
+///
+/// // The IMUs say the left arm points to +x (the camera's left), the right arm down.
+/// let bones = ImuBones {
+///     upper_arm: [Some(Vec3::X), Some(-Vec3::Y)],
+///     forearm: [Some(Vec3::X), Some(-Vec3::Y)],
+/// };
+/// // The camera labels them the other way round.
+/// let mut frame = SkeletonFrame::empty(0.0, 1);
+/// for (id, p) in [
+///     (JointId::ShoulderLeft, Vec3::new(-0.2, 0.0, 2.0)),
+///     (JointId::ElbowLeft, Vec3::new(-0.2, -0.3, 2.0)),
+///     (JointId::WristLeft, Vec3::new(-0.2, -0.6, 2.0)),
+///     (JointId::ShoulderRight, Vec3::new(0.2, 0.0, 2.0)),
+///     (JointId::ElbowRight, Vec3::new(0.5, 0.0, 2.0)),
+///     (JointId::WristRight, Vec3::new(0.8, 0.0, 2.0)),
+/// ] {
+///     *frame.joint_mut(id) = Joint::tracked(p);
+/// }
+/// let mut sides = ArmSides::default();
+/// for _ in 0..ArmSides::FRAMES_TO_SWITCH {
+///     let mut seen = frame.clone();
+///     sides.update(&mut seen, &bones);
+/// }
+/// assert!(sides.is_swapped());
+/// assert_eq!(sides.swaps(), 1);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ArmSides {
+    swapped: bool,
+    /// Frames in a row whose reading disagreed with `swapped`.
+    streak: u32,
+    swaps: u64,
+}
+
+impl ArmSides {
+    /// Frames in a row the other reading must fit better before the sides switch.
+    pub const FRAMES_TO_SWITCH: u32 = 3;
+    /// How much better, in summed angle over the bones compared, rad.
+    pub const MARGIN_RAD: f32 = 0.6;
+
+    /// Reads one frame against the IMUs and swaps its sides in place where the camera swapped
+    /// them. A frame with too little to compare (no bone of one arm seen by both the camera and
+    /// an IMU) leaves the decision as it was.
+    pub fn update(&mut self, frame: &mut SkeletonFrame, bones: &ImuBones) {
+        if let Some((straight, crossed)) = costs(frame, bones) {
+            let disagrees = if self.swapped {
+                straight + Self::MARGIN_RAD < crossed
+            } else {
+                crossed + Self::MARGIN_RAD < straight
+            };
+            self.streak = if disagrees { self.streak + 1 } else { 0 };
+            if self.streak >= Self::FRAMES_TO_SWITCH {
+                self.swapped = !self.swapped;
+                self.streak = 0;
+                if self.swapped {
+                    self.swaps += 1;
+                }
+            }
+        }
+        if self.swapped {
+            swap_sides(frame);
+        }
+    }
+
+    /// Whether the camera's sides are swapped now.
+    pub fn is_swapped(&self) -> bool {
+        self.swapped
+    }
+
+    /// How many times the camera swapped the sides.
+    pub fn swaps(&self) -> u64 {
+        self.swaps
+    }
+}
+
+/// Summed angles between the camera's bones and the IMUs', read straight and crossed; `None`
+/// unless a bone of each arm can be compared: with IMUs on one arm only, the other arm may well
+/// point where it does (both arms doing the same move), and a swap cannot be told.
+fn costs(frame: &SkeletonFrame, bones: &ImuBones) -> Option<(f32, f32)> {
+    let bone = |from: JointId, to: JointId| -> Option<Vec3> {
+        let (a, b) = (frame.joint(from), frame.joint(to));
+        (a.has_position() && b.has_position())
+            .then(|| (b.position - a.position).normalize_or_zero())
+            .filter(|d| *d != Vec3::ZERO)
+    };
+    let camera = |side: usize| {
+        let s = [crate::Side::Left, crate::Side::Right][side];
+        [
+            bone(JointId::shoulder(s), JointId::elbow(s)),
+            bone(JointId::elbow(s), JointId::wrist(s)),
+        ]
+    };
+    let seen = [camera(0), camera(1)];
+    let (mut straight, mut crossed, mut compared) = (0.0, 0.0, [0; 2]);
+    for side in 0..2 {
+        let imu = [bones.upper_arm[side], bones.forearm[side]];
+        for segment in 0..2 {
+            let (Some(imu), Some(same), Some(other)) =
+                (imu[segment], seen[side][segment], seen[1 - side][segment])
+            else {
+                continue;
+            };
+            straight += imu.angle_between(same);
+            crossed += imu.angle_between(other);
+            compared[side] += 1;
+        }
+    }
+    (compared[0] > 0 && compared[1] > 0).then_some((straight, crossed))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Joint;
+
+    fn frame(left_dir: Vec3, right_dir: Vec3) -> SkeletonFrame {
+        let mut frame = SkeletonFrame::empty(0.0, 1);
+        let arm = |frame: &mut SkeletonFrame, s: crate::Side, shoulder: Vec3, dir: Vec3| {
+            *frame.joint_mut(JointId::shoulder(s)) = Joint::tracked(shoulder);
+            *frame.joint_mut(JointId::elbow(s)) = Joint::tracked(shoulder + dir * 0.3);
+            *frame.joint_mut(JointId::wrist(s)) = Joint::tracked(shoulder + dir * 0.6);
+        };
+        arm(
+            &mut frame,
+            crate::Side::Left,
+            Vec3::new(0.2, 0.0, 2.0),
+            left_dir,
+        );
+        arm(
+            &mut frame,
+            crate::Side::Right,
+            Vec3::new(-0.2, 0.0, 2.0),
+            right_dir,
+        );
+        frame
+    }
+
+    fn bones(left: Vec3, right: Vec3) -> ImuBones {
+        ImuBones {
+            upper_arm: [Some(left), Some(right)],
+            forearm: [Some(left), Some(right)],
+        }
+    }
+
+    #[test]
+    fn a_camera_that_agrees_is_left_alone() {
+        let mut sides = ArmSides::default();
+        let truth = frame(Vec3::X, -Vec3::Y);
+        for _ in 0..10 {
+            let mut seen = truth.clone();
+            sides.update(&mut seen, &bones(Vec3::X, -Vec3::Y));
+            assert_eq!(seen, truth);
+        }
+        assert_eq!(sides.swaps(), 0);
+    }
+
+    #[test]
+    fn a_swap_is_undone_after_a_few_frames_and_counted_once() {
+        let mut sides = ArmSides::default();
+        let imu = bones(Vec3::X, -Vec3::Y);
+        let mut swapped = frame(Vec3::X, -Vec3::Y);
+        swap_sides(&mut swapped);
+        let mut out = Vec::new();
+        for _ in 0..5 {
+            let mut seen = swapped.clone();
+            sides.update(&mut seen, &imu);
+            out.push(seen);
+        }
+        // Two frames as the camera labelled them, then put right.
+        assert_eq!(out[1], swapped);
+        assert_eq!(out[2], frame(Vec3::X, -Vec3::Y));
+        assert_eq!(sides.swaps(), 1);
+        // The camera comes right again: the swap is dropped, not counted again.
+        for _ in 0..3 {
+            let mut seen = frame(Vec3::X, -Vec3::Y);
+            sides.update(&mut seen, &imu);
+        }
+        assert!(!sides.is_swapped());
+        assert_eq!(sides.swaps(), 1);
+    }
+
+    #[test]
+    fn one_arm_with_imus_decides_nothing() {
+        let mut sides = ArmSides::default();
+        let mut swapped = frame(Vec3::X, -Vec3::Y);
+        swap_sides(&mut swapped);
+        let one_arm = ImuBones {
+            upper_arm: [Some(Vec3::X), None],
+            forearm: [Some(Vec3::X), None],
+        };
+        for _ in 0..10 {
+            let mut seen = swapped.clone();
+            sides.update(&mut seen, &one_arm);
+        }
+        assert_eq!(sides.swaps(), 0);
+    }
+
+    #[test]
+    fn arms_pointing_alike_decide_nothing() {
+        let mut sides = ArmSides::default();
+        let mut swapped = frame(-Vec3::Y, -Vec3::Y);
+        swap_sides(&mut swapped);
+        for _ in 0..10 {
+            let mut seen = swapped.clone();
+            sides.update(&mut seen, &bones(-Vec3::Y, -Vec3::Y));
+        }
+        assert_eq!(sides.swaps(), 0);
+        // Nor does a frame with no IMU to compare with.
+        let mut seen = swapped.clone();
+        sides.update(&mut seen, &ImuBones::default());
+        assert_eq!(seen, swapped);
+    }
+}
