@@ -11,7 +11,7 @@
 //! limbfuse eval broad --data DIR [--filter NAME|all] [--json]
 //! limbfuse eval keraal --data DIR [--json]
 //! limbfuse exercise --exercise FILE --session FILE [--method NAME] [--report-csv F] [--plot F] [--json]
-//! limbfuse record (--simulate [--seed N] [--reidentify-at S [--reidentify-gap S]] [--passer-by START_S] [--two-users [SPACING_M]] | (--imu-serial PATH[,PATH…] [--baud N] | --slimevr [ADDR] --trackers FILE.ron | --vmc-in [ADDR] --vmc-map FILE.ron) [--skeleton-udp ADDR]) [--seconds S] --out FILE
+//! limbfuse record (--simulate [--seed N] [--reidentify-at S [--reidentify-gap S]] [--passer-by START_S] [--two-users [SPACING_M]] | (--imu-serial PATH[,PATH…] [--baud N] | --slimevr [ADDR] --trackers FILE.ron | --vmc-in [ADDR] --vmc-map FILE.ron) [--skeleton-udp ADDR | --frames DIR [--fps HZ] | --webcam [INDEX]] [--hfov DEG] [--mirrored] [--pose-model full|lite]) [--seconds S] --out FILE
 //! limbfuse replay FILE [--speed X | --as-fast-as-possible] [--method NAME] [--export OUT.csv|OUT.bvh] [--vmc HOST:PORT] [--rate HZ]
 //! limbfuse send FILE [--to ADDR] [--speed X]
 //! limbfuse import utd-mhad --skeleton FILE --inertial FILE --out FILE
@@ -187,6 +187,31 @@ enum Command {
         /// `limbfuse_io::vmc::VmcConfig`, and assets/vmc_input.ron).
         #[arg(long = "vmc-map", value_name = "FILE.ron", requires = "vmc_in")]
         vmc_map: Option<PathBuf>,
+        /// A folder of PNG or JPEG frames as the camera, through BlazePose (every frame used,
+        /// at --fps).
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["simulate", "skeleton_udp"])]
+        frames: Option<PathBuf>,
+        /// A webcam as the camera, through BlazePose (feature `webcam`): its index (default 0).
+        #[arg(
+            long,
+            value_name = "INDEX",
+            num_args = 0..=1,
+            default_missing_value = "0",
+            conflicts_with_all = ["simulate", "skeleton_udp", "frames"]
+        )]
+        webcam: Option<u32>,
+        /// The frame rate of --frames, Hz.
+        #[arg(long, value_name = "HZ", default_value_t = 30.0, requires = "frames")]
+        fps: f64,
+        /// The camera's horizontal field of view, degrees (--frames, --webcam).
+        #[arg(long, value_name = "DEG", default_value_t = limbfuse_pose::lift::CameraIntrinsics::TYPICAL_WEBCAM_HFOV_DEG)]
+        hfov: f32,
+        /// The camera's frames are mirrored (a selfie view): flipped back before inference.
+        #[arg(long)]
+        mirrored: bool,
+        /// The landmark network for --frames and --webcam.
+        #[arg(long = "pose-model", value_enum, default_value_t = pose::ModelArg::Full)]
+        pose_model: pose::ModelArg,
         /// Stop after this many seconds (devices: of wall time; the simulator: of session time).
         #[arg(long)]
         seconds: Option<f64>,
@@ -504,6 +529,12 @@ fn main() -> ExitCode {
             trackers,
             vmc_in,
             vmc_map,
+            frames,
+            webcam,
+            fps,
+            hfov,
+            mirrored,
+            pose_model,
             seconds,
             out,
         } => sessions::record(
@@ -525,6 +556,20 @@ fn main() -> ExitCode {
                 vmc: vmc_in.map(|address| sessions::VmcRecording {
                     address: (!address.is_empty()).then_some(address),
                     map: vmc_map.unwrap_or_default(),
+                }),
+                camera: match (frames, webcam) {
+                    (Some(dir), _) => Some(sessions::CameraFrames::Folder { dir, fps }),
+                    (None, Some(index)) => Some(sessions::CameraFrames::Webcam { index }),
+                    (None, None) => None,
+                }
+                .map(|frames| sessions::CameraRecording {
+                    frames,
+                    settings: limbfuse_pose::stream::PoseSettings {
+                        model: pose_model.into(),
+                        hfov_deg: hfov,
+                        mirrored,
+                        ..Default::default()
+                    },
                 }),
             },
             seconds,

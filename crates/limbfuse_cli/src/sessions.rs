@@ -147,6 +147,62 @@ pub struct RecordSources {
     pub slimevr: Option<SlimeVrRecording>,
     /// A VMC sender's trackers and bones to receive.
     pub vmc: Option<VmcRecording>,
+    /// A camera's frames through BlazePose.
+    pub camera: Option<CameraRecording>,
+}
+
+/// What `limbfuse record --frames` or `--webcam` reads.
+pub struct CameraRecording {
+    /// Where the frames come from.
+    pub frames: CameraFrames,
+    /// The pose pipeline's settings.
+    pub settings: limbfuse_pose::stream::PoseSettings,
+}
+
+/// Where a recorded camera's frames come from.
+pub enum CameraFrames {
+    /// A folder of PNG or JPEG frames, every frame used, at `fps`.
+    Folder {
+        /// The folder.
+        dir: std::path::PathBuf,
+        /// Its frame rate, Hz.
+        fps: f64,
+    },
+    /// A webcam (feature `webcam`).
+    Webcam {
+        /// Its index.
+        index: u32,
+    },
+}
+
+impl CameraRecording {
+    /// The camera as a source: the frames opened and the models loaded now, so a bad folder, a
+    /// missing camera or a missing model is an error here, naming it.
+    fn source(&self) -> Result<limbfuse_io::source::ThreadSource, String> {
+        use limbfuse_pose::stream::{FrameFolder, FrameSource};
+        let frames: Box<dyn FrameSource> = match &self.frames {
+            CameraFrames::Folder { dir, fps } => {
+                Box::new(FrameFolder::open(dir, *fps).map_err(|e| e.to_string())?)
+            }
+            #[cfg(feature = "webcam")]
+            CameraFrames::Webcam { index } => Box::new(
+                limbfuse_pose::webcam::Webcam::open(limbfuse_pose::webcam::WebcamConfig {
+                    index: *index,
+                    ..Default::default()
+                })
+                .map_err(|e| e.to_string())?,
+            ),
+            #[cfg(not(feature = "webcam"))]
+            CameraFrames::Webcam { index } => {
+                return Err(format!(
+                    "--webcam {index}: this limbfuse was built without webcam support (build it \
+                     with `--features webcam`)"
+                ));
+            }
+        };
+        let stream = self.settings.stream().map_err(|e| e.to_string())?;
+        Ok(limbfuse_io::source::pose_frames(frames, stream))
+    }
 }
 
 /// What `limbfuse record --vmc-in` receives.
@@ -220,10 +276,11 @@ pub fn record(sources: RecordSources, seconds: Option<f64>, out: &Path) -> Resul
         && sources.udp.is_none()
         && sources.slimevr.is_none()
         && sources.vmc.is_none()
+        && sources.camera.is_none()
     {
         return Err(
-            "nothing to record: give --imu-serial PATH, --slimevr, --vmc-in, --skeleton-udp ADDR \
-             or --simulate"
+            "nothing to record: give --imu-serial PATH, --slimevr, --vmc-in, --skeleton-udp ADDR, \
+             --frames DIR, --webcam or --simulate"
                 .into(),
         );
     }
@@ -357,6 +414,16 @@ fn record_devices(
         // A skeleton datagram may carry the camera's floor plane, recorded when it moves.
         header = header.with_floor_plane();
     }
+    if let Some(camera) = &sources.camera {
+        // The skeletons the pose pipeline made are what the session keeps.
+        let source = camera.source()?;
+        header.source = [header.source.clone(), source.name().to_string()]
+            .into_iter()
+            .filter(|part| !part.is_empty())
+            .collect::<Vec<_>>()
+            .join(", ");
+        devices.add(source);
+    }
     let mut writer = SessionWriter::create(out, &header).map_err(|e| e.to_string())?;
     let epoch = Instant::now();
     devices.start(epoch);
@@ -444,8 +511,17 @@ fn record_devices(
         .status()
         .iter()
         .map(|s| {
+            let pose = s.pose.as_ref().map_or(String::new(), |p| {
+                format!(
+                    ", {} frames ({} with a pose, {} dropped for newer ones, {:.0} ms each)",
+                    p.frames,
+                    p.posed,
+                    p.dropped_frames,
+                    p.mean_inference_us as f64 / 1000.0
+                )
+            });
             format!(
-                "{}: {} events, {} malformed, {} dropped",
+                "{}: {} events, {} malformed, {} dropped{pose}",
                 s.name, s.events, s.malformed, s.dropped
             )
         })

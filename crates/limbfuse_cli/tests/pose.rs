@@ -106,3 +106,81 @@ fn image_black(path: &Path) {
     let mut writer = encoder.write_header().expect("header");
     writer.write_image_data(&[0; 64 * 48 * 3]).expect("pixels");
 }
+
+#[test]
+fn record_frames_keeps_the_skeletons_the_pose_pipeline_made() {
+    let dir = scratch("frames");
+    std::fs::create_dir_all(&dir).expect("a frames folder");
+    for i in 0..2 {
+        std::fs::copy(screenshot("balloons.png"), dir.join(format!("{i:03}.png"))).expect("copied");
+    }
+    let out = scratch("frames.session");
+    let run = limbfuse(&[
+        "record",
+        "--frames",
+        dir.to_str().expect("utf-8 path"),
+        "--fps",
+        "15",
+        "--pose-model",
+        "lite",
+        "--out",
+        out.to_str().expect("utf-8 path"),
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(stdout.contains("2 frames (2 with a pose"), "{stdout}");
+    let session = limbfuse_io::session::read_session(&out).expect("the session reads");
+    let frames: Vec<f64> = session
+        .events
+        .iter()
+        .filter_map(|e| match e {
+            limbfuse::SensorEvent::Skeleton(frame) => Some(frame.timestamp),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(frames, vec![0.0, 1.0 / 15.0]);
+    // A folder with nothing to read is refused, naming it.
+    let empty = scratch("empty-frames");
+    std::fs::create_dir_all(&empty).expect("a folder");
+    let run = limbfuse(&[
+        "record",
+        "--frames",
+        empty.to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    assert!(!run.status.success());
+    assert!(String::from_utf8_lossy(&run.stderr).contains("empty-frames"));
+}
+
+#[cfg(not(feature = "webcam"))]
+#[test]
+fn record_webcam_without_the_feature_says_how_to_get_it() {
+    let out = scratch("webcam.session");
+    let run = limbfuse(&["record", "--webcam", "--out", out.to_str().expect("utf-8")]);
+    assert!(!run.status.success());
+    assert!(String::from_utf8_lossy(&run.stderr).contains("--features webcam"));
+}
+
+#[cfg(feature = "webcam")]
+#[test]
+fn record_webcam_without_a_camera_names_the_device() {
+    let out = scratch("webcam.session");
+    let run = limbfuse(&[
+        "record",
+        "--webcam",
+        "7",
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    assert!(!run.status.success());
+    assert!(
+        String::from_utf8_lossy(&run.stderr).contains("webcam 7"),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+}
