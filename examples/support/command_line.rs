@@ -14,6 +14,10 @@ sources (default: the built-in simulator playing the paper's protocol, looping):
   --session FILE      play a recorded session (.session, see `limbfuse record`)
   --serial PORT       read an MPU-6050 IMU on a serial port (repeat for each IMU)
   --udp ADDRESS       receive skeleton frames over UDP, e.g. 0.0.0.0:9000
+  --webcam INDEX      a webcam as the camera, through BlazePose, e.g. --webcam 0 (build with
+                      --features render,webcam)
+  --image-folder DIR  a folder of PNG or JPEG frames at 30 fps as the camera, through BlazePose
+                      (build with --features render,pose)
   --pose NAME         a scripted user, camera only: raised (T-pose, then the right arm up
                       and out), down (arms down), raises (the right arm raised to the side
                       and lowered, again and again), turned (turning 70 degrees away)
@@ -30,15 +34,65 @@ pub enum SourceChoice {
     Simulator,
     /// A recorded session file.
     Session(PathBuf),
-    /// Serial IMUs and, optionally, a UDP skeleton stream.
+    /// Serial IMUs and, optionally, a camera: a UDP skeleton stream, a webcam or a folder of
+    /// frames.
     Devices {
         /// Serial ports, one IMU each.
         serial: Vec<String>,
         /// The UDP address skeleton frames arrive at.
         udp: Option<String>,
+        /// A webcam or a folder of frames through the pose pipeline.
+        camera: Option<CameraChoice>,
     },
     /// A scripted still or repeating pose.
     Pose(ScriptedPose),
+}
+
+/// A camera whose frames go through BlazePose.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CameraChoice {
+    /// `--webcam INDEX`.
+    Webcam(u32),
+    /// `--image-folder DIR`, 30 fps.
+    Folder(PathBuf),
+}
+
+impl CameraChoice {
+    /// The camera as a source, with the pose pipeline's default settings.
+    #[cfg(feature = "pose")]
+    fn source(&self) -> Result<bevy_limbfuse::source::ThreadSource, String> {
+        use bevy_limbfuse::source::{PoseSettings, frame_folder};
+        let settings = PoseSettings::default();
+        match self {
+            CameraChoice::Folder(dir) => {
+                frame_folder(dir, 30.0, &settings).map_err(|e| e.to_string())
+            }
+            #[cfg(feature = "webcam")]
+            CameraChoice::Webcam(index) => bevy_limbfuse::source::webcam(
+                bevy_limbfuse::source::WebcamConfig {
+                    index: *index,
+                    ..Default::default()
+                },
+                &settings,
+            )
+            .map_err(|e| e.to_string()),
+            #[cfg(not(feature = "webcam"))]
+            CameraChoice::Webcam(_) => Err(
+                "this example was built without the webcam feature: cargo run --release \
+                 --features render,webcam --example avatar -- --webcam 0"
+                    .into(),
+            ),
+        }
+    }
+
+    #[cfg(not(feature = "pose"))]
+    fn source(&self) -> Result<bevy_limbfuse::source::ThreadSource, String> {
+        Err(
+            "this example was built without the pose feature: cargo run --release \
+             --features render,webcam --example avatar -- --webcam 0"
+                .into(),
+        )
+    }
 }
 
 /// The scripted users of `--pose`.
@@ -127,6 +181,7 @@ impl Options {
         };
         let mut serial = Vec::new();
         let mut udp = None;
+        let mut camera = None;
         while let Some(arg) = args.next() {
             let mut value = || args.next().ok_or_else(|| format!("{arg} needs a value"));
             match arg.as_str() {
@@ -134,6 +189,13 @@ impl Options {
                 "--session" => options.source = SourceChoice::Session(value()?.into()),
                 "--serial" => serial.push(value()?),
                 "--udp" => udp = Some(value()?),
+                "--webcam" => {
+                    let index = value()?;
+                    camera = Some(CameraChoice::Webcam(index.parse().map_err(|_| {
+                        format!("--webcam {index}: expected the camera's index, e.g. 0")
+                    })?));
+                }
+                "--image-folder" => camera = Some(CameraChoice::Folder(value()?.into())),
                 "--pose" => {
                     let name = value()?;
                     let pose = ScriptedPose::from_name(&name)
@@ -156,8 +218,15 @@ impl Options {
                 }
             }
         }
-        if !serial.is_empty() || udp.is_some() {
-            options.source = SourceChoice::Devices { serial, udp };
+        if udp.is_some() && camera.is_some() {
+            return Err("--udp and --webcam / --image-folder are two cameras: give one".into());
+        }
+        if !serial.is_empty() || udp.is_some() || camera.is_some() {
+            options.source = SourceChoice::Devices {
+                serial,
+                udp,
+                camera,
+            };
         }
         Ok(Some(options))
     }
@@ -170,12 +239,25 @@ impl Options {
             SourceChoice::Session(path) => {
                 plugin.with_source(session_file(path).map_err(|e| e.to_string())?)
             }
-            SourceChoice::Devices { serial, udp } => {
+            SourceChoice::Devices {
+                serial,
+                udp,
+                camera,
+            } => {
                 let mut plugin = plugin;
                 for port in serial {
                     plugin = plugin.with_source(serial_imu(
                         bevy_limbfuse::io::serial::SerialImuConfig::new(port.clone()),
                     ));
+                }
+                if let Some(choice) = camera {
+                    let camera = choice.source()?;
+                    // A camera alone: no IMU to wait for at calibration.
+                    plugin = plugin.with_source(if serial.is_empty() {
+                        camera.with_placements(Vec::new())
+                    } else {
+                        camera
+                    });
                 }
                 if let Some(address) = udp {
                     let camera = udp_skeletons(address)?;
