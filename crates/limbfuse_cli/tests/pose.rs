@@ -184,3 +184,10 @@ fn record_webcam_without_a_camera_names_the_device() {
         String::from_utf8_lossy(&run.stderr)
     );
 }
+
+#[test]
+fn the_shipped_webcam_config_checks_and_turns_the_kinect_depth_correction_off() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/limbfuse_webcam.ron");
+    let config = limbfuse_io::config::load_config(&path).expect("the webcam config loads");
+    assert!(!config.depth.enabled);
+}

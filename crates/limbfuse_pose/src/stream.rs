@@ -420,6 +420,9 @@ pub struct PoseStream {
 /// What a camera source needs besides its frames: which model, where the models are, the camera's
 /// field of view, whether its frames are mirrored, and the body id to report.
 ///
+/// Fuse a webcam's skeletons with the Kinect depth correction off (the repository's
+/// `assets/limbfuse_webcam.ron`): the paper's curve models Kinect v1's depth bias.
+///
 /// ```no_run
 /// use limbfuse_pose::stream::PoseSettings;
 ///
