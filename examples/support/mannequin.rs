@@ -1,9 +1,10 @@
 //! The shipped CC0 mannequin (`assets/models/human-male.glb`) driven by the player's pose through
 //! `bevy_limbfuse::avatar`, standing where the player stands, and painted by body part (torso
 //! blue, arms orange, head and hands skin, legs grey) from its skin weights, so a screenshot shows
-//! at a glance which limb is where.
+//! at a glance which limb is where. It is given a face (eyes, nose, mouth) on its head bone, so
+//! a pose network looking at a render can tell its front from its back.
 
-use bevy::mesh::skinning::SkinnedMesh;
+use bevy::mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
 use bevy::mesh::{Mesh, VertexAttributeValues};
 use bevy::prelude::*;
 use bevy_limbfuse::avatar::{Avatar, LimbFuseAvatarPlugin};
@@ -20,7 +21,7 @@ impl Plugin for MannequinPlugin {
     fn build(&self, app: &mut App) {
         app.add_plugins(LimbFuseAvatarPlugin)
             .add_systems(Startup, spawn_mannequin)
-            .add_systems(Update, paint_by_body_part);
+            .add_systems(Update, (paint_by_body_part, give_faces));
     }
 }
 
@@ -117,4 +118,156 @@ fn paint_by_body_part(
             })),
         ));
     }
+}
+
+/// A skinned mesh whose head has its face.
+#[derive(Component, Debug)]
+pub struct Faced;
+
+/// Gives each skinned mesh's head a face once its mesh and inverse bind poses have loaded.
+#[allow(clippy::type_complexity)]
+fn give_faces(
+    mut commands: Commands,
+    skinned: Query<(Entity, &Mesh3d, &SkinnedMesh), Without<Faced>>,
+    names: Query<&Name>,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut materials: ResMut<Assets<StandardMaterial>>,
+    bindposes: Res<Assets<SkinnedMeshInverseBindposes>>,
+) {
+    for (entity, mesh, skin) in &skinned {
+        let (Some(mesh), Some(inverse_bind)) = (
+            meshes.get(&mesh.0).cloned(),
+            bindposes.get(&skin.inverse_bindposes),
+        ) else {
+            continue;
+        };
+        let inverse_bind = inverse_bind[..].to_vec();
+        add_face(
+            &mut commands,
+            &mesh,
+            skin,
+            &inverse_bind,
+            &names,
+            &mut meshes,
+            &mut materials,
+        );
+        commands.entity(entity).insert(Faced);
+    }
+}
+
+/// Eyes, a nose and a mouth on the head bone, placed on the front of the head's own vertices (in
+/// the mesh's bind space, carried into the bone's frame by its inverse bind matrix), so they
+/// follow the head however it is posed.
+#[allow(clippy::too_many_arguments)]
+fn add_face(
+    commands: &mut Commands,
+    mesh: &Mesh,
+    skin: &SkinnedMesh,
+    inverse_bind: &[Mat4],
+    names: &Query<&Name>,
+    meshes: &mut Assets<Mesh>,
+    materials: &mut Assets<StandardMaterial>,
+) {
+    let Some(head) = skin
+        .joints
+        .iter()
+        .position(|j| names.get(*j).is_ok_and(|n| n.as_str() == "head"))
+    else {
+        warn!("mannequin: no head joint to put a face on");
+        return;
+    };
+    let (
+        Some(VertexAttributeValues::Float32x3(positions)),
+        Some(VertexAttributeValues::Uint16x4(joints)),
+        Some(VertexAttributeValues::Float32x4(weights)),
+    ) = (
+        mesh.attribute(Mesh::ATTRIBUTE_POSITION),
+        mesh.attribute(Mesh::ATTRIBUTE_JOINT_INDEX),
+        mesh.attribute(Mesh::ATTRIBUTE_JOINT_WEIGHT),
+    )
+    else {
+        return;
+    };
+    let on_head: Vec<Vec3> = positions
+        .iter()
+        .zip(joints.iter().zip(weights))
+        .filter(|(_, (j, w))| (0..4).any(|i| usize::from(j[i]) == head && w[i] > 0.05))
+        .map(|(p, _)| Vec3::from_array(*p))
+        .collect();
+    let (Some(&bind), false) = (inverse_bind.get(head), on_head.is_empty()) else {
+        warn!("mannequin: no vertex on the head to put a face on");
+        return;
+    };
+    let min = on_head.iter().fold(Vec3::INFINITY, |a, &b| a.min(b));
+    let max = on_head.iter().fold(Vec3::NEG_INFINITY, |a, &b| a.max(b));
+    let size = max - min;
+    let centre_x = (min.x + max.x) / 2.0;
+    // The model faces +z: the front of the head is its largest z (the head is low-poly, too
+    // few vertices to follow its profile).
+    let front = |_height: f32| max.z;
+    let material = |materials: &mut Assets<StandardMaterial>, colour: Color| {
+        materials.add(StandardMaterial {
+            base_color: colour,
+            unlit: true,
+            ..default()
+        })
+    };
+    debug!(
+        "mannequin: a face on {} head vertices, {min:?} to {max:?}",
+        on_head.len()
+    );
+    let white = material(materials, Color::srgb(0.97, 0.97, 0.95));
+    let dark = material(materials, Color::srgb(0.05, 0.04, 0.04));
+    let lips = material(materials, Color::srgb(0.6, 0.12, 0.12));
+    let skin_tone = material(materials, Color::srgb(0.85, 0.62, 0.5));
+    let ball = meshes.add(Sphere::new(1.0).mesh().uv(16, 8));
+    let eye_height = min.y + size.y * 0.52;
+    let nose_height = min.y + size.y * 0.4;
+    let mouth_height = min.y + size.y * 0.27;
+    let mut parts = Vec::new();
+    for side in [-1.0, 1.0] {
+        let x = centre_x + side * size.x * 0.2;
+        let z = front(eye_height) - size.z * 0.06;
+        parts.push((
+            Vec3::new(x, eye_height, z),
+            Vec3::splat(size.x * 0.11),
+            white.clone(),
+        ));
+        parts.push((
+            Vec3::new(x, eye_height, z + size.x * 0.08),
+            Vec3::splat(size.x * 0.05),
+            dark.clone(),
+        ));
+        // Eyebrows.
+        parts.push((
+            Vec3::new(
+                x,
+                eye_height + size.y * 0.09,
+                front(eye_height) - size.z * 0.02,
+            ),
+            Vec3::new(size.x * 0.12, size.y * 0.015, size.z * 0.02),
+            dark.clone(),
+        ));
+    }
+    parts.push((
+        Vec3::new(centre_x, nose_height, front(nose_height) + size.z * 0.02),
+        Vec3::new(size.x * 0.08, size.y * 0.08, size.z * 0.1),
+        skin_tone,
+    ));
+    parts.push((
+        Vec3::new(centre_x, mouth_height, front(mouth_height)),
+        Vec3::new(size.x * 0.2, size.y * 0.035, size.z * 0.05),
+        lips,
+    ));
+    let joint = skin.joints[head];
+    commands.entity(joint).with_children(|head| {
+        for (at, scale, material) in parts {
+            let in_mesh = Mat4::from_scale_rotation_translation(scale, Quat::IDENTITY, at);
+            head.spawn((
+                Mesh3d(ball.clone()),
+                MeshMaterial3d(material),
+                Transform::from_matrix(bind * in_mesh),
+            ));
+        }
+    });
 }
