@@ -8,8 +8,8 @@ use std::time::Instant;
 use limbfuse::JointId;
 use limbfuse_pose::lift::{CameraIntrinsics, Lifter};
 use limbfuse_pose::stream::{
-    FrameError, FrameFolder, FrameSource, NoPoseReason, PoseEvent, PoseStats, PoseStream,
-    TimedFrame,
+    FrameError, FrameFolder, FrameSource, NoPoseReason, PoseEvent, PoseStats, PoseStatsSnapshot,
+    PoseStream, TimedFrame,
 };
 use limbfuse_pose::{LandmarkModel, Mode, PoseTracker, RgbFrame, default_model_dir};
 
@@ -37,6 +37,25 @@ fn screenshots() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/screenshots")
 }
 
+/// Every event of `source` played to its end through the lite model, and the counters.
+fn play(source: Box<dyn FrameSource>) -> (Vec<PoseEvent>, PoseStatsSnapshot) {
+    let stats = PoseStats::default();
+    let mut events = Vec::new();
+    stream(Mode::Video)
+        .run(
+            source,
+            Instant::now(),
+            &AtomicBool::new(false),
+            &stats,
+            |event| {
+                events.push(event);
+                true
+            },
+        )
+        .expect("the source plays to its end");
+    (events, stats.snapshot())
+}
+
 #[test]
 fn a_folder_gives_every_frame_in_order_and_skips_a_corrupt_one() {
     let dir = scratch("folder");
@@ -46,20 +65,7 @@ fn a_folder_gives_every_frame_in_order_and_skips_a_corrupt_one() {
     std::fs::write(dir.join("notes.txt"), b"ignored").expect("written");
     let folder = FrameFolder::open(&dir, 10.0).expect("a folder of frames");
     assert_eq!(folder.len(), 3);
-    let stats = PoseStats::default();
-    let mut events = Vec::new();
-    stream(Mode::Video)
-        .run(
-            Box::new(folder),
-            Instant::now(),
-            &AtomicBool::new(false),
-            &stats,
-            |event| {
-                events.push(event);
-                true
-            },
-        )
-        .expect("the folder plays to its end");
+    let (events, counts) = play(Box::new(folder));
     assert_eq!(events.len(), 3);
     let PoseEvent::Skeleton(first) = &events[0] else {
         panic!("a pose in the first frame: {:?}", events[0]);
@@ -78,7 +84,6 @@ fn a_folder_gives_every_frame_in_order_and_skips_a_corrupt_one() {
         panic!("tracking resumes after the corrupt frame: {:?}", events[2]);
     };
     assert!((third.frame.timestamp - 0.2).abs() < 1e-12);
-    let counts = stats.snapshot();
     assert_eq!((counts.frames, counts.dropped, counts.posed), (3, 0, 2));
     assert_eq!(counts.no_pose, None);
 }
@@ -138,26 +143,11 @@ impl FrameSource for FastCamera {
 
 #[test]
 fn a_live_camera_faster_than_inference_replaces_waiting_frames() {
-    let stats = PoseStats::default();
-    let mut events = Vec::new();
-    let camera = FastCamera {
+    let (events, counts) = play(Box::new(FastCamera {
         frames: 40,
         sent: 0,
         lost_after: None,
-    };
-    stream(Mode::Video)
-        .run(
-            Box::new(camera),
-            Instant::now(),
-            &AtomicBool::new(false),
-            &stats,
-            |event| {
-                events.push(event);
-                true
-            },
-        )
-        .expect("the camera ends");
-    let counts = stats.snapshot();
+    }));
     // However the threads interleave: every frame was either inferred or replaced, and the last
     // one, which nothing replaced, was inferred.
     assert_eq!(counts.frames, 40);
@@ -175,25 +165,11 @@ fn a_live_camera_faster_than_inference_replaces_waiting_frames() {
 
 #[test]
 fn a_camera_that_goes_away_is_reported_and_tracking_resumes() {
-    let stats = PoseStats::default();
-    let mut events = Vec::new();
-    let camera = FastCamera {
+    let (events, _) = play(Box::new(FastCamera {
         frames: 3,
         sent: 0,
         lost_after: Some(1),
-    };
-    stream(Mode::Video)
-        .run(
-            Box::new(camera),
-            Instant::now(),
-            &AtomicBool::new(false),
-            &stats,
-            |event| {
-                events.push(event);
-                true
-            },
-        )
-        .expect("the camera ends");
+    }));
     let lost = events.iter().position(|e| {
         matches!(
             e,
