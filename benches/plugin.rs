@@ -1,6 +1,11 @@
 //! The plugin's cost per frame: one body, two IMUs at 1 kHz and Kinect at 30 Hz, 60 frames per
 //! second; and two bodies (two players side by side), two IMUs each; and the avatar's systems
 //! alone posing the shipped mannequin from that body. `cargo bench --bench plugin`.
+//!
+//! With the `pose` feature, the one-body scene again with a webcam attached: a 640 × 480 camera
+//! at 30 fps whose frames go through BlazePose on the source's own thread (empty frames: the
+//! detector runs on each, and the fused scene stays the same), to show the game's frame does
+//! not wait on inference. `cargo bench --bench plugin --features pose -- plugin/frame/1body`.
 
 #[path = "../tests/support/rigs.rs"]
 mod rigs;
@@ -88,6 +93,43 @@ fn scene(bodies: u32) -> (Vec<SensorEvent>, Vec<ImuSet>) {
     (events, sets)
 }
 
+/// A webcam delivering an empty 640 × 480 frame every 1/30 s, for as long as it runs.
+#[cfg(feature = "pose")]
+struct EmptyWebcam {
+    next: Option<Instant>,
+}
+
+#[cfg(feature = "pose")]
+impl limbfuse_pose::stream::FrameSource for EmptyWebcam {
+    fn name(&self) -> String {
+        "empty webcam".into()
+    }
+
+    fn is_live(&self) -> bool {
+        true
+    }
+
+    fn next_frame(
+        &mut self,
+        epoch: Instant,
+    ) -> Result<Option<limbfuse_pose::stream::TimedFrame>, limbfuse_pose::stream::FrameError> {
+        let due = *self.next.get_or_insert_with(Instant::now);
+        std::thread::sleep(due.saturating_duration_since(Instant::now()));
+        self.next = Some(due + Duration::from_secs_f64(1.0 / 30.0));
+        let frame =
+            limbfuse_pose::RgbFrame::new(640, 480, vec![0; 640 * 480 * 3]).map_err(|e| {
+                limbfuse_pose::stream::FrameError::Corrupt {
+                    frame: "empty".into(),
+                    source: Box::new(e),
+                }
+            })?;
+        Ok(Some(limbfuse_pose::stream::TimedFrame {
+            frame,
+            timestamp: epoch.elapsed().as_secs_f64(),
+        }))
+    }
+}
+
 fn app(events: &[SensorEvent], sets: &[ImuSet]) -> App {
     let source = ScriptedSource::new("bench", events.to_vec());
     let mut app = App::new();
@@ -112,8 +154,15 @@ fn plugin_frame(c: &mut Criterion) {
         (1, "plugin/frame/1body_2imu_1khz_kinect_30hz_60fps"),
         (2, "plugin/frame/2bodies_2imu_each_1khz_kinect_30hz_60fps"),
     ] {
-        bench_scene(c, bodies, name);
+        bench_scene(c, bodies, name, false);
     }
+    #[cfg(feature = "pose")]
+    bench_scene(
+        c,
+        1,
+        "plugin/frame/1body_2imu_1khz_kinect_30hz_60fps_with_webcam",
+        true,
+    );
     bench_avatar(c);
 }
 
@@ -163,21 +212,24 @@ fn bench_avatar(c: &mut Criterion) {
     });
 }
 
-fn bench_scene(c: &mut Criterion, bodies: u32, name: &str) {
+fn bench_scene(c: &mut Criterion, bodies: u32, name: &str, webcam: bool) {
     let (events, sets) = scene(bodies);
     let end = events.last().map_or(0.0, |e| e.timestamp()) - 1.0;
+    // One app for the whole benchmark, made anew only when its session ends: a game has one
+    // camera thread, not one per sample (old apps' inference threads would still be finishing
+    // a frame on the same cores).
+    let mut app = app_with(&events, &sets, webcam);
+    // Both wearers tracked, or the figure would not be of two bodies.
+    assert_eq!(
+        app.world().resource::<FusedLimbPoses>().bodies.len(),
+        bodies as usize
+    );
     c.bench_function(name, |b| {
         b.iter_custom(|iters| {
             let mut total = Duration::ZERO;
-            let mut app = app(&events, &sets);
-            // Both wearers tracked, or the figure would not be of two bodies.
-            assert_eq!(
-                app.world().resource::<FusedLimbPoses>().bodies.len(),
-                bodies as usize
-            );
             for _ in 0..iters {
                 if app.world().resource::<FusedLimbPoses>().session_time > end {
-                    app = self::app(&events, &sets);
+                    app = app_with(&events, &sets, webcam);
                 }
                 let start = Instant::now();
                 app.update();
@@ -187,6 +239,31 @@ fn bench_scene(c: &mut Criterion, bodies: u32, name: &str) {
         });
     });
 }
+
+/// The scene's app, with the empty webcam attached when `webcam`.
+fn app_with(events: &[SensorEvent], sets: &[ImuSet], webcam: bool) -> App {
+    let mut app = app(events, sets);
+    if webcam {
+        attach_webcam(&mut app);
+    }
+    app
+}
+
+/// Adds the empty webcam through the pose pipeline: nobody in view, so the detector runs on
+/// every frame it reaches.
+#[cfg(feature = "pose")]
+fn attach_webcam(app: &mut App) {
+    let stream = bevy_limbfuse::source::PoseSettings::default()
+        .stream()
+        .expect("the pose models load");
+    let camera = bevy_limbfuse::source::pose_frames(Box::new(EmptyWebcam { next: None }), stream);
+    app.world_mut()
+        .resource_mut::<bevy_limbfuse::source::Sources>()
+        .add(camera.with_placements(Vec::new()));
+}
+
+#[cfg(not(feature = "pose"))]
+fn attach_webcam(_app: &mut App) {}
 
 criterion_group!(benches, plugin_frame);
 criterion_main!(benches);
