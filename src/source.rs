@@ -179,9 +179,13 @@ pub(crate) fn publish_source_status(
         if pose.frames == 0 {
             continue;
         }
-        let last = no_pose.insert(source.id, pose.no_pose.clone());
-        match (last.flatten(), &pose.no_pose) {
-            (before, Some(reason)) if before.as_ref() != Some(reason) => {
+        let before = no_pose.entry(source.id).or_default();
+        if *before == pose.no_pose {
+            continue;
+        }
+        let before = std::mem::replace(before, pose.no_pose.clone());
+        match (before, &pose.no_pose) {
+            (_, Some(reason)) => {
                 alerts.write(TrackingAlert::CameraSeesNoPerson {
                     id: source.id,
                     source: source.name.clone(),

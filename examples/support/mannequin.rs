@@ -141,12 +141,11 @@ fn give_faces(
         ) else {
             continue;
         };
-        let inverse_bind = inverse_bind[..].to_vec();
         add_face(
             &mut commands,
             &mesh,
             skin,
-            &inverse_bind,
+            &inverse_bind[..],
             &names,
             &mut meshes,
             &mut materials,

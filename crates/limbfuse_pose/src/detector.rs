@@ -102,14 +102,7 @@ impl PoseDetector {
             Border::Zero,
         );
         let outputs = self.network.run(input)?;
-        let (Some(boxes), Some(scores)) = (outputs.first(), outputs.get(1)) else {
-            return Err(shape_error("two outputs expected"));
-        };
-        if boxes.len() != ANCHORS * COORDS || scores.len() != ANCHORS {
-            return Err(shape_error(
-                "2254 anchors × 12 values and 2254 scores expected",
-            ));
-        }
+        let [boxes, scores] = outputs.slices([ANCHORS * COORDS, ANCHORS])?;
         let candidates = self.decode(boxes, scores);
         let Some(best) = weighted_best(candidates) else {
             return Ok(None);
@@ -138,13 +131,6 @@ impl PoseDetector {
             });
         }
         detections
-    }
-}
-
-fn shape_error(what: &'static str) -> PoseError {
-    PoseError::Inference {
-        model: "pose_detection",
-        source: what.into(),
     }
 }
 

@@ -66,26 +66,16 @@ impl LandmarkNetwork {
             Border::Replicate,
         );
         let outputs = self.network.run(input)?;
-        let [landmarks, flag, _segmentation, heatmaps, world] = outputs.as_slice() else {
-            return Err(shape_error("five outputs expected"));
-        };
-        if landmarks.len() != ALL_LANDMARKS * 5
-            || flag.len() != 1
-            || heatmaps.len() != HEATMAP_SIZE * HEATMAP_SIZE * ALL_LANDMARKS
-            || world.len() != ALL_LANDMARKS * 3
-        {
-            return Err(shape_error("39 landmarks, a flag, 64² heatmaps expected"));
-        }
+        let [landmarks, flag, _segmentation, heatmaps, world] = outputs.slices([
+            ALL_LANDMARKS * 5,
+            1,
+            LANDMARK_SIZE * LANDMARK_SIZE,
+            HEATMAP_SIZE * HEATMAP_SIZE * ALL_LANDMARKS,
+            ALL_LANDMARKS * 3,
+        ])?;
         Ok(decode(
             landmarks, flag[0], heatmaps, world, &region, padding,
         ))
-    }
-}
-
-fn shape_error(what: &'static str) -> PoseError {
-    PoseError::Inference {
-        model: "pose_landmark",
-        source: what.into(),
     }
 }
 

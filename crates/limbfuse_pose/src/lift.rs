@@ -221,36 +221,28 @@ impl Lifter {
                 landmark.presence,
             )
         };
-        let mean = |ids: &[LandmarkId]| -> (Vec3, f32, f32) {
-            let points: Vec<_> = ids.iter().map(|&id| point(id)).collect();
-            let n = points.len() as f32;
-            (
-                points.iter().map(|p| p.0).sum::<Vec3>() / n,
-                points.iter().map(|p| p.1).fold(1.0, f32::min),
-                points.iter().map(|p| p.2).fold(1.0, f32::min),
-            )
+        // A joint between two others: their midpoint, as visible as the less visible.
+        let between = |a: (Vec3, f32, f32), b: (Vec3, f32, f32)| {
+            ((a.0 + b.0) / 2.0, a.1.min(b.1), a.2.min(b.2))
         };
+        let mean = |a: LandmarkId, b: LandmarkId| between(point(a), point(b));
         use LandmarkId as L;
-        let hip_center = mean(&[L::LeftHip, L::RightHip]);
-        let shoulder_center = mean(&[L::LeftShoulder, L::RightShoulder]);
-        let spine = (
-            (hip_center.0 + shoulder_center.0) / 2.0,
-            hip_center.1.min(shoulder_center.1),
-            hip_center.2.min(shoulder_center.2),
-        );
+        let hip_center = mean(L::LeftHip, L::RightHip);
+        let shoulder_center = mean(L::LeftShoulder, L::RightShoulder);
+        let spine = between(hip_center, shoulder_center);
         let joints: [(Vec3, f32, f32); JointId::COUNT] = [
             hip_center,
             spine,
             shoulder_center,
-            mean(&[L::LeftEar, L::RightEar]),
+            mean(L::LeftEar, L::RightEar),
             point(L::LeftShoulder),
             point(L::LeftElbow),
             point(L::LeftWrist),
-            mean(&[L::LeftIndex, L::LeftPinky]),
+            mean(L::LeftIndex, L::LeftPinky),
             point(L::RightShoulder),
             point(L::RightElbow),
             point(L::RightWrist),
-            mean(&[L::RightIndex, L::RightPinky]),
+            mean(L::RightIndex, L::RightPinky),
             point(L::LeftHip),
             point(L::LeftKnee),
             point(L::LeftAnkle),

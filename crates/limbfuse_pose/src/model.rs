@@ -92,32 +92,70 @@ impl Network {
         self.input_shape
     }
 
-    /// Runs the network on one input tensor (NHWC, row-major); returns each output flattened,
-    /// in the model's output order.
-    pub fn run(&self, input: Vec<f32>) -> Result<Vec<Vec<f32>>, PoseError> {
-        let inference_error = |source: TractError| PoseError::Inference {
-            model: self.name,
-            source: source.into(),
-        };
-        let tensor =
-            tract_ndarray::Array4::from_shape_vec(self.input_shape, input).map_err(|source| {
-                PoseError::Inference {
-                    model: self.name,
-                    source: source.into(),
-                }
-            })?;
-        let outputs = self
+    /// Runs the network on one input tensor (NHWC, row-major).
+    pub fn run(&self, input: Vec<f32>) -> Result<Outputs, PoseError> {
+        let inference_error =
+            |source: Box<dyn std::error::Error + Send + Sync>| PoseError::Inference {
+                model: self.name,
+                source,
+            };
+        let tensor = tract_ndarray::Array4::from_shape_vec(self.input_shape, input)
+            .map_err(|e| inference_error(e.into()))?;
+        let values = self
             .plan
             .run(tvec!(Tensor::from(tensor).into()))
-            .map_err(inference_error)?;
-        outputs
-            .iter()
-            .map(|output| {
-                output
-                    .to_plain_array_view::<f32>()
-                    .map(|view| view.iter().copied().collect())
-                    .map_err(inference_error)
-            })
-            .collect()
+            .map_err(|e| inference_error(e.into()))?;
+        Ok(Outputs {
+            model: self.name,
+            values,
+        })
+    }
+}
+
+/// A network's outputs, read in place (no copy of the larger ones a caller does not use).
+#[derive(Debug)]
+pub struct Outputs {
+    model: &'static str,
+    values: TVec<TValue>,
+}
+
+impl Outputs {
+    /// How many outputs the network gave.
+    pub fn len(&self) -> usize {
+        self.values.len()
+    }
+
+    /// Whether it gave none.
+    pub fn is_empty(&self) -> bool {
+        self.values.is_empty()
+    }
+
+    /// Output `index`, flattened (row-major), where it is an `f32` tensor.
+    pub fn get(&self, index: usize) -> Option<&[f32]> {
+        self.values
+            .get(index)?
+            .to_plain_array_view::<f32>()
+            .ok()?
+            .to_slice()
+    }
+
+    /// The first `N` outputs, each checked to hold `lengths[i]` values; an error naming the model
+    /// and what was expected otherwise.
+    pub fn slices<const N: usize>(&self, lengths: [usize; N]) -> Result<[&[f32]; N], PoseError> {
+        let mut slices = [&[][..]; N];
+        for (index, (slice, &length)) in slices.iter_mut().zip(&lengths).enumerate() {
+            *slice = self
+                .get(index)
+                .filter(|values| values.len() == length)
+                .ok_or_else(|| PoseError::Inference {
+                    model: self.model,
+                    source: format!(
+                        "output {index}: {length} values expected, got {:?}",
+                        self.get(index).map(<[f32]>::len)
+                    )
+                    .into(),
+                })?;
+        }
+        Ok(slices)
     }
 }

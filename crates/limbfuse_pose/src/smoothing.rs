@@ -175,16 +175,16 @@ impl LandmarkSmoothing {
         *self = LandmarkSmoothing::default();
     }
 
-    /// Smooths the body landmarks (frame and world) of the frame at `time`, s, in place.
-    /// `alignment` are this frame's raw alignment landmarks: the body's size on screen scales the
-    /// speed.
-    pub fn smooth_body(
+    /// Smooths the body landmarks (frame and world) of the frame at `time`, s, in place, and
+    /// returns its smoothed alignment landmarks: the next frame's region. `alignment` are this
+    /// frame's raw alignment landmarks: the body's size on screen scales the speed.
+    pub fn smooth(
         &mut self,
         time: f64,
         alignment: [Vec2; 2],
         image: &mut [ImageLandmark; LandmarkId::COUNT],
         world: &mut [Vec3; LandmarkId::COUNT],
-    ) {
+    ) -> [Vec2; 2] {
         let scale = 1.0 / body_size(alignment).max(1e-3) as f64;
         for (index, landmark) in image.iter_mut().enumerate() {
             let point = landmark.position.extend(landmark.depth);
@@ -196,19 +196,14 @@ impl LandmarkSmoothing {
         for (index, point) in world.iter_mut().enumerate() {
             *point = self.world.point(index, time, 1.0, *point);
         }
-    }
-
-    /// Smooths the alignment landmarks of the frame at `time`, s: the next frame's region.
-    pub fn smooth_alignment(&mut self, time: f64, alignment: [Vec2; 2]) -> [Vec2; 2] {
-        let scale = 1.0 / body_size(alignment).max(1e-3) as f64;
-        let mut out = alignment;
-        for (index, point) in out.iter_mut().enumerate() {
+        let mut smoothed = alignment;
+        for (index, point) in smoothed.iter_mut().enumerate() {
             *point = self
                 .alignment
                 .point(index, time, scale, point.extend(0.0))
                 .truncate();
         }
-        out
+        smoothed
     }
 }
 

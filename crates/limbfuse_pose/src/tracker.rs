@@ -5,10 +5,8 @@
 
 use std::path::Path;
 
-use crate::detector::DETECTOR_SIZE;
-use crate::detector::PoseDetector;
-use crate::landmark_network::LANDMARK_SIZE;
-use crate::landmark_network::{LandmarkNetwork, MIN_PRESENCE};
+use crate::detector::{DETECTOR_SIZE, PoseDetector};
+use crate::landmark_network::{LANDMARK_SIZE, LandmarkNetwork, MIN_PRESENCE};
 use crate::model::{DETECTOR_FILE, Network};
 use crate::smoothing::LandmarkSmoothing;
 use crate::{LandmarkModel, PoseError, PoseLandmarks, Region, RgbFrame};
@@ -143,9 +141,9 @@ impl PoseTracker {
         let mut image = found.image;
         let mut world = found.world;
         if self.mode == Mode::Video {
-            self.smoothing
-                .smooth_body(timestamp, found.alignment, &mut image, &mut world);
-            let alignment = self.smoothing.smooth_alignment(timestamp, found.alignment);
+            let alignment =
+                self.smoothing
+                    .smooth(timestamp, found.alignment, &mut image, &mut world);
             let next = Region::from_alignment_points(alignment[0], alignment[1]).for_landmarks();
             self.next_region = next
                 .overlaps_frame(frame.width(), frame.height())

@@ -39,7 +39,11 @@ fn check(file: &str, stem: &str, size: usize, outputs: &[(usize, &str)]) {
         .expect("the model runs");
     for &(index, output) in outputs {
         let want = reference(&format!("{stem}.ref_{output}.bin"));
-        let error = relative_error(&got[index], &want, output == "Identity_1" && size == 256);
+        let error = relative_error(
+            got.get(index).expect("the output"),
+            &want,
+            output == "Identity_1" && size == 256,
+        );
         println!("{stem} {output}: relative error {error:.2e}");
         assert!(error <= 1e-4, "{stem} {output}: {error:e}");
     }
