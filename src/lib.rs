@@ -85,6 +85,8 @@ pub mod alert;
 pub mod avatar;
 pub mod bodies;
 pub mod config_asset;
+#[cfg(feature = "render")]
+pub mod mannequin;
 pub mod pose;
 pub mod record;
 pub mod rehab;

@@ -4,18 +4,10 @@
 //! facing angle α with the gate's state.
 
 use bevy::prelude::*;
+use bevy_limbfuse::mannequin::{ARM_ORANGE, BODY_BLUE, LEG_GREY, SKIN};
 use bevy_limbfuse::prelude::*;
 use bevy_limbfuse::{LimbFuseSystems, SampleQueue};
 use limbfuse::{JointId, SensorEvent, SkeletonFrame, TrackingState};
-
-/// Torso and pelvis.
-pub const BODY_BLUE: Color = Color::srgb(0.16, 0.36, 0.86);
-/// Arms.
-pub const ARM_ORANGE: Color = Color::srgb(0.96, 0.50, 0.10);
-/// Head and hands.
-pub const SKIN: Color = Color::srgb(0.93, 0.76, 0.62);
-/// Legs.
-pub const LEG_GREY: Color = Color::srgb(0.25, 0.27, 0.33);
 
 /// Spawns the floor, the lights and the camera, and with `primitives` the figure of primitives
 /// kept on the pose.

@@ -13,7 +13,7 @@ use bevy::time::TimeUpdateStrategy;
 use bevy_limbfuse::avatar::{Avatar, AvatarRig};
 use bevy_limbfuse::prelude::*;
 
-use super::mannequin::Painted;
+use bevy_limbfuse::mannequin::Painted;
 
 /// Captures attempted before giving up on a window that stays black.
 const MAX_ATTEMPTS: u32 = 300;

@@ -10,6 +10,7 @@
 //! limbfuse eval session FILE [--method NAME] [--mounting random [--mounting-seed N]] [--json]
 //! limbfuse eval broad --data DIR [--filter NAME|all] [--json]
 //! limbfuse eval keraal --data DIR [--json]
+//! limbfuse eval webcam [--seed N] [--seconds S] [--trunk-motion] [--distance M] [--hfov DEG] [--model full|lite] [--json]   (feature render)
 //! limbfuse exercise --exercise FILE --session FILE [--method NAME] [--report-csv F] [--plot F] [--json]
 //! limbfuse record (--simulate [--seed N] [--reidentify-at S [--reidentify-gap S]] [--passer-by START_S] [--two-users [SPACING_M]] | (--imu-serial PATH[,PATH…] [--baud N] | --slimevr [ADDR] --trackers FILE.ron | --vmc-in [ADDR] --vmc-map FILE.ron) [--skeleton-udp ADDR | --frames DIR [--fps HZ] | --webcam [INDEX]] [--hfov DEG] [--mirrored] [--pose-model full|lite]) [--seconds S] --out FILE
 //! limbfuse replay FILE [--speed X | --as-fast-as-possible] [--method NAME] [--export OUT.csv|OUT.bvh] [--vmc HOST:PORT] [--rate HZ]
@@ -35,6 +36,7 @@ mod exercise;
 mod keraal;
 mod pose;
 mod sessions;
+mod webcam_eval;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -373,6 +375,42 @@ enum EvalCommand {
         #[arg(long)]
         json: bool,
     },
+    /// The protocol seen by a webcam: the mannequin rendered from the simulator's truth, every
+    /// frame through BlazePose, fused with the simulated IMUs (needs the `render` feature).
+    Webcam {
+        /// Seed of the simulated session.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Only the protocol's first seconds (default: all of it, 114 s).
+        #[arg(long)]
+        seconds: Option<f64>,
+        /// Move the trunk during the sequences (standing: lean, twist, sway, step).
+        #[arg(long = "trunk-motion")]
+        trunk_motion: bool,
+        /// Distance from the camera, m.
+        #[arg(long, default_value_t = 2.0)]
+        distance: f64,
+        /// The camera's horizontal field of view, degrees.
+        #[arg(long, value_name = "DEG", default_value_t = limbfuse_pose::lift::CameraIntrinsics::TYPICAL_WEBCAM_HFOV_DEG)]
+        hfov: f32,
+        /// The landmark network.
+        #[arg(long, value_enum, default_value_t = pose::ModelArg::Full)]
+        model: pose::ModelArg,
+        /// The folder holding the ONNX models (default: $LIMBFUSE_POSE_MODELS, else the
+        /// repository's assets/pose).
+        #[arg(long, value_name = "DIR")]
+        models: Option<PathBuf>,
+        /// The folder holding the mannequin (`models/human-male.glb`; default: the repository's
+        /// assets).
+        #[arg(long, value_name = "DIR")]
+        assets: Option<PathBuf>,
+        /// Also write every rendered picture into this folder (PNG).
+        #[arg(long = "save-frames", value_name = "DIR")]
+        save_frames: Option<PathBuf>,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
     /// Consistency figures of a session file (and errors against truth where it has truth).
     Session {
         /// The session file.
@@ -500,6 +538,29 @@ fn main() -> ExitCode {
             broad::eval_broad(&data, &filter, json)
         }
         Command::Eval(EvalCommand::Keraal { data, json }) => keraal::eval_keraal(&data, json),
+        Command::Eval(EvalCommand::Webcam {
+            seed,
+            seconds,
+            trunk_motion,
+            distance,
+            hfov,
+            model,
+            models,
+            assets,
+            save_frames,
+            json,
+        }) => webcam_eval::eval_webcam(&webcam_eval::WebcamEvalOptions {
+            seed,
+            seconds,
+            trunk_motion,
+            distance_m: distance,
+            hfov_deg: hfov,
+            model: model.into(),
+            model_dir: models.unwrap_or_else(limbfuse_pose::default_model_dir),
+            assets: assets.unwrap_or_else(webcam_eval::default_assets),
+            save_frames,
+            json,
+        }),
         Command::Eval(EvalCommand::Session {
             file,
             method,

@@ -23,14 +23,14 @@
 //! tracker, so the figures are those of one [`limbfuse::fusion::LimbTracker`] on the session,
 //! to the last bit.
 
-use limbfuse::fusion::FusionMethod;
+use limbfuse::fusion::{ArmPose, FusionMethod};
 use limbfuse::people::{ImuSet, People};
 use limbfuse::{ImuPlacement, LimbFuseConfig, SensorEvent, Side};
 
-use crate::SimSession;
 use crate::body::TrunkMotion;
 use crate::imu::SensorMounting;
 use crate::protocol::CalibrationPose;
+use crate::{SimSession, TruthFrame};
 
 /// Mean and standard deviation of one joint's error, metres.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -156,9 +156,7 @@ pub fn evaluate_person(
     config: &LimbFuseConfig,
     person: usize,
 ) -> MethodResult {
-    let who = &session.people[person];
-    let mut people = router(session, method, config);
-    let sequences = who
+    let sequences = session.people[person]
         .protocol
         .as_ref()
         .map_or(0, |protocol| protocol.sequences.len());
@@ -170,6 +168,53 @@ pub fn evaluate_person(
         vec![Sums::default(); sequences],
     ];
     let mut frames = 0;
+    for_each_scored_frame(session, method, config, person, |truth, sequence, arms| {
+        let mut any = false;
+        for side in [Side::Left, Side::Right] {
+            let Some(pose) = &arms[side as usize] else {
+                continue;
+            };
+            any = true;
+            let arm = &truth.arms[side as usize];
+            let (elbow, wrist) = (
+                pose.elbow.as_dvec3().distance(arm.elbow),
+                pose.wrist.as_dvec3().distance(arm.wrist),
+            );
+            for sums in [
+                &mut per_sequence[sequence],
+                &mut per_arm[side as usize][sequence],
+            ] {
+                sums.elbow += elbow;
+                sums.wrist += wrist;
+                sums.count += 1;
+            }
+        }
+        frames += usize::from(any);
+    });
+    MethodResult {
+        method,
+        total: summarise(&per_sequence),
+        arms: [summarise(&per_arm[0]), summarise(&per_arm[1])],
+        frames,
+    }
+}
+
+/// Runs `method` over `session` as [`evaluate_person`] does and hands `visit` every frame it
+/// scores for `person`: the truth, the sequence it falls in, and the method's two arms (left,
+/// right; `None` where it gave none).
+///
+/// # Panics
+///
+/// When `person` is not one of the session's people.
+pub fn for_each_scored_frame(
+    session: &SimSession,
+    method: FusionMethod,
+    config: &LimbFuseConfig,
+    person: usize,
+    mut visit: impl FnMut(&TruthFrame, usize, [Option<ArmPose>; 2]),
+) {
+    let who = &session.people[person];
+    let mut people = router(session, method, config);
     let mut frame = 0;
     for event in &session.events {
         people.process(event);
@@ -191,34 +236,35 @@ pub fn evaluate_person(
         let Some(tracker) = body.and_then(|id| people.tracker(id)) else {
             continue;
         };
-        let mut any = false;
-        for side in [Side::Left, Side::Right] {
-            let Some(pose) = tracker.arm(side) else {
-                continue;
-            };
-            any = true;
-            let arm = &truth.arms[side as usize];
-            let (elbow, wrist) = (
-                pose.elbow.as_dvec3().distance(arm.elbow),
-                pose.wrist.as_dvec3().distance(arm.wrist),
-            );
-            for sums in [
-                &mut per_sequence[sequence],
-                &mut per_arm[side as usize][sequence],
-            ] {
-                sums.elbow += elbow;
-                sums.wrist += wrist;
-                sums.count += 1;
-            }
-        }
-        frames += usize::from(any);
+        visit(
+            truth,
+            sequence,
+            [tracker.arm(Side::Left), tracker.arm(Side::Right)],
+        );
     }
-    MethodResult {
-        method,
-        total: summarise(&per_sequence),
-        arms: [summarise(&per_arm[0]), summarise(&per_arm[1])],
-        frames,
-    }
+}
+
+/// The scored frames of the first user on which `method` had the arms the wrong way round: both
+/// arms given, and their elbows and wrists together nearer the other arm's truth than their own.
+pub fn left_right_swaps(
+    session: &SimSession,
+    method: FusionMethod,
+    config: &LimbFuseConfig,
+) -> usize {
+    let mut swaps = 0;
+    for_each_scored_frame(session, method, config, 0, |truth, _, arms| {
+        let [Some(left), Some(right)] = arms else {
+            return;
+        };
+        let distance = |pose: &ArmPose, arm: &crate::body::ArmTruth| {
+            pose.elbow.as_dvec3().distance(arm.elbow) + pose.wrist.as_dvec3().distance(arm.wrist)
+        };
+        let [true_left, true_right] = &truth.arms;
+        let kept = distance(&left, true_left) + distance(&right, true_right);
+        let swapped = distance(&left, true_right) + distance(&right, true_left);
+        swaps += usize::from(swapped < kept);
+    });
+    swaps
 }
 
 /// Every method on one session.

@@ -5,7 +5,7 @@
 use limbfuse::arm_sides::swap_sides;
 use limbfuse::fusion::FusionMethod;
 use limbfuse::{LimbFuseConfig, SensorEvent};
-use limbfuse_sim::eval::{PaperConditions, evaluate, router};
+use limbfuse_sim::eval::{PaperConditions, evaluate, left_right_swaps, router};
 use limbfuse_sim::{SimSession, simulate};
 
 /// The session with the camera's sides swapped during `[from, to)` s.
@@ -64,4 +64,20 @@ fn a_session_the_camera_never_swaps_counts_none() {
         .and_then(|id| people.tracker(id))
         .expect("tracked");
     assert_eq!(tracker.camera_side_swaps(), 0);
+}
+
+#[test]
+fn the_evaluation_counts_the_frames_a_method_had_the_arms_swapped() {
+    let config = LimbFuseConfig::default();
+    let session = simulate(&PaperConditions::default().sim_config());
+    let swapped = swapped_between(&session, 20.0, 24.0);
+    // Four seconds of swapped frames at 30 Hz, all inside the sequences: the camera alone has
+    // every one of them swapped (the truth is never swapped), the fused arms none or nearly.
+    let raw = left_right_swaps(&swapped, FusionMethod::KinectRaw, &config);
+    assert!((115..=121).contains(&raw), "{raw}");
+    let fused = left_right_swaps(&swapped, FusionMethod::Limbfuse, &config);
+    assert!(fused <= 3, "{fused}");
+    for method in [FusionMethod::KinectRaw, FusionMethod::Limbfuse] {
+        assert_eq!(left_right_swaps(&session, method, &config), 0, "{method:?}");
+    }
 }

@@ -1,0 +1,69 @@
+//! `limbfuse eval webcam`: the paper's protocol seen by a webcam, with known truth.
+//!
+//! The simulator plays the protocol (optionally with trunk motion); the shipped mannequin, given
+//! the simulator's body at every camera frame through the plugin's avatar, is rendered headless at
+//! 640×480 and 30 fps through a camera of known field of view ([`studio`]); every picture goes
+//! through the pose source (BlazePose, lifted to camera space) in place of the simulated Kinect's
+//! skeleton, and is fused with the simulator's IMUs. The truth a webcam method is scored against
+//! is the mannequin's own joints in the picture (its arms are the simulator's, measured on the
+//! rig); `limbfuse_kinect` is the same motion through the simulated Kinect, scored against the
+//! simulator's truth, for reference.
+//!
+//! The camera's latency is two frames (66.7 ms) for the webcam and the simulated Kinect alike, so
+//! that the picture of each skeleton frame is one the studio rendered anyway.
+
+#[cfg(feature = "render")]
+mod evaluation;
+#[cfg(feature = "render")]
+mod studio;
+
+use std::path::{Path, PathBuf};
+
+use limbfuse_pose::LandmarkModel;
+
+/// What `eval webcam` was asked for.
+#[derive(Debug, Clone)]
+pub struct WebcamEvalOptions {
+    /// Seed of the simulated session.
+    pub seed: u64,
+    /// Only the protocol's first seconds (all of it by default).
+    pub seconds: Option<f64>,
+    /// Move the trunk (standing: lean, twist, sway, step).
+    pub trunk_motion: bool,
+    /// Distance from the camera, m.
+    pub distance_m: f64,
+    /// The camera's horizontal field of view, degrees.
+    pub hfov_deg: f32,
+    /// The landmark network.
+    pub model: LandmarkModel,
+    /// The folder of the ONNX models.
+    pub model_dir: PathBuf,
+    /// The folder holding `models/human-male.glb`.
+    pub assets: PathBuf,
+    /// Also write every rendered picture there (`frame_00000.png`, …; picture `i` shows the body
+    /// at `(i − 2) / 30` s, the camera two frames late), for `limbfuse pose`, `record --frames`
+    /// or MediaPipe's own Python.
+    pub save_frames: Option<PathBuf>,
+    /// Print one JSON object.
+    pub json: bool,
+}
+
+/// `limbfuse eval webcam`: the table, or one JSON object.
+pub fn eval_webcam(options: &WebcamEvalOptions) -> Result<String, String> {
+    #[cfg(feature = "render")]
+    return evaluation::eval_webcam(options);
+    #[cfg(not(feature = "render"))]
+    {
+        let _ = options;
+        Err(
+            "eval webcam renders the mannequin, and this limbfuse was built without the \
+             renderer: build it with `cargo build --release -p limbfuse_cli --features render`"
+                .into(),
+        )
+    }
+}
+
+/// The repository's asset folder, where the mannequin is.
+pub fn default_assets() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets")
+}
