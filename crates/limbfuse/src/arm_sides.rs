@@ -8,8 +8,11 @@
 //! a row it takes the camera to have swapped the sides and swaps every left and right joint back
 //! until the straight reading fits better again. It counts the swaps the camera made.
 //!
-//! It can only keep the sides as they were at calibration: a camera that had them swapped when
-//! the arms were calibrated aligned the IMUs to the swapped arms, and the two then agree.
+//! The IMUs can only keep the sides as they were when they were aligned: a camera that had them
+//! swapped then would have aligned them to the swapped arms. So until an IMU is aligned the
+//! shoulders decide: the arms are calibrated facing the camera (the *face off pose* a Kinect is
+//! made for [§2]), and a frame whose shoulders are seen from behind has its sides swapped (a
+//! Kinect never labels them so; it assumes the front).
 
 use glam::Vec3;
 
@@ -92,14 +95,27 @@ impl ArmSides {
     pub const MARGIN_RAD: f32 = 0.6;
 
     /// Reads one frame against the IMUs and swaps its sides in place where the camera swapped
-    /// them. A frame with too little to compare (no bone of one arm seen by both the camera and
-    /// an IMU) leaves the decision as it was.
+    /// them. Before any IMU is aligned the shoulders decide: the arms are calibrated facing the
+    /// camera [§2], so a camera that shows the shoulders as seen from behind has the sides
+    /// swapped. A frame with too little to compare (no bone of one arm seen by both the camera and
+    /// an IMU, or the shoulders side-on) leaves the decision as it was.
     pub fn update(&mut self, frame: &mut SkeletonFrame, bones: &ImuBones) {
-        if let Some((straight, crossed)) = costs(frame, bones) {
-            let disagrees = if self.swapped {
-                straight + Self::MARGIN_RAD < crossed
-            } else {
-                crossed + Self::MARGIN_RAD < straight
+        let reading = match costs(frame, bones) {
+            Some((straight, crossed)) if crossed + Self::MARGIN_RAD < straight => {
+                Some(Reading::Crossed)
+            }
+            Some((straight, crossed)) if straight + Self::MARGIN_RAD < crossed => {
+                Some(Reading::Straight)
+            }
+            Some(_) => Some(Reading::Unclear),
+            None if *bones == ImuBones::default() => shoulders_reading(frame),
+            None => None,
+        };
+        if let Some(reading) = reading {
+            let disagrees = match reading {
+                Reading::Crossed => !self.swapped,
+                Reading::Straight => self.swapped,
+                Reading::Unclear => false,
             };
             self.streak = if disagrees { self.streak + 1 } else { 0 };
             if self.streak >= Self::FRAMES_TO_SWITCH {
@@ -123,6 +139,43 @@ impl ArmSides {
     /// How many times the camera swapped the sides.
     pub fn swaps(&self) -> u64 {
         self.swaps
+    }
+}
+
+/// Which labelling of the camera's arms one frame favours.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Reading {
+    /// As the camera labelled them.
+    Straight,
+    /// Left for right.
+    Crossed,
+    /// Neither by a clear margin.
+    Unclear,
+}
+
+/// The shoulders' reading: facing the camera the left shoulder is at the smaller x (see
+/// [`crate::facing`]); within 60° of that it is straight, within 60° of the opposite crossed.
+/// `None` while side-on or without both shoulders.
+fn shoulders_reading(frame: &SkeletonFrame) -> Option<Reading> {
+    let (left, right) = (
+        frame.joint(JointId::ShoulderLeft),
+        frame.joint(JointId::ShoulderRight),
+    );
+    if !(left.has_position() && right.has_position()) {
+        return None;
+    }
+    let line = left.position - right.position;
+    let across = line.x;
+    let length = (line.x * line.x + line.z * line.z).sqrt();
+    if length < 0.05 {
+        return None;
+    }
+    if across < -0.5 * length {
+        Some(Reading::Straight)
+    } else if across > 0.5 * length {
+        Some(Reading::Crossed)
+    } else {
+        None
     }
 }
 
@@ -176,13 +229,13 @@ mod tests {
         arm(
             &mut frame,
             crate::Side::Left,
-            Vec3::new(0.2, 0.0, 2.0),
+            Vec3::new(-0.2, 0.0, 2.0),
             left_dir,
         );
         arm(
             &mut frame,
             crate::Side::Right,
-            Vec3::new(-0.2, 0.0, 2.0),
+            Vec3::new(0.2, 0.0, 2.0),
             right_dir,
         );
         frame
@@ -262,5 +315,40 @@ mod tests {
         let mut seen = swapped.clone();
         sides.update(&mut seen, &ImuBones::default());
         assert_eq!(seen, swapped);
+    }
+
+    #[test]
+    fn before_the_imus_are_aligned_a_back_view_is_taken_for_swapped_sides() {
+        // The person faces the camera; the camera labels them as seen from behind.
+        let truth = frame(Vec3::X, -Vec3::Y);
+        let mut swapped = truth.clone();
+        swap_sides(&mut swapped);
+        let mut sides = ArmSides::default();
+        for _ in 0..ArmSides::FRAMES_TO_SWITCH {
+            let mut seen = swapped.clone();
+            sides.update(&mut seen, &ImuBones::default());
+        }
+        assert!(sides.is_swapped());
+        // The IMUs, aligned to the arms as put right, keep them so.
+        for _ in 0..10 {
+            let mut seen = swapped.clone();
+            sides.update(&mut seen, &bones(Vec3::X, -Vec3::Y));
+            assert_eq!(seen, truth);
+        }
+        assert_eq!(sides.swaps(), 1);
+    }
+
+    #[test]
+    fn shoulders_side_on_decide_nothing() {
+        let mut side_on = frame(-Vec3::Y, -Vec3::Y);
+        *side_on.joint_mut(JointId::ShoulderLeft) = Joint::tracked(Vec3::new(0.0, 0.0, 2.2));
+        *side_on.joint_mut(JointId::ShoulderRight) = Joint::tracked(Vec3::new(0.05, 0.0, 1.8));
+        let mut sides = ArmSides::default();
+        for _ in 0..10 {
+            let mut seen = side_on.clone();
+            sides.update(&mut seen, &ImuBones::default());
+            assert_eq!(seen, side_on);
+        }
+        assert_eq!(sides.swaps(), 0);
     }
 }

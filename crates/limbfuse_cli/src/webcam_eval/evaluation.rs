@@ -14,7 +14,7 @@ use limbfuse_sim::{SimSession, simulate};
 use serde_json::json;
 
 use super::WebcamEvalOptions;
-use super::studio::{ArmJoints, Shot, Studio};
+use super::studio::{ArmJoints, Picture, Shot, Studio};
 
 /// The pictures' size, px.
 const WIDTH: u32 = 640;
@@ -157,46 +157,56 @@ pub fn eval_webcam(options: &WebcamEvalOptions) -> Result<String, String> {
     ));
     let rate = sim.kinect.rate_hz;
     let skeletons = session.truth.len();
+    let pictures = skeletons + LATENCY_FRAMES;
     let mut lifted = Vec::with_capacity(skeletons);
-    let mut shown = Vec::with_capacity(skeletons + LATENCY_FRAMES);
+    let mut shown = Vec::with_capacity(pictures);
     let (mut with_pose, mut pose_s, started) = (0usize, 0.0f64, Instant::now());
     // Picture i shows the body at (i − latency) / rate: skeleton frame i's picture, and the
     // truth of skeleton frame i − latency.
-    for i in 0..skeletons + LATENCY_FRAMES {
-        let shown_at = (i as f64 - LATENCY_FRAMES as f64) / rate;
+    let shown_at = |i: usize| (i as f64 - LATENCY_FRAMES as f64) / rate;
+    let mut see = |picture: Picture| -> Result<(), String> {
+        shown.push(picture.joints);
+        let Some(truth) = session.truth.get(picture.index) else {
+            return Ok(());
+        };
+        let inference = Instant::now();
+        let pose = tracker
+            .update(&picture.frame, shown_at(picture.index))
+            .map_err(|e| e.to_string())?
+            .pose;
+        let frame = pose.and_then(|p| lifter.lift(&p, truth.body_id));
+        pose_s += inference.elapsed().as_secs_f64();
+        with_pose += usize::from(frame.is_some());
+        lifted.push(frame.map_or_else(
+            || SkeletonFrame::empty(truth.timestamp, truth.body_id),
+            |l| SkeletonFrame {
+                timestamp: truth.timestamp,
+                body_id: truth.body_id,
+                ..l.frame
+            },
+        ));
+        Ok(())
+    };
+    for i in 0..pictures {
         let save = options
             .save_frames
             .as_ref()
             .map(|dir| dir.join(format!("frame_{i:05}.png")));
-        let (picture, joints) = studio
-            .render(&state(shown_at), save.as_deref())
-            .map_err(|e| e.to_string())?;
-        shown.push(joints);
-        if let Some(truth) = session.truth.get(i) {
-            let inference = Instant::now();
-            let pose = tracker
-                .update(&picture, shown_at)
-                .map_err(|e| e.to_string())?
-                .pose;
-            let frame = pose.and_then(|p| lifter.lift(&p, truth.body_id));
-            pose_s += inference.elapsed().as_secs_f64();
-            with_pose += usize::from(frame.is_some());
-            lifted.push(frame.map_or_else(
-                || SkeletonFrame::empty(truth.timestamp, truth.body_id),
-                |l| SkeletonFrame {
-                    timestamp: truth.timestamp,
-                    body_id: truth.body_id,
-                    ..l.frame
-                },
-            ));
+        for picture in studio
+            .shoot(&state(shown_at(i)), save)
+            .map_err(|e| e.to_string())?
+        {
+            see(picture)?;
         }
         if !options.json && i > 0 && i % 300 == 0 {
             eprintln!(
-                "eval webcam: {i} of {} frames ({:.0} s)",
-                skeletons + LATENCY_FRAMES,
+                "eval webcam: {i} of {pictures} pictures ({:.0} s)",
                 started.elapsed().as_secs_f64()
             );
         }
+    }
+    for picture in studio.develop().map_err(|e| e.to_string())? {
+        see(picture)?;
     }
     let truth = &shown[LATENCY_FRAMES..];
     let webcam = seen_by_webcam(&session, lifted, truth);

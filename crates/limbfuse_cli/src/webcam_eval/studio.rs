@@ -2,8 +2,9 @@
 //! the plugin's own avatar, rendered headless by Bevy through a camera of known intrinsics, one
 //! frame at a time, with the mannequin's joints where the picture shows them.
 
+use std::collections::BTreeMap;
 use std::fmt;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
 use bevy::asset::RenderAssetUsages;
@@ -101,9 +102,20 @@ pub struct Shot {
     pub camera_height_m: f32,
 }
 
-/// Holds the picture the GPU sent back.
+/// The pictures the GPU sent back, with the index of the shot each was asked by.
 #[derive(Resource, Default, Clone)]
-struct Captured(Arc<Mutex<Option<Image>>>);
+struct Captured(Arc<Mutex<Vec<(usize, Image)>>>);
+
+/// One rendered picture.
+#[derive(Debug, Clone)]
+pub struct Picture {
+    /// Which shot it is: 0 for the first [`Studio::shoot`], and so on.
+    pub index: usize,
+    /// The picture.
+    pub frame: RgbFrame,
+    /// Each arm's joints where the picture shows them, camera space, left then right.
+    pub joints: [ArmJoints; 2],
+}
 
 /// The entity whose [`BodyPose`] the mannequin shows.
 #[derive(Component)]
@@ -117,6 +129,10 @@ pub struct Studio {
     mannequin: Entity,
     sensor: SensorPose,
     shot: Shot,
+    /// Shots asked for so far.
+    shots: usize,
+    /// The shots whose pictures have not come back: their joints, and where to save them.
+    waiting: BTreeMap<usize, ([ArmJoints; 2], Option<PathBuf>)>,
 }
 
 impl Studio {
@@ -205,6 +221,8 @@ impl Studio {
                 ..PerspectiveProjection::default()
             }),
             Transform::from_translation(sensor.position),
+            // Multisampling costs software Vulkan more than the whole rest of the picture.
+            Msaa::Off,
         ));
         world.insert_resource(ClearColor(Color::srgb(0.78, 0.80, 0.83)));
         world.spawn((
@@ -253,6 +271,8 @@ impl Studio {
             mannequin,
             sensor,
             shot,
+            shots: 0,
+            waiting: BTreeMap::new(),
         }
     }
 
@@ -317,51 +337,80 @@ impl Studio {
         Some([arm(Side::Left)?, arm(Side::Right)?])
     }
 
-    /// Poses the mannequin as `state` and renders it: the picture, and each arm's joints where
-    /// the mannequin shows them, camera space. With `save`, the picture is also written there
-    /// (PNG).
-    pub fn render(
+    /// Poses the mannequin as `state` and asks for its picture, rendered in this very update;
+    /// with `save`, the picture is also written there (PNG). The GPU sends pictures back a few
+    /// updates later, in order: this returns those that came back during this update, and
+    /// [`Studio::develop`] the rest. Asking for the next picture while the last is on its way
+    /// renders every pose once.
+    pub fn shoot(
         &mut self,
         state: &BodyState,
-        save: Option<&Path>,
-    ) -> Result<(RgbFrame, [ArmJoints; 2]), StudioError> {
+        save: Option<PathBuf>,
+    ) -> Result<Vec<Picture>, StudioError> {
         let pose = body_pose(state, &self.sensor);
         if let Some(mut body) = self.app.world_mut().get_mut::<BodyPose>(self.performer) {
             *body = pose;
         }
-        let captured = self.app.world().resource::<Captured>().clone();
-        let slot = captured.0.clone();
+        let index = self.shots;
+        self.shots += 1;
+        let slot = self.app.world().resource::<Captured>().0.clone();
         self.app
             .world_mut()
             .spawn(Screenshot::image(self.target.clone()))
             .observe(move |shot: On<ScreenshotCaptured>| {
                 if let Ok(mut slot) = slot.lock() {
-                    *slot = Some(shot.image.clone());
+                    slot.push((index, shot.image.clone()));
                 }
             });
-        let mut joints = None;
-        for updates in 0..MAX_UPDATES {
+        self.app.update();
+        // The avatar posed the rig and the transforms propagated in this update, before the
+        // render world extracted it: these are the joints the picture shows.
+        let joints = self
+            .world_arms()
+            .ok_or_else(|| StudioError::NoMannequin("the rig has no arm bones".into()))?;
+        self.waiting
+            .insert(index, (joints.map(|arm| self.to_camera(arm)), save));
+        self.collect()
+    }
+
+    /// Updates until every picture asked for came back, and returns them in order.
+    pub fn develop(&mut self) -> Result<Vec<Picture>, StudioError> {
+        let mut pictures = self.collect()?;
+        for _ in 0..MAX_UPDATES {
+            if self.waiting.is_empty() {
+                return Ok(pictures);
+            }
             self.app.update();
-            if std::env::var_os("LIMBFUSE_STUDIO_DEBUG").is_some() {
-                eprintln!("update {updates}");
-            }
-            // The pose is the one the picture was asked with: read after its first update.
-            if joints.is_none() {
-                joints = self.world_arms();
-            }
-            let image = captured.0.lock().ok().and_then(|mut s| s.take());
-            if let Some(image) = image {
-                let joints = joints
-                    .ok_or_else(|| StudioError::NoMannequin("the rig has no arm bones".into()))?;
-                return Ok((
-                    self.to_frame(image, save)?,
-                    joints.map(|arm| self.to_camera(arm)),
-                ));
-            }
+            pictures.extend(self.collect()?);
         }
         Err(StudioError::NoPicture(format!(
-            "nothing after {MAX_UPDATES} updates"
+            "{} pictures still missing after {MAX_UPDATES} updates",
+            self.waiting.len()
         )))
+    }
+
+    /// The pictures that came back, in the order they were asked for.
+    fn collect(&mut self) -> Result<Vec<Picture>, StudioError> {
+        let mut arrived = match self.app.world().resource::<Captured>().0.lock() {
+            Ok(mut slot) => std::mem::take(&mut *slot),
+            Err(_) => {
+                return Err(StudioError::NoPicture(
+                    "the capture slot was poisoned".into(),
+                ));
+            }
+        };
+        arrived.sort_by_key(|(index, _)| *index);
+        arrived
+            .into_iter()
+            .filter_map(|(index, image)| {
+                let (joints, save) = self.waiting.remove(&index)?;
+                Some(self.to_frame(image, save.as_deref()).map(|frame| Picture {
+                    index,
+                    frame,
+                    joints,
+                }))
+            })
+            .collect()
     }
 
     fn to_frame(&self, image: Image, save: Option<&Path>) -> Result<RgbFrame, StudioError> {
