@@ -247,7 +247,6 @@ fn add_face(
     let centre_x = (min.x + max.x) / 2.0;
     // The model faces +z: the front of the head is its largest z (the head is low-poly, too
     // few vertices to follow its profile).
-    let front = |_height: f32| max.z;
     let material = |materials: &mut Assets<StandardMaterial>, colour: Color| {
         materials.add(StandardMaterial {
             base_color: colour,
@@ -269,60 +268,55 @@ fn add_face(
     });
     let skin_tone = material(materials, Color::srgb(0.85, 0.62, 0.5));
     let ball = meshes.add(Sphere::new(1.0).mesh().uv(16, 8));
-    let eye_height = min.y + size.y * 0.52;
-    let nose_height = min.y + size.y * 0.4;
-    let mouth_height = min.y + size.y * 0.27;
+    // A face of a person's proportions, in head heights `h` (crown to chin, about 22 cm): the
+    // eyes halfway down, 0.29 h apart, the nose and the mouth below them. Cartoon eyes or a
+    // helmet of hair read as a mask to BlazePose, which then takes the front for the back.
+    let h = size.y;
+    let eye_height = max.y - 0.5 * h;
+    let nose_height = eye_height - 0.17 * h;
+    let mouth_height = eye_height - 0.3 * h;
+    let face = max.z - 0.01 * h;
     let mut parts = Vec::new();
     for side in [-1.0, 1.0] {
-        let x = centre_x + side * size.x * 0.2;
-        let z = front(eye_height) - size.z * 0.06;
+        let x = centre_x + side * 0.145 * h;
         parts.push((
-            Vec3::new(x, eye_height, z),
-            Vec3::splat(size.x * 0.11),
+            Vec3::new(x, eye_height, face - 0.03 * h),
+            Vec3::new(0.07 * h, 0.04 * h, 0.04 * h),
             white.clone(),
         ));
         parts.push((
-            Vec3::new(x, eye_height, z + size.x * 0.08),
-            Vec3::splat(size.x * 0.05),
+            Vec3::new(x, eye_height, face - 0.005 * h),
+            Vec3::splat(0.03 * h),
             dark.clone(),
         ));
-        // Eyebrows.
         parts.push((
-            Vec3::new(
-                x,
-                eye_height + size.y * 0.09,
-                front(eye_height) - size.z * 0.02,
-            ),
-            Vec3::new(size.x * 0.12, size.y * 0.015, size.z * 0.02),
+            Vec3::new(x, eye_height + 0.09 * h, face - 0.02 * h),
+            Vec3::new(0.08 * h, 0.012 * h, 0.03 * h),
             dark.clone(),
         ));
     }
     parts.push((
-        Vec3::new(centre_x, nose_height, front(nose_height) + size.z * 0.02),
-        Vec3::new(size.x * 0.08, size.y * 0.08, size.z * 0.1),
+        Vec3::new(centre_x, nose_height + 0.05 * h, face + 0.01 * h),
+        Vec3::new(0.06 * h, 0.12 * h, 0.06 * h),
         skin_tone.clone(),
     ));
     parts.push((
-        Vec3::new(centre_x, mouth_height, front(mouth_height)),
-        Vec3::new(size.x * 0.2, size.y * 0.035, size.z * 0.05),
+        Vec3::new(centre_x, mouth_height, face - 0.03 * h),
+        Vec3::new(0.13 * h, 0.025 * h, 0.04 * h),
         lips,
     ));
-    // Hair over the crown and the back of the head, and ears on its sides behind the face: a
-    // bald head with a face is not enough for BlazePose to tell the front from the back.
+    // Hair over the crown and the back of the head down to the nape, its front edge a hairline
+    // above the brows; ears on the sides at the eyes' height, behind them.
     let centre_z = (min.z + max.z) / 2.0;
     parts.push((
-        Vec3::new(centre_x, max.y + size.y * 0.05, centre_z - size.z * 0.14),
-        Vec3::new(size.x * 0.56, size.y * 0.55, size.z * 0.6),
+        Vec3::new(centre_x, max.y - 0.3 * h, centre_z - 0.12 * size.z),
+        Vec3::new(0.4 * h, 0.4 * h, 0.5 * size.z),
         hair,
     ));
     for side in [-1.0, 1.0] {
         parts.push((
-            Vec3::new(
-                centre_x + side * size.x * 0.45,
-                eye_height - size.y * 0.05,
-                centre_z - size.z * 0.05,
-            ),
-            Vec3::new(size.x * 0.06, size.y * 0.1, size.z * 0.08),
+            Vec3::new(centre_x + side * 0.36 * h, eye_height - 0.07 * h, centre_z),
+            Vec3::new(0.04 * h, 0.12 * h, 0.08 * h),
             skin_tone.clone(),
         ));
     }

@@ -9,14 +9,14 @@
 //! until the straight reading fits better again. It counts the swaps the camera made.
 //!
 //! The IMUs can only keep the sides as they were when they were aligned: a camera that had them
-//! swapped then would have aligned them to the swapped arms. So until an IMU is aligned the
-//! shoulders decide: the arms are calibrated facing the camera (the *face off pose* a Kinect is
+//! swapped then would have aligned them to the swapped arms. So until an IMU is aligned, and
+//! whenever the IMUs cannot tell (arms pointing at the camera), the shoulders decide: the arms are calibrated facing the camera (the *face off pose* a Kinect is
 //! made for [§2]), and a frame whose shoulders are seen from behind has its sides swapped (a
 //! Kinect never labels them so; it assumes the front).
 
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 
-use crate::{JointId, SkeletonFrame};
+use crate::{JointId, Side, SkeletonFrame, TrackingState};
 
 /// Every joint with a mirror image on the other side, left first.
 const SIDE_PAIRS: [(JointId, JointId); 8] = [
@@ -51,7 +51,7 @@ pub struct ImuBones {
 /// Keeps the camera's arms on the sides the IMUs say (see the module docs).
 ///
 /// ```
-/// use glam::Vec3;
+/// use glam::{Vec2, Vec3};
 /// use limbfuse::arm_sides::{ArmSides, ImuBones};
 /// use limbfuse::{Joint, JointId, SkeletonFrame};
 ///
@@ -93,23 +93,32 @@ impl ArmSides {
     pub const FRAMES_TO_SWITCH: u32 = 3;
     /// How much better, in summed angle over the bones compared, rad.
     pub const MARGIN_RAD: f32 = 0.6;
+    /// How well the better reading must fit, as its mean angle per bone compared, rad (about
+    /// 30°): a frame the camera got wrong altogether (the arms collapsed onto the body while
+    /// the network lost them) fits neither reading, and decides nothing.
+    pub const FIT_RAD: f32 = 0.5;
 
     /// Reads one frame against the IMUs and swaps its sides in place where the camera swapped
-    /// them. Before any IMU is aligned the shoulders decide: the arms are calibrated facing the
-    /// camera [§2], so a camera that shows the shoulders as seen from behind has the sides
-    /// swapped. A frame with too little to compare (no bone of one arm seen by both the camera and
-    /// an IMU, or the shoulders side-on) leaves the decision as it was.
+    /// them. Where the IMUs cannot tell (none aligned yet, or the bones pointing along the
+    /// camera's axis) the shoulders decide: the arms are calibrated facing the camera [§2], and
+    /// a person faces it while it tracks them, so shoulders seen from behind have the sides
+    /// swapped. Once an IMU is aligned, a frame that disagrees with the sides as they stand,
+    /// before enough in a row switch them, has its arms and shoulders marked `NotTracked`: it may
+    /// be the first of a swap, and the fusion goes on from the IMUs meanwhile. A frame with nothing to compare
+    /// (the shoulders side-on too) leaves the decision as it was.
     pub fn update(&mut self, frame: &mut SkeletonFrame, bones: &ImuBones) {
         let reading = match costs(frame, bones) {
-            Some((straight, crossed)) if crossed + Self::MARGIN_RAD < straight => {
-                Some(Reading::Crossed)
+            Some((straight, crossed, bones)) => {
+                let fits = |cost: f32| cost < Self::FIT_RAD * bones as f32;
+                if crossed + Self::MARGIN_RAD < straight && fits(crossed) {
+                    Some(Reading::Crossed)
+                } else if straight + Self::MARGIN_RAD < crossed && fits(straight) {
+                    Some(Reading::Straight)
+                } else {
+                    Some(Reading::Unclear)
+                }
             }
-            Some((straight, crossed)) if straight + Self::MARGIN_RAD < crossed => {
-                Some(Reading::Straight)
-            }
-            Some(_) => Some(Reading::Unclear),
-            None if *bones == ImuBones::default() => shoulders_reading(frame),
-            None => None,
+            None => shoulders_reading(frame),
         };
         if let Some(reading) = reading {
             let disagrees = match reading {
@@ -129,6 +138,10 @@ impl ArmSides {
         if self.swapped {
             swap_sides(frame);
         }
+        // Before any IMU is aligned nothing is fused, and the calibration must see the arms.
+        if self.streak > 0 && *bones != ImuBones::default() {
+            hold_back_arms(frame);
+        }
     }
 
     /// Whether the camera's sides are swapped now.
@@ -139,6 +152,20 @@ impl ArmSides {
     /// How many times the camera swapped the sides.
     pub fn swaps(&self) -> u64 {
         self.swaps
+    }
+}
+
+/// Marks both shoulders and arms `NotTracked`.
+fn hold_back_arms(frame: &mut SkeletonFrame) {
+    for side in [Side::Left, Side::Right] {
+        for id in [
+            JointId::shoulder(side),
+            JointId::elbow(side),
+            JointId::wrist(side),
+            JointId::hand(side),
+        ] {
+            frame.joint_mut(id).state = TrackingState::NotTracked;
+        }
     }
 }
 
@@ -179,18 +206,21 @@ fn shoulders_reading(frame: &SkeletonFrame) -> Option<Reading> {
     }
 }
 
-/// Summed angles between the camera's bones and the IMUs', read straight and crossed; `None`
-/// unless a bone of each arm can be compared: with IMUs on one arm only, the other arm may well
-/// point where it does (both arms doing the same move), and a swap cannot be told.
-fn costs(frame: &SkeletonFrame, bones: &ImuBones) -> Option<(f32, f32)> {
-    let bone = |from: JointId, to: JointId| -> Option<Vec3> {
+/// Summed angles between the camera's bones and the IMUs', read straight and crossed, and how
+/// many bones were compared, in the image plane: a webcam's depth is a guess (an arm pointing at it may read as pointing to the
+/// side), the image is what it sees. A bone within about 25° of the camera's axis, by either
+/// reading, has no direction in the image and is left out. `None` unless a bone of each arm can
+/// be compared: with IMUs on one arm only, the other arm may well point where it does (both arms
+/// doing the same move), and a swap cannot be told.
+fn costs(frame: &SkeletonFrame, bones: &ImuBones) -> Option<(f32, f32, usize)> {
+    let bone = |from: JointId, to: JointId| -> Option<Vec2> {
         let (a, b) = (frame.joint(from), frame.joint(to));
         (a.has_position() && b.has_position())
-            .then(|| (b.position - a.position).normalize_or_zero())
-            .filter(|d| *d != Vec3::ZERO)
+            .then(|| in_image(b.position - a.position))
+            .flatten()
     };
     let camera = |side: usize| {
-        let s = [crate::Side::Left, crate::Side::Right][side];
+        let s = [Side::Left, Side::Right][side];
         [
             bone(JointId::shoulder(s), JointId::elbow(s)),
             bone(JointId::elbow(s), JointId::wrist(s)),
@@ -201,17 +231,27 @@ fn costs(frame: &SkeletonFrame, bones: &ImuBones) -> Option<(f32, f32)> {
     for side in 0..2 {
         let imu = [bones.upper_arm[side], bones.forearm[side]];
         for segment in 0..2 {
-            let (Some(imu), Some(same), Some(other)) =
-                (imu[segment], seen[side][segment], seen[1 - side][segment])
-            else {
+            let (Some(imu), Some(same), Some(other)) = (
+                imu[segment].and_then(in_image),
+                seen[side][segment],
+                seen[1 - side][segment],
+            ) else {
                 continue;
             };
-            straight += imu.angle_between(same);
-            crossed += imu.angle_between(other);
+            straight += imu.angle_to(same).abs();
+            crossed += imu.angle_to(other).abs();
             compared[side] += 1;
         }
     }
-    (compared[0] > 0 && compared[1] > 0).then_some((straight, crossed))
+    (compared[0] > 0 && compared[1] > 0).then_some((straight, crossed, compared[0] + compared[1]))
+}
+
+/// A bone's direction in the image plane (camera x and y), `None` where it points within about
+/// 25° of the camera's axis.
+fn in_image(bone: Vec3) -> Option<Vec2> {
+    let length = bone.length();
+    let flat = Vec2::new(bone.x, bone.y);
+    (length > 0.0 && flat.length() > 0.4 * length).then(|| flat.normalize())
 }
 
 #[cfg(test)]
@@ -226,18 +266,14 @@ mod tests {
             *frame.joint_mut(JointId::elbow(s)) = Joint::tracked(shoulder + dir * 0.3);
             *frame.joint_mut(JointId::wrist(s)) = Joint::tracked(shoulder + dir * 0.6);
         };
-        arm(
-            &mut frame,
-            crate::Side::Left,
-            Vec3::new(-0.2, 0.0, 2.0),
-            left_dir,
-        );
-        arm(
-            &mut frame,
-            crate::Side::Right,
-            Vec3::new(0.2, 0.0, 2.0),
-            right_dir,
-        );
+        arm(&mut frame, Side::Left, Vec3::new(-0.2, 0.0, 2.0), left_dir);
+        arm(&mut frame, Side::Right, Vec3::new(0.2, 0.0, 2.0), right_dir);
+        frame
+    }
+
+    fn held_back(frame: &SkeletonFrame) -> SkeletonFrame {
+        let mut frame = frame.clone();
+        hold_back_arms(&mut frame);
         frame
     }
 
@@ -272,8 +308,8 @@ mod tests {
             sides.update(&mut seen, &imu);
             out.push(seen);
         }
-        // Two frames as the camera labelled them, then put right.
-        assert_eq!(out[1], swapped);
+        // Two frames held back (their arms not tracked), then put right.
+        assert_eq!(out[1], held_back(&swapped));
         assert_eq!(out[2], frame(Vec3::X, -Vec3::Y));
         assert_eq!(sides.swaps(), 1);
         // The camera comes right again: the swap is dropped, not counted again.
@@ -286,7 +322,7 @@ mod tests {
     }
 
     #[test]
-    fn one_arm_with_imus_decides_nothing() {
+    fn with_imus_on_one_arm_the_shoulders_decide() {
         let mut sides = ArmSides::default();
         let mut swapped = frame(Vec3::X, -Vec3::Y);
         swap_sides(&mut swapped);
@@ -298,7 +334,9 @@ mod tests {
             let mut seen = swapped.clone();
             sides.update(&mut seen, &one_arm);
         }
-        assert_eq!(sides.swaps(), 0);
+        // The swapped frame shows the shoulders from behind.
+        assert!(sides.is_swapped());
+        assert_eq!(sides.swaps(), 1);
     }
 
     #[test]
@@ -311,7 +349,25 @@ mod tests {
             sides.update(&mut seen, &bones(-Vec3::Y, -Vec3::Y));
         }
         assert_eq!(sides.swaps(), 0);
-        // Nor does a frame with no IMU to compare with.
+    }
+
+    #[test]
+    fn a_frame_that_disagrees_is_held_back_until_the_sides_switch() {
+        let mut sides = ArmSides::default();
+        let truth = frame(Vec3::X, -Vec3::Y);
+        let mut swapped = truth.clone();
+        swap_sides(&mut swapped);
+        let imu = bones(Vec3::X, -Vec3::Y);
+        let mut seen = swapped.clone();
+        sides.update(&mut seen, &imu);
+        assert_eq!(seen, held_back(&swapped));
+        // The camera comes right again: its frames go through as they are.
+        let mut seen = truth.clone();
+        sides.update(&mut seen, &imu);
+        assert_eq!(seen, truth);
+        assert_eq!(sides.swaps(), 0);
+        // Before the IMUs are aligned a disagreeing frame goes through: the calibration needs
+        // the arms.
         let mut seen = swapped.clone();
         sides.update(&mut seen, &ImuBones::default());
         assert_eq!(seen, swapped);
@@ -336,6 +392,20 @@ mod tests {
             assert_eq!(seen, truth);
         }
         assert_eq!(sides.swaps(), 1);
+    }
+
+    #[test]
+    fn a_frame_that_fits_neither_reading_decides_nothing() {
+        // The network lost the arms: both collapse onto the body, pointing down and in.
+        let imu = bones(Vec3::X, -Vec3::X);
+        let mut lost = frame(Vec3::new(0.3, -1.0, 0.0), Vec3::new(-0.3, -1.0, 0.0));
+        swap_sides(&mut lost);
+        let mut sides = ArmSides::default();
+        for _ in 0..10 {
+            let mut seen = lost.clone();
+            sides.update(&mut seen, &imu);
+        }
+        assert_eq!(sides.swaps(), 0);
     }
 
     #[test]

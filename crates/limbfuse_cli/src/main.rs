@@ -407,6 +407,10 @@ enum EvalCommand {
         /// Also write every rendered picture into this folder (PNG).
         #[arg(long = "save-frames", value_name = "DIR")]
         save_frames: Option<PathBuf>,
+        /// Lift with the network's guess of the body's size, not the mannequin's arm length (the
+        /// figure a user gives as `--arm-length`).
+        #[arg(long = "no-arm-length")]
+        no_arm_length: bool,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -548,6 +552,7 @@ fn main() -> ExitCode {
             models,
             assets,
             save_frames,
+            no_arm_length,
             json,
         }) => webcam_eval::eval_webcam(&webcam_eval::WebcamEvalOptions {
             seed,
@@ -559,6 +564,7 @@ fn main() -> ExitCode {
             model_dir: models.unwrap_or_else(limbfuse_pose::default_model_dir),
             assets: assets.unwrap_or_else(webcam_eval::default_assets),
             save_frames,
+            arm_length: !no_arm_length,
             json,
         }),
         Command::Eval(EvalCommand::Session {

@@ -34,6 +34,11 @@ pub struct WebcamEvalOptions {
     pub distance_m: f64,
     /// The camera's horizontal field of view, degrees.
     pub hfov_deg: f32,
+    /// Lift with the mannequin's arm length, as a user would give theirs ([`BodyScale`]); without
+    /// it the body's size is the network's guess.
+    ///
+    /// [`BodyScale`]: limbfuse_pose::lift::BodyScale
+    pub arm_length: bool,
     /// The landmark network.
     pub model: LandmarkModel,
     /// The folder of the ONNX models.

@@ -6,8 +6,10 @@
 //! intrinsics (a linear least-squares fit, weighted by visibility). Each joint is then put on the
 //! ray through its frame landmark, at the depth the fitted shape gives it: the image plane stays
 //! as the camera saw it, the depth is the model's. The body's size (and so its distance) comes
-//! from the world landmarks, or from the bone lengths the calibration measured where there are
-//! some ([`Lifter::with_body_scale`]).
+//! from the world landmarks, or, better, from the person's arm length measured once with a tape
+//! ([`BodyScale`], [`Lifter::with_body_scale`]): the network guesses every body's size near an
+//! average adult's, and a monocular camera has nothing else to tell a tall person far away from
+//! a short one near.
 
 use glam::{DMat3, DVec3, Vec2, Vec3};
 use limbfuse::{Joint, JointId, SkeletonFrame, TrackingState};
@@ -315,6 +317,61 @@ fn fit_translation(
 
 fn outer(a: DVec3, b: DVec3) -> DMat3 {
     DMat3::from_cols(a * b.x, a * b.y, a * b.z)
+}
+
+/// The body's scale over frames from the person's arm length (shoulder to wrist, measured once):
+/// the median of the last frames' [`Lifter::scale_from_arm_length`], so that one frame's
+/// misjudged arm moves the depth of none.
+///
+/// ```
+/// use limbfuse_pose::lift::BodyScale;
+///
+/// let scale = BodyScale::new(0.6);
+/// assert_eq!(scale.current(), None); // no frame seen yet: the network's own size
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct BodyScale {
+    arm_length_m: f32,
+    recent: std::collections::VecDeque<f32>,
+}
+
+impl BodyScale {
+    /// Frames the median covers (a second at 30 fps).
+    pub const WINDOW: usize = 31;
+
+    /// A scale for a person whose arm, shoulder to wrist, is `arm_length_m` long.
+    pub fn new(arm_length_m: f32) -> BodyScale {
+        BodyScale {
+            arm_length_m,
+            recent: std::collections::VecDeque::with_capacity(Self::WINDOW),
+        }
+    }
+
+    /// Takes one frame's landmarks; returns the scale to lift them with, `None` until a frame
+    /// showed an arm.
+    pub fn update(&mut self, landmarks: &PoseLandmarks) -> Option<f32> {
+        if let Some(scale) = Lifter::scale_from_arm_length(landmarks, self.arm_length_m)
+            .filter(|s| s.is_finite() && *s > 0.2 && *s < 5.0)
+        {
+            if self.recent.len() == Self::WINDOW {
+                self.recent.pop_front();
+            }
+            self.recent.push_back(scale);
+        }
+        self.current()
+    }
+
+    /// The median of the recent frames' scales.
+    pub fn current(&self) -> Option<f32> {
+        let mut sorted: Vec<f32> = self.recent.iter().copied().collect();
+        sorted.sort_by(f32::total_cmp);
+        sorted.get(sorted.len() / 2).copied()
+    }
+
+    /// Forgets the frames seen (another person, or a gap in the video).
+    pub fn reset(&mut self) {
+        self.recent.clear();
+    }
 }
 
 #[cfg(test)]

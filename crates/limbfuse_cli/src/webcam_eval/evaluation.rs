@@ -4,7 +4,7 @@ use std::time::Instant;
 
 use limbfuse::fusion::FusionMethod;
 use limbfuse::{LimbFuseConfig, SensorEvent, Side, SkeletonFrame};
-use limbfuse_pose::lift::{CameraIntrinsics, Lifter};
+use limbfuse_pose::lift::{BodyScale, CameraIntrinsics, Lifter};
 use limbfuse_pose::{Mode, PoseTracker};
 use limbfuse_sim::body::moving_body_state;
 use limbfuse_sim::eval::{
@@ -155,6 +155,9 @@ pub fn eval_webcam(options: &WebcamEvalOptions) -> Result<String, String> {
         HEIGHT,
         options.hfov_deg,
     ));
+    // The person's arm as a user would measure it with a tape, shoulder joint to wrist joint.
+    let arm_length_m = proportions.upper_arm_m + proportions.forearm_m;
+    let mut scale = options.arm_length.then(|| BodyScale::new(arm_length_m));
     let rate = sim.kinect.rate_hz;
     let skeletons = session.truth.len();
     let pictures = skeletons + LATENCY_FRAMES;
@@ -174,7 +177,13 @@ pub fn eval_webcam(options: &WebcamEvalOptions) -> Result<String, String> {
             .update(&picture.frame, shown_at(picture.index))
             .map_err(|e| e.to_string())?
             .pose;
-        let frame = pose.and_then(|p| lifter.lift(&p, truth.body_id));
+        let frame = pose.and_then(|p| {
+            let scaled = match scale.as_mut().and_then(|s| s.update(&p)) {
+                Some(k) => lifter.with_body_scale(k),
+                None => lifter,
+            };
+            scaled.lift(&p, truth.body_id)
+        });
         pose_s += inference.elapsed().as_secs_f64();
         with_pose += usize::from(frame.is_some());
         lifted.push(frame.map_or_else(
@@ -276,6 +285,7 @@ pub fn eval_webcam(options: &WebcamEvalOptions) -> Result<String, String> {
             "fps": rate,
             "latency_s": conditions.kinect_latency_s,
             "model": options.model.name(),
+            "arm_length_m": options.arm_length.then_some(arm_length_m),
             "frames": skeletons,
             "frames_with_pose": with_pose,
             "pose_ms_per_frame": pose_ms,
