@@ -10,9 +10,9 @@
 //! limbfuse eval session FILE [--method NAME] [--mounting random [--mounting-seed N]] [--json]
 //! limbfuse eval broad --data DIR [--filter NAME|all] [--json]
 //! limbfuse eval keraal --data DIR [--json]
-//! limbfuse eval webcam [--seed N] [--seconds S] [--trunk-motion] [--distance M] [--hfov DEG] [--model full|lite] [--json]   (feature render)
+//! limbfuse eval webcam [--seed N] [--seconds S] [--trunk-motion] [--distance M] [--hfov DEG] [--model full|lite] [--models DIR] [--assets DIR] [--save-frames DIR] [--no-arm-length] [--json]   (feature render)
 //! limbfuse exercise --exercise FILE --session FILE [--method NAME] [--report-csv F] [--plot F] [--json]
-//! limbfuse record (--simulate [--seed N] [--reidentify-at S [--reidentify-gap S]] [--passer-by START_S] [--two-users [SPACING_M]] | (--imu-serial PATH[,PATH…] [--baud N] | --slimevr [ADDR] --trackers FILE.ron | --vmc-in [ADDR] --vmc-map FILE.ron) [--skeleton-udp ADDR | --frames DIR [--fps HZ] | --webcam [INDEX]] [--hfov DEG] [--mirrored] [--pose-model full|lite]) [--seconds S] --out FILE
+//! limbfuse record (--simulate [--seed N] [--reidentify-at S [--reidentify-gap S]] [--passer-by START_S] [--two-users [SPACING_M]] | (--imu-serial PATH[,PATH…] [--baud N] | --slimevr [ADDR] --trackers FILE.ron | --vmc-in [ADDR] --vmc-map FILE.ron) [--skeleton-udp ADDR | --frames DIR [--fps HZ] | --webcam [INDEX]] [--hfov DEG] [--mirrored] [--pose-model full|lite] [--arm-length M]) [--seconds S] --out FILE
 //! limbfuse replay FILE [--speed X | --as-fast-as-possible] [--method NAME] [--export OUT.csv|OUT.bvh] [--vmc HOST:PORT] [--rate HZ]
 //! limbfuse send FILE [--to ADDR] [--speed X]
 //! limbfuse import utd-mhad --skeleton FILE --inertial FILE --out FILE
@@ -214,6 +214,10 @@ enum Command {
         /// The landmark network for --frames and --webcam.
         #[arg(long = "pose-model", value_enum, default_value_t = pose::ModelArg::Full)]
         pose_model: pose::ModelArg,
+        /// The user's arm, shoulder to wrist, m (--frames, --webcam): sets the body's size and so
+        /// its distance from the camera (default: the pose network's guess).
+        #[arg(long = "arm-length", value_name = "M", value_parser = arm_length)]
+        arm_length: Option<f32>,
         /// Stop after this many seconds (devices: of wall time; the simulator: of session time).
         #[arg(long)]
         seconds: Option<f64>,
@@ -486,6 +490,20 @@ enum ConfigCommand {
     Default,
 }
 
+/// `--arm-length`: a length in metres a human arm could have.
+fn arm_length(text: &str) -> Result<f32, String> {
+    let metres: f32 = text
+        .parse()
+        .map_err(|_| format!("`{text}` is not a length in metres"))?;
+    if (0.3..=1.2).contains(&metres) {
+        Ok(metres)
+    } else {
+        Err(format!(
+            "an arm of {metres} m? Shoulder to wrist is 0.3 to 1.2 m (an adult's is about 0.55)"
+        ))
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -602,6 +620,7 @@ fn main() -> ExitCode {
             hfov,
             mirrored,
             pose_model,
+            arm_length,
             seconds,
             out,
         } => sessions::record(
@@ -635,6 +654,7 @@ fn main() -> ExitCode {
                         model: pose_model.into(),
                         hfov_deg: hfov,
                         mirrored,
+                        arm_length_m: arm_length,
                         ..Default::default()
                     },
                 }),

@@ -26,6 +26,7 @@ fn frames_become_camera_space_skeletons_with_their_inference_counted() {
         lifter: Lifter::new(CameraIntrinsics::typical_webcam(1280, 720)),
         body_id: 1,
         mirrored: false,
+        body_scale: None,
     };
     let folder = FrameFolder::open(&dir, 30.0).expect("frames");
     let mut sources = SourceSet::new();

@@ -470,4 +470,29 @@ mod tests {
         }
         assert!(Lifter::new(camera).lift(&landmarks, 0).is_none());
     }
+
+    #[test]
+    fn the_body_scale_is_the_median_of_the_frames_arms() {
+        let camera = CameraIntrinsics::typical_webcam(640, 480);
+        let landmarks = seen(&camera, Vec3::new(0.0, 0.0, 2.0), &body());
+        let network_arm = Lifter::scale_from_arm_length(&landmarks, 1.0).map(|s| 1.0 / s);
+        let network_arm = network_arm.expect("the arms are visible");
+        let mut scale = BodyScale::new(1.2 * network_arm);
+        for _ in 0..5 {
+            scale.update(&landmarks);
+        }
+        // One frame whose arms the network misjudged moves nothing.
+        let mut misjudged = landmarks.clone();
+        misjudged.world = misjudged.world.map(|p| p * 3.0);
+        let k = scale.update(&misjudged).expect("a scale");
+        assert!((k - 1.2).abs() < 1e-4, "{k}");
+        // Frames without an arm in view keep the scale as it was.
+        let mut hidden = landmarks.clone();
+        for landmark in &mut hidden.image {
+            landmark.visibility = 0.1;
+        }
+        assert_eq!(scale.update(&hidden), Some(k));
+        scale.reset();
+        assert_eq!(scale.current(), None);
+    }
 }

@@ -12,7 +12,7 @@ use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
-use crate::lift::{LiftedSkeleton, Lifter};
+use crate::lift::{BodyScale, LiftedSkeleton, Lifter};
 use crate::{FrameOutcome, PoseError, PoseTracker, RgbFrame};
 
 /// A frame and when it was taken, seconds from the session epoch.
@@ -415,6 +415,9 @@ pub struct PoseStream {
     /// Whether the source's frames are mirrored (a selfie view): flipped back before inference,
     /// so the person's left is their left.
     pub mirrored: bool,
+    /// The body's size from the person's arm length ([`PoseSettings::arm_length_m`]); `None`:
+    /// the network's guess of it.
+    pub body_scale: Option<BodyScale>,
 }
 
 /// What a camera source needs besides its frames: which model, where the models are, the camera's
@@ -441,6 +444,11 @@ pub struct PoseSettings {
     pub mirrored: bool,
     /// The body id the skeletons carry.
     pub body_id: u32,
+    /// The person's arm, shoulder joint to wrist, m, measured once (a tape from the bony tip of
+    /// the shoulder to the wrist crease is close enough): it sets the body's size and so its
+    /// distance from the camera ([`BodyScale`]). `None`: the network's guess, an average
+    /// adult's, which puts a tall person too near and a short one too far.
+    pub arm_length_m: Option<f32>,
 }
 
 impl Default for PoseSettings {
@@ -451,6 +459,7 @@ impl Default for PoseSettings {
             hfov_deg: crate::lift::CameraIntrinsics::TYPICAL_WEBCAM_HFOV_DEG,
             mirrored: false,
             body_id: 1,
+            arm_length_m: None,
         }
     }
 }
@@ -466,6 +475,7 @@ impl PoseSettings {
             lifter: Lifter::new(camera),
             body_id: self.body_id,
             mirrored: self.mirrored,
+            body_scale: self.arm_length_m.map(BodyScale::new),
         })
     }
 }
@@ -568,6 +578,18 @@ impl PoseStream {
         Ok(event)
     }
 
+    /// The lifter for one frame: scaled by the body's size where the arm length is known.
+    fn lifter_for(&mut self, pose: &crate::PoseLandmarks) -> Lifter {
+        match self
+            .body_scale
+            .as_mut()
+            .and_then(|scale| scale.update(pose))
+        {
+            Some(scale) => self.lifter.with_body_scale(scale),
+            None => self.lifter,
+        }
+    }
+
     fn infer(&mut self, item: Delivery, stats: &PoseStats) -> Result<PoseEvent, StreamError> {
         let frame = match item {
             Delivery::Frame(frame) => frame,
@@ -588,7 +610,7 @@ impl PoseStream {
             .update(&picture, frame.timestamp)
             .map_err(StreamError::Pipeline)?;
         let event = match (tracked.pose, tracked.outcome) {
-            (Some(pose), _) => match self.lifter.lift(&pose, self.body_id) {
+            (Some(pose), _) => match self.lifter_for(&pose).lift(&pose, self.body_id) {
                 Some(lifted) => {
                     stats.posed.fetch_add(1, Ordering::Relaxed);
                     PoseEvent::Skeleton(Box::new(lifted))

@@ -20,6 +20,7 @@ fn stream(mode: Mode) -> PoseStream {
         lifter: Lifter::new(CameraIntrinsics::typical_webcam(1280, 720)),
         body_id: 3,
         mirrored: false,
+        body_scale: None,
     }
 }
 

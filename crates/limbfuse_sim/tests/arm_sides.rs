@@ -2,7 +2,7 @@
 //! when it takes the front for the back) is put right by the IMUs on both arms: the swaps are
 //! counted and the fused arms stay where they were.
 
-use limbfuse::arm_sides::swap_sides;
+use limbfuse::arm_sides::{ArmSides, swap_sides};
 use limbfuse::fusion::FusionMethod;
 use limbfuse::{LimbFuseConfig, SensorEvent};
 use limbfuse_sim::eval::{PaperConditions, evaluate, left_right_swaps, router};
@@ -71,10 +71,15 @@ fn the_evaluation_counts_the_frames_a_method_had_the_arms_swapped() {
     let config = LimbFuseConfig::default();
     let session = simulate(&PaperConditions::default().sim_config());
     let swapped = swapped_between(&session, 20.0, 24.0);
-    // Four seconds of swapped frames at 30 Hz, all inside the sequences: the camera alone has
-    // every one of them swapped (the truth is never swapped), the fused arms none or nearly.
+    // Four seconds of swapped frames at 30 Hz, all inside the sequences (about 120 frames). The
+    // swapped frames show the user's shoulders from behind while they face the camera: even the
+    // camera alone is put right by them, after the few frames it takes to switch (and one as the
+    // camera comes right again). The fused arms, which hold those frames back, none or nearly.
     let raw = left_right_swaps(&swapped, FusionMethod::KinectRaw, &config);
-    assert!((115..=121).contains(&raw), "{raw}");
+    assert!(
+        (1..=ArmSides::FRAMES_TO_SWITCH as usize + 2).contains(&raw),
+        "{raw}"
+    );
     let fused = left_right_swaps(&swapped, FusionMethod::Limbfuse, &config);
     assert!(fused <= 3, "{fused}");
     for method in [FusionMethod::KinectRaw, FusionMethod::Limbfuse] {

@@ -222,7 +222,8 @@ pub fn eval_webcam(options: &WebcamEvalOptions) -> Result<String, String> {
     let (offset_elbow, offset_wrist) = mannequin_offset(&session, truth);
 
     let mut webcam_config = LimbFuseConfig::default();
-    // The paper's depth curve is Kinect v1's bias, not a webcam's.
+    // The paper's depth curve is Kinect v1's bias, not a webcam's (the repository's
+    // `assets/limbfuse_webcam.ron`).
     webcam_config.depth.enabled = false;
     let kinect_config = LimbFuseConfig::default();
     let row = |name, session: &SimSession, method, config: &LimbFuseConfig| Row {
