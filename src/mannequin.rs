@@ -164,7 +164,8 @@ fn paint_by_body_part(
 pub struct Faced;
 
 /// Gives each mannequin's head a face once its mesh and inverse bind poses have loaded.
-#[allow(clippy::type_complexity)]
+// A system: each parameter is one query or resource it reads.
+#[allow(clippy::type_complexity, clippy::too_many_arguments)]
 fn give_faces(
     mut commands: Commands,
     skinned: Query<(Entity, &Mesh3d, &SkinnedMesh), Without<Faced>>,

@@ -22,6 +22,8 @@ use std::path::{Path, PathBuf};
 use limbfuse_pose::LandmarkModel;
 
 /// What `eval webcam` was asked for.
+// Without the renderer the options are parsed and checked, and the command says how to build it.
+#[cfg_attr(not(feature = "render"), allow(dead_code))]
 #[derive(Debug, Clone)]
 pub struct WebcamEvalOptions {
     /// Seed of the simulated session.
@@ -55,6 +57,7 @@ pub struct WebcamEvalOptions {
 
 /// `limbfuse eval webcam`: the table, or one JSON object.
 pub fn eval_webcam(options: &WebcamEvalOptions) -> Result<String, String> {
+    check(options)?;
     #[cfg(feature = "render")]
     return evaluation::eval_webcam(options);
     #[cfg(not(feature = "render"))]
@@ -66,6 +69,29 @@ pub fn eval_webcam(options: &WebcamEvalOptions) -> Result<String, String> {
                 .into(),
         )
     }
+}
+
+/// The first option out of its range, as the error to print.
+fn check(options: &WebcamEvalOptions) -> Result<(), String> {
+    if !(1.0..=4.0).contains(&options.distance_m) {
+        return Err(format!(
+            "--distance must be between 1 and 4 m (the mannequin must fit the picture), got {}",
+            options.distance_m
+        ));
+    }
+    if options.seconds.is_some_and(|s| s.is_nan() || s <= 0.0) {
+        return Err(format!(
+            "--seconds must be positive, got {}",
+            options.seconds.unwrap_or_default()
+        ));
+    }
+    if !(30.0..=120.0).contains(&options.hfov_deg) {
+        return Err(format!(
+            "--hfov must be between 30 and 120 degrees, got {}",
+            options.hfov_deg
+        ));
+    }
+    Ok(())
 }
 
 /// The repository's asset folder, where the mannequin is.

@@ -258,3 +258,23 @@ fn bad_new_conditions_fail_clearly() {
         assert!(stderr.contains(message), "{args:?}: {stderr}");
     }
 }
+
+#[cfg(not(feature = "render"))]
+#[test]
+fn eval_webcam_without_the_renderer_says_how_to_build_it() {
+    let out = limbfuse(&["eval", "webcam", "--seconds", "1"]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("--features render"), "{stderr}");
+}
+
+#[test]
+fn eval_webcam_refuses_a_distance_the_mannequin_does_not_fit() {
+    let out = limbfuse(&["eval", "webcam", "--distance", "9"]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("--distance must be between 1 and 4 m"),
+        "{stderr}"
+    );
+}

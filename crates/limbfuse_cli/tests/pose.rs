@@ -191,3 +191,22 @@ fn the_shipped_webcam_config_checks_and_turns_the_kinect_depth_correction_off() 
     let config = limbfuse_io::config::load_config(&path).expect("the webcam config loads");
     assert!(!config.depth.enabled);
 }
+
+#[test]
+fn record_refuses_an_arm_no_one_has_and_says_what_an_arm_measures() {
+    let out = scratch("arm.session");
+    let run = limbfuse(&[
+        "record",
+        "--frames",
+        "frames-that-are-never-read",
+        "--arm-length",
+        "5",
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    assert!(!run.status.success());
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(stderr.contains("--arm-length"), "{stderr}");
+    assert!(stderr.contains("0.3 to 1.2 m"), "{stderr}");
+    assert!(!out.exists());
+}

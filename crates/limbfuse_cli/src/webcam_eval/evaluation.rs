@@ -81,24 +81,6 @@ fn mannequin_offset(session: &SimSession, truth: &[[ArmJoints; 2]]) -> (f64, f64
 
 /// `limbfuse eval webcam`.
 pub fn eval_webcam(options: &WebcamEvalOptions) -> Result<String, String> {
-    if !(1.0..=4.0).contains(&options.distance_m) {
-        return Err(format!(
-            "--distance must be between 1 and 4 m (the mannequin must fit the picture), got {}",
-            options.distance_m
-        ));
-    }
-    if options.seconds.is_some_and(|s| !(s > 0.0)) {
-        return Err(format!(
-            "--seconds must be positive, got {}",
-            options.seconds.unwrap_or_default()
-        ));
-    }
-    if !(30.0..=120.0).contains(&options.hfov_deg) {
-        return Err(format!(
-            "--hfov must be between 30 and 120 degrees, got {}",
-            options.hfov_deg
-        ));
-    }
     if let Some(dir) = &options.save_frames {
         std::fs::create_dir_all(dir)
             .map_err(|e| format!("--save-frames: cannot create {}: {e}", dir.display()))?;
