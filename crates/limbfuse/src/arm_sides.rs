@@ -10,9 +10,10 @@
 //!
 //! The IMUs can only keep the sides as they were when they were aligned: a camera that had them
 //! swapped then would have aligned them to the swapped arms. So until an IMU is aligned, and
-//! whenever the IMUs cannot tell (arms pointing at the camera), the shoulders decide: the arms are calibrated facing the camera (the *face off pose* a Kinect is
-//! made for [§2]), and a frame whose shoulders are seen from behind has its sides swapped (a
-//! Kinect never labels them so; it assumes the front).
+//! whenever the IMUs cannot tell (arms pointing at the camera), the shoulders decide: the arms
+//! are calibrated facing the camera (the *face off pose* a Kinect is made for [§2]), and a frame
+//! whose shoulders are seen from behind has its sides swapped (a Kinect never labels them so; it
+//! assumes the front).
 
 use glam::{Vec2, Vec3};
 
@@ -51,7 +52,7 @@ pub struct ImuBones {
 /// Keeps the camera's arms on the sides the IMUs say (see the module docs).
 ///
 /// ```
-/// use glam::{Vec2, Vec3};
+/// use glam::Vec3;
 /// use limbfuse::arm_sides::{ArmSides, ImuBones};
 /// use limbfuse::{Joint, JointId, SkeletonFrame};
 ///
@@ -104,8 +105,8 @@ impl ArmSides {
     /// a person faces it while it tracks them, so shoulders seen from behind have the sides
     /// swapped. Once an IMU is aligned, a frame that disagrees with the sides as they stand,
     /// before enough in a row switch them, has its arms and shoulders marked `NotTracked`: it may
-    /// be the first of a swap, and the fusion goes on from the IMUs meanwhile. A frame with nothing to compare
-    /// (the shoulders side-on too) leaves the decision as it was.
+    /// be the first of a swap, and the fusion goes on from the IMUs meanwhile. A frame with
+    /// nothing to compare (the shoulders side-on too) leaves the decision as it was.
     pub fn update(&mut self, frame: &mut SkeletonFrame, bones: &ImuBones) {
         let reading = match costs(frame, bones) {
             Some((straight, crossed, bones)) => {
@@ -207,10 +208,10 @@ fn shoulders_reading(frame: &SkeletonFrame) -> Option<Reading> {
 }
 
 /// Summed angles between the camera's bones and the IMUs', read straight and crossed, and how
-/// many bones were compared, in the image plane: a webcam's depth is a guess (an arm pointing at it may read as pointing to the
-/// side), the image is what it sees. A bone within about 25° of the camera's axis, by either
-/// reading, has no direction in the image and is left out. `None` unless a bone of each arm can
-/// be compared: with IMUs on one arm only, the other arm may well point where it does (both arms
+/// many bones were compared, in the image plane: a webcam's depth is a guess (an arm pointing at
+/// it may read as pointing to the side), the image is what it sees. A bone within about 25° of
+/// the camera's axis, by either reading, has no direction in the image and is left out. `None`
+/// unless a bone of each arm can be compared: with IMUs on one arm only, the other arm may well point where it does (both arms
 /// doing the same move), and a swap cannot be told.
 fn costs(frame: &SkeletonFrame, bones: &ImuBones) -> Option<(f32, f32, usize)> {
     let bone = |from: JointId, to: JointId| -> Option<Vec2> {

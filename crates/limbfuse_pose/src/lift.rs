@@ -333,6 +333,8 @@ fn outer(a: DVec3, b: DVec3) -> DMat3 {
 pub struct BodyScale {
     arm_length_m: f32,
     recent: std::collections::VecDeque<f32>,
+    /// The median of `recent`, kept as frames come (read every frame, changed only by a new one).
+    median: Option<f32>,
 }
 
 impl BodyScale {
@@ -344,6 +346,7 @@ impl BodyScale {
         BodyScale {
             arm_length_m,
             recent: std::collections::VecDeque::with_capacity(Self::WINDOW),
+            median: None,
         }
     }
 
@@ -357,20 +360,26 @@ impl BodyScale {
                 self.recent.pop_front();
             }
             self.recent.push_back(scale);
+            let mut sorted = [0.0; Self::WINDOW];
+            let sorted = &mut sorted[..self.recent.len()];
+            for (slot, &s) in sorted.iter_mut().zip(&self.recent) {
+                *slot = s;
+            }
+            sorted.sort_by(f32::total_cmp);
+            self.median = sorted.get(sorted.len() / 2).copied();
         }
         self.current()
     }
 
     /// The median of the recent frames' scales.
     pub fn current(&self) -> Option<f32> {
-        let mut sorted: Vec<f32> = self.recent.iter().copied().collect();
-        sorted.sort_by(f32::total_cmp);
-        sorted.get(sorted.len() / 2).copied()
+        self.median
     }
 
     /// Forgets the frames seen (another person, or a gap in the video).
     pub fn reset(&mut self) {
         self.recent.clear();
+        self.median = None;
     }
 }
 
