@@ -211,8 +211,8 @@ fn shoulders_reading(frame: &SkeletonFrame) -> Option<Reading> {
 /// many bones were compared, in the image plane: a webcam's depth is a guess (an arm pointing at
 /// it may read as pointing to the side), the image is what it sees. A bone within about 25° of
 /// the camera's axis, by either reading, has no direction in the image and is left out. `None`
-/// unless a bone of each arm can be compared: with IMUs on one arm only, the other arm may well point where it does (both arms
-/// doing the same move), and a swap cannot be told.
+/// unless a bone of each arm can be compared: with IMUs on one arm only, the other arm may well
+/// point where it does (both arms doing the same move), and a swap cannot be told.
 fn costs(frame: &SkeletonFrame, bones: &ImuBones) -> Option<(f32, f32, usize)> {
     let bone = |from: JointId, to: JointId| -> Option<Vec2> {
         let (a, b) = (frame.joint(from), frame.joint(to));
