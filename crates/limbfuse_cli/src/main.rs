@@ -10,7 +10,7 @@
 //! limbfuse eval session FILE [--method NAME] [--mounting random [--mounting-seed N]] [--json]
 //! limbfuse eval broad --data DIR [--filter NAME|all] [--json]
 //! limbfuse eval keraal --data DIR [--json]
-//! limbfuse eval webcam [--seed N] [--seconds S] [--trunk-motion] [--distance M] [--hfov DEG] [--model full|lite] [--models DIR] [--assets DIR] [--save-frames DIR] [--no-arm-length] [--json]   (feature render)
+//! limbfuse eval webcam [--seed N] [--seconds S] [--trunk-motion] [--distance M] [--hfov DEG] [--model full|lite] [--models DIR] [--assets DIR] [--save-frames DIR] [--pose-cache DIR] [--no-arm-length] [--json]   (feature render)
 //! limbfuse exercise --exercise FILE --session FILE [--method NAME] [--report-csv F] [--plot F] [--json]
 //! limbfuse record (--simulate [--seed N] [--reidentify-at S [--reidentify-gap S]] [--passer-by START_S] [--two-users [SPACING_M]] | (--imu-serial PATH[,PATH…] [--baud N] | --slimevr [ADDR] --trackers FILE.ron | --vmc-in [ADDR] --vmc-map FILE.ron) [--skeleton-udp ADDR | --frames DIR [--fps HZ] | --webcam [INDEX]] [--hfov DEG] [--mirrored] [--pose-model full|lite] [--arm-length M]) [--seconds S] --out FILE
 //! limbfuse replay FILE [--speed X | --as-fast-as-possible] [--method NAME] [--export OUT.csv|OUT.bvh] [--vmc HOST:PORT] [--rate HZ]
@@ -411,6 +411,10 @@ enum EvalCommand {
         /// Also write every rendered picture into this folder (PNG).
         #[arg(long = "save-frames", value_name = "DIR")]
         save_frames: Option<PathBuf>,
+        /// Keep what BlazePose found in each picture in this folder, one file per seed and
+        /// settings, and read it from there next time instead of rendering and posing again.
+        #[arg(long = "pose-cache", value_name = "DIR")]
+        pose_cache: Option<PathBuf>,
         /// Lift with the network's guess of the body's size, not the mannequin's arm length (the
         /// figure a user gives as `--arm-length`).
         #[arg(long = "no-arm-length")]
@@ -570,6 +574,7 @@ fn main() -> ExitCode {
             models,
             assets,
             save_frames,
+            pose_cache,
             no_arm_length,
             json,
         }) => webcam_eval::eval_webcam(&webcam_eval::WebcamEvalOptions {
@@ -582,6 +587,7 @@ fn main() -> ExitCode {
             model_dir: models.unwrap_or_else(limbfuse_pose::default_model_dir),
             assets: assets.unwrap_or_else(webcam_eval::default_assets),
             save_frames,
+            pose_cache,
             arm_length: !no_arm_length,
             json,
         }),

@@ -15,6 +15,8 @@
 #[cfg(feature = "render")]
 mod evaluation;
 #[cfg(feature = "render")]
+mod pose_cache;
+#[cfg(feature = "render")]
 mod studio;
 
 use std::path::{Path, PathBuf};
@@ -51,6 +53,9 @@ pub struct WebcamEvalOptions {
     /// at `(i − 2) / 30` s, the camera two frames late), for `limbfuse pose`, `record --frames`
     /// or MediaPipe's own Python.
     pub save_frames: Option<PathBuf>,
+    /// Keep what BlazePose found in each picture there, keyed by seed and settings
+    /// ([`pose_cache`]), and read it back instead of rendering and posing again.
+    pub pose_cache: Option<PathBuf>,
     /// Print one JSON object.
     pub json: bool,
 }

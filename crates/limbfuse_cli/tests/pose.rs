@@ -186,10 +186,14 @@ fn record_webcam_without_a_camera_names_the_device() {
 }
 
 #[test]
-fn the_shipped_webcam_config_checks_and_turns_the_kinect_depth_correction_off() {
+fn the_shipped_webcam_config_checks_turns_the_kinect_depth_correction_off_and_guesses_depth() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/limbfuse_webcam.ron");
     let config = limbfuse_io::config::load_config(&path).expect("the webcam config loads");
     assert!(!config.depth.enabled);
+    assert_eq!(
+        config.fusion.camera_depth,
+        limbfuse::fusion::shoulder_placement::CameraDepth::Guessed
+    );
 }
 
 #[test]

@@ -423,8 +423,10 @@ pub struct PoseStream {
 /// What a camera source needs besides its frames: which model, where the models are, the camera's
 /// field of view, whether its frames are mirrored, and the body id to report.
 ///
-/// Fuse a webcam's skeletons with the Kinect depth correction off (the repository's
-/// `assets/limbfuse_webcam.ron`): the paper's curve models Kinect v1's depth bias.
+/// Fuse a webcam's skeletons with the Kinect depth correction off and the camera's depth
+/// `Guessed` (the repository's `assets/limbfuse_webcam.ron`): the paper's curve models Kinect
+/// v1's depth bias, and with the depth only guessed the limbfuse method measures each shoulder's
+/// distance again from the arm's IMUs.
 ///
 /// ```no_run
 /// use limbfuse_pose::stream::PoseSettings;

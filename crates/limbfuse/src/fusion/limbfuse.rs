@@ -26,6 +26,7 @@ use super::imu_channel::{ImuAlignment, earth_to_camera_tilt};
 use super::kinect_only::{KinectArm, bone_rotation};
 use super::latency::{self, CANDIDATES, LatencyEstimator};
 use super::shoulder::ShoulderTracker;
+use super::shoulder_placement::ShoulderFix;
 use super::{ArmPose, FusionConfig, PoseSource};
 use crate::event::Segment;
 use crate::skeleton::{Joint, JointId, Side, SkeletonFrame, TrackingState};
@@ -65,14 +66,24 @@ impl LimbfuseArm {
     /// latency): its shoulder before the joint filter (`unfiltered_shoulder`), and the arm after
     /// it (`seen`, where the frame has it), whose bones count toward the lengths when the camera
     /// is `reliable` and every joint tracked.
+    ///
+    /// From a camera that only guesses depth, `placed` is the shoulder the arm's IMUs and its
+    /// joints in the picture place ([`super::shoulder_placement`]): it is taken in place of the
+    /// camera's, on both tracks.
     pub fn see(
         &mut self,
         unfiltered_shoulder: &Joint,
         seen: Option<&KinectArm>,
         reliable: bool,
         seen_at: f64,
+        placed: Option<ShoulderFix>,
     ) {
-        if unfiltered_shoulder.has_position() {
+        if let Some(fix) = placed {
+            // The track is one isotropic filter: the depth, the least certain axis, sets it.
+            let sigma = fix.depth_sigma_m;
+            self.shoulder.update(seen_at, fix.position, sigma);
+            self.settled_shoulder.update(seen_at, fix.position, sigma);
+        } else if unfiltered_shoulder.has_position() {
             let position = unfiltered_shoulder.position;
             let sigma = shoulder_sigma_m(position.z, unfiltered_shoulder.state);
             self.shoulder.update(seen_at, position, sigma);
@@ -83,8 +94,10 @@ impl LimbfuseArm {
         if reliable && k.all_tracked() {
             self.lengths.add(k);
         }
-        let sigma = shoulder_sigma_m(k.shoulder.z, k.shoulder_state);
-        self.settled_shoulder.update(seen_at, k.shoulder, sigma);
+        if placed.is_none() {
+            let sigma = shoulder_sigma_m(k.shoulder.z, k.shoulder_state);
+            self.settled_shoulder.update(seen_at, k.shoulder, sigma);
+        }
     }
 
     /// The arm at `timestamp`: each segment's rotation from its IMU (`imu_segments`, where that
@@ -587,7 +600,13 @@ mod tests {
         {
             k.wrist = k.elbow + Vec3::NEG_X * forearm;
             k.wrist_state = wrist_state;
-            arm.see(&shoulder, Some(&k), reliable, f64::from(i as u32) / 30.0);
+            arm.see(
+                &shoulder,
+                Some(&k),
+                reliable,
+                f64::from(i as u32) / 30.0,
+                None,
+            );
         }
         assert_eq!(arm.lengths.frames, 2);
         let (upper, fore) = arm.lengths.get((cal.upper_arm_m, cal.forearm_m));

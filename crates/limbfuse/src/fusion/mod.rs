@@ -32,6 +32,7 @@ mod limbfuse;
 pub mod position_kalman;
 pub mod restart;
 pub mod shoulder;
+pub mod shoulder_placement;
 #[cfg(test)]
 mod synthetic;
 
@@ -48,7 +49,7 @@ use crate::imu::{ImuSample, OrientationSample};
 use crate::input::{InputGuard, RejectionCounts};
 use crate::joint_filter::SkeletonFilter;
 use crate::mounting::Mounting;
-use crate::skeleton::{FloorPlane, JointId, Side, SkeletonFrame};
+use crate::skeleton::{FloorPlane, JointId, Side, SkeletonFrame, TrackingState};
 
 pub use calibration::CalibrationWait;
 use calibration::{ArmCalibration, ArmCalibrator, CalibrationStep, align_imu};
@@ -61,6 +62,7 @@ use limbfuse::{KinectLatency, LimbfuseArm, reflect_hidden_shoulder};
 pub use restart::{
     Reset, RestoreError, SavedArm, SavedCalibration, SavedCalibrationCheck, SavedImu,
 };
+use shoulder_placement::{ArmJointView, CameraDepth, ShoulderFix};
 
 /// The fusion methods limbfuse can run; see the module docs for what each does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
@@ -234,6 +236,9 @@ pub struct FusionConfig {
     /// How the IMUs are worn: x along the bone (the default), or any way round, found from a
     /// movement after the calibration pose ([`crate::mounting`], limbfuse method).
     pub mounting: Mounting,
+    /// Whether the camera measures depth: a webcam's is only guessed, and the limbfuse method
+    /// then measures the shoulder's distance again from the arm's IMUs ([`shoulder_placement`]).
+    pub camera_depth: CameraDepth,
     /// Read and ignored: session files and configs written before the shoulder track replaced
     /// the shoulder low-pass carry its cut-off, and stay readable.
     #[doc(hidden)]
@@ -265,6 +270,7 @@ impl Default for FusionConfig {
             shoulder_moving_accel_m_s2: 6.0,
             axis_tau_s: 10.0,
             mounting: Mounting::AlongBone,
+            camera_depth: CameraDepth::Measured,
             legacy_shoulder_cutoff_hz: None,
         }
     }
@@ -783,12 +789,20 @@ impl LimbTracker {
                 _ => &frame,
             };
             let seen = KinectArm::from_frame(source, arm.side);
-            if let (ArmBackEnd::Limbfuse(limbfuse), Some(latency), Some(unfiltered)) =
-                (&mut arm.back_end, &self.latency, &unfiltered)
+            if let (ArmBackEnd::Limbfuse(_), Some(latency), Some(unfiltered)) =
+                (&arm.back_end, &self.latency, &unfiltered)
             {
                 let seen_at = frame.timestamp - latency.estimate_s();
+                let depth = match self.config.camera_depth {
+                    CameraDepth::Measured => None,
+                    CameraDepth::Guessed => {
+                        guessed_shoulder_fix(arm, &self.imus, unfiltered, seen_at)
+                    }
+                };
                 let shoulder = unfiltered.joint(JointId::shoulder(arm.side));
-                limbfuse.see(shoulder, seen.as_ref(), reliable, seen_at);
+                if let ArmBackEnd::Limbfuse(limbfuse) = &mut arm.back_end {
+                    limbfuse.see(shoulder, seen.as_ref(), reliable, seen_at, depth);
+                }
             }
             if seen.is_some() {
                 arm.kinect = seen;
@@ -1106,6 +1120,77 @@ impl LimbTracker {
             limbfuse::correct_heading(&mut self.imus[index], bone, seen_at, rate, axis_rate);
         }
     }
+}
+
+/// Where `arm`'s shoulder is by its IMUs and the camera's `frame`, seen at `seen_at`, under the
+/// limbfuse method from a camera that guesses depth: placed ([`arm_shoulder_fix`]) once the arm
+/// is calibrated and its joints are in the picture, else the camera's with the guess's
+/// uncertainty.
+fn guessed_shoulder_fix(
+    arm: &ArmState,
+    imus: &[ImuChannel],
+    frame: &SkeletonFrame,
+    seen_at: f64,
+) -> Option<ShoulderFix> {
+    let placed = match (&arm.back_end, &arm.calibration) {
+        (ArmBackEnd::Limbfuse(limbfuse), Some(cal)) => {
+            let bone = |segment| channel_on(arm, imus, segment)?.bone_direction_at(seen_at);
+            arm_shoulder_fix(
+                frame,
+                arm.side,
+                limbfuse.bone_lengths(cal),
+                bone(Segment::UpperArm),
+                bone(Segment::Forearm),
+            )
+        }
+        _ => None,
+    };
+    placed.or_else(|| {
+        let shoulder = frame.joint(JointId::shoulder(arm.side));
+        shoulder.has_position().then(|| {
+            let z = shoulder.position.z.abs();
+            ShoulderFix {
+                position: shoulder.position,
+                depth_sigma_m: shoulder_placement::GUESSED_DEPTH_SIGMA * z,
+                image_plane_sigma_m: shoulder_placement::SHOULDER_LANDMARK_SIGMA * z,
+            }
+        })
+    })
+}
+
+/// What the arm's joints in `frame` and its IMUs' bone directions (`upper`, `fore`, camera space,
+/// at the instant the frame shows) place the shoulder ([`shoulder_placement`]): from the
+/// elbow with an upper-arm IMU, and the wrist too with both.
+fn arm_shoulder_fix(
+    frame: &SkeletonFrame,
+    side: Side,
+    (upper_m, fore_m): (f32, f32),
+    upper: Option<Vec3>,
+    fore: Option<Vec3>,
+) -> Option<ShoulderFix> {
+    let tracked = |id| {
+        let joint = frame.joint(id);
+        (joint.state == TrackingState::Tracked).then_some(joint.position)
+    };
+    let shoulder = tracked(JointId::shoulder(side))?;
+    let upper = upper?;
+    let mut joints = Vec::with_capacity(2);
+    let elbow_offset = upper * upper_m;
+    if let Some(elbow) = tracked(JointId::elbow(side)) {
+        joints.push(ArmJointView {
+            seen: elbow,
+            offset: elbow_offset,
+            reach_m: upper_m,
+        });
+    }
+    if let (Some(fore), Some(wrist)) = (fore, tracked(JointId::wrist(side))) {
+        joints.push(ArmJointView {
+            seen: wrist,
+            offset: elbow_offset + fore * fore_m,
+            reach_m: upper_m + fore_m,
+        });
+    }
+    shoulder_placement::place_shoulder(shoulder, &joints)
 }
 
 /// The channel worn on `segment` of `arm`, if one is placed there.

@@ -3,10 +3,11 @@
 use std::time::Instant;
 
 use limbfuse::fusion::FusionMethod;
+use limbfuse::fusion::shoulder_placement::CameraDepth;
 use limbfuse::{LimbFuseConfig, SensorEvent, Side, SkeletonFrame};
 use limbfuse_pose::lift::{BodyScale, CameraIntrinsics, Lifter};
 use limbfuse_pose::{Mode, PoseTracker};
-use limbfuse_sim::body::moving_body_state;
+use limbfuse_sim::body::{BodyState, moving_body_state};
 use limbfuse_sim::eval::{
     MethodResult, PaperConditions, TrunkCondition, evaluate, left_right_swaps,
 };
@@ -14,6 +15,7 @@ use limbfuse_sim::{SimSession, simulate};
 use serde_json::json;
 
 use super::WebcamEvalOptions;
+use super::pose_cache::{self, PosedPicture};
 use super::studio::{ArmJoints, Picture, Shot, Studio};
 
 /// The pictures' size, px.
@@ -130,8 +132,33 @@ pub fn eval_webcam(options: &WebcamEvalOptions) -> Result<String, String> {
         )
     };
 
-    let mut tracker = PoseTracker::load(&options.model_dir, options.model, Mode::Video)
-        .map_err(|e| e.to_string())?;
+    let rate = sim.kinect.rate_hz;
+    let skeletons = session.truth.len();
+    let cache = options
+        .pose_cache
+        .as_ref()
+        .map(|dir| {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| format!("--pose-cache: cannot create {}: {e}", dir.display()))?;
+            Ok::<_, String>(pose_cache::path(dir, options))
+        })
+        .transpose()?;
+    let pictures = match cache
+        .as_deref()
+        .map(pose_cache::read)
+        .transpose()?
+        .flatten()
+    {
+        Some(kept) => kept,
+        None => {
+            let posed = pose_pictures(options, &mut studio, &state, skeletons, rate)?;
+            if let Some(path) = &cache {
+                pose_cache::write(path, &posed)?;
+            }
+            posed
+        }
+    };
+
     let lifter = Lifter::new(CameraIntrinsics::from_horizontal_fov(
         WIDTH,
         HEIGHT,
@@ -140,33 +167,16 @@ pub fn eval_webcam(options: &WebcamEvalOptions) -> Result<String, String> {
     // The person's arm as a user would measure it with a tape, shoulder joint to wrist joint.
     let arm_length_m = proportions.upper_arm_m + proportions.forearm_m;
     let mut scale = options.arm_length.then(|| BodyScale::new(arm_length_m));
-    let rate = sim.kinect.rate_hz;
-    let skeletons = session.truth.len();
-    let pictures = skeletons + LATENCY_FRAMES;
     let mut lifted = Vec::with_capacity(skeletons);
-    let mut shown = Vec::with_capacity(pictures);
-    let (mut with_pose, mut pose_s, started) = (0usize, 0.0f64, Instant::now());
-    // Picture i shows the body at (i − latency) / rate: skeleton frame i's picture, and the
-    // truth of skeleton frame i − latency.
-    let shown_at = |i: usize| (i as f64 - LATENCY_FRAMES as f64) / rate;
-    let mut see = |picture: Picture| -> Result<(), String> {
-        shown.push(picture.joints);
-        let Some(truth) = session.truth.get(picture.index) else {
-            return Ok(());
-        };
-        let inference = Instant::now();
-        let pose = tracker
-            .update(&picture.frame, shown_at(picture.index))
-            .map_err(|e| e.to_string())?
-            .pose;
-        let frame = pose.and_then(|p| {
-            let scaled = match scale.as_mut().and_then(|s| s.update(&p)) {
+    let mut with_pose = 0usize;
+    for (picture, truth) in pictures.iter().zip(&session.truth) {
+        let frame = picture.pose.as_ref().and_then(|p| {
+            let scaled = match scale.as_mut().and_then(|s| s.update(p)) {
                 Some(k) => lifter.with_body_scale(k),
                 None => lifter,
             };
-            scaled.lift(&p, truth.body_id)
+            scaled.lift(p, truth.body_id)
         });
-        pose_s += inference.elapsed().as_secs_f64();
         with_pose += usize::from(frame.is_some());
         lifted.push(frame.map_or_else(
             || SkeletonFrame::empty(truth.timestamp, truth.body_id),
@@ -176,37 +186,18 @@ pub fn eval_webcam(options: &WebcamEvalOptions) -> Result<String, String> {
                 ..l.frame
             },
         ));
-        Ok(())
-    };
-    for i in 0..pictures {
-        let save = options
-            .save_frames
-            .as_ref()
-            .map(|dir| dir.join(format!("frame_{i:05}.png")));
-        for picture in studio
-            .shoot(&state(shown_at(i)), save)
-            .map_err(|e| e.to_string())?
-        {
-            see(picture)?;
-        }
-        if !options.json && i > 0 && i % 300 == 0 {
-            eprintln!(
-                "eval webcam: {i} of {pictures} pictures ({:.0} s)",
-                started.elapsed().as_secs_f64()
-            );
-        }
     }
-    for picture in studio.develop().map_err(|e| e.to_string())? {
-        see(picture)?;
-    }
-    let truth = &shown[LATENCY_FRAMES..];
+    let pose_s: f64 = pictures.iter().map(|p| p.inference_s).sum();
+    let shown: Vec<[ArmJoints; 2]> = pictures.iter().map(|p| p.joints).collect();
+    let truth = &shown[LATENCY_FRAMES.min(shown.len())..];
     let webcam = seen_by_webcam(&session, lifted, truth);
     let (offset_elbow, offset_wrist) = mannequin_offset(&session, truth);
 
     let mut webcam_config = LimbFuseConfig::default();
-    // The paper's depth curve is Kinect v1's bias, not a webcam's (the repository's
-    // `assets/limbfuse_webcam.ron`).
+    // As the repository's `assets/limbfuse_webcam.ron`: the paper's depth curve is Kinect v1's
+    // bias, not a webcam's, and a webcam only guesses depth.
     webcam_config.depth.enabled = false;
+    webcam_config.fusion.camera_depth = CameraDepth::Guessed;
     let kinect_config = LimbFuseConfig::default();
     let row = |name, session: &SimSession, method, config: &LimbFuseConfig| Row {
         name,
@@ -316,6 +307,64 @@ pub fn eval_webcam(options: &WebcamEvalOptions) -> Result<String, String> {
             the webcam fused with four IMUs; limbfuse_kinect: the same motion through the \
             simulated Kinect. swaps: frames with the arms the wrong way round.\n";
     Ok(out)
+}
+
+/// Every picture of the session rendered and posed: picture `i` shows the body at
+/// `(i − latency) / rate`, and is skeleton frame `i`'s picture; the `skeletons` pictures that
+/// have a skeleton frame are posed, in order, and the last `LATENCY_FRAMES` only rendered.
+fn pose_pictures(
+    options: &WebcamEvalOptions,
+    studio: &mut Studio,
+    state: &dyn Fn(f64) -> BodyState,
+    skeletons: usize,
+    rate: f64,
+) -> Result<Vec<PosedPicture>, String> {
+    let mut tracker = PoseTracker::load(&options.model_dir, options.model, Mode::Video)
+        .map_err(|e| e.to_string())?;
+    let count = skeletons + LATENCY_FRAMES;
+    let shown_at = |i: usize| (i as f64 - LATENCY_FRAMES as f64) / rate;
+    let mut posed = Vec::with_capacity(count);
+    let started = Instant::now();
+    let mut see = |picture: Picture| -> Result<(), String> {
+        let (pose, inference_s) = if picture.index < skeletons {
+            let inference = Instant::now();
+            let pose = tracker
+                .update(&picture.frame, shown_at(picture.index))
+                .map_err(|e| e.to_string())?
+                .pose;
+            (pose, inference.elapsed().as_secs_f64())
+        } else {
+            (None, 0.0)
+        };
+        posed.push(PosedPicture {
+            joints: picture.joints,
+            pose,
+            inference_s,
+        });
+        Ok(())
+    };
+    for i in 0..count {
+        let save = options
+            .save_frames
+            .as_ref()
+            .map(|dir| dir.join(format!("frame_{i:05}.png")));
+        for picture in studio
+            .shoot(&state(shown_at(i)), save)
+            .map_err(|e| e.to_string())?
+        {
+            see(picture)?;
+        }
+        if !options.json && i > 0 && i % 300 == 0 {
+            eprintln!(
+                "eval webcam: {i} of {count} pictures ({:.0} s)",
+                started.elapsed().as_secs_f64()
+            );
+        }
+    }
+    for picture in studio.develop().map_err(|e| e.to_string())? {
+        see(picture)?;
+    }
+    Ok(posed)
 }
 
 fn arm_errors(result: &MethodResult, side: Side) -> serde_json::Value {
