@@ -783,6 +783,25 @@ impl LimbTracker {
 
         // Each arm as this frame shows it.
         let reliable = self.decision.is_reliable();
+        // A camera that guesses depth: both shoulders placed by the arms' IMUs, on one trunk.
+        let placed = match (self.config.camera_depth, &self.latency, &unfiltered) {
+            (CameraDepth::Guessed, Some(latency), Some(unfiltered)) => {
+                let seen_at = frame.timestamp - latency.estimate_s();
+                let fix = |side: Side| {
+                    guessed_shoulder_fix(&self.arms[side as usize], &self.imus, unfiltered, seen_at)
+                };
+                let fixes = [fix(Side::Left), fix(Side::Right)];
+                let [left, right] = [Side::Left, Side::Right].map(|side| {
+                    let shoulder = unfiltered.joint(JointId::shoulder(side));
+                    shoulder.has_position().then_some(shoulder.position.z)
+                });
+                match left.zip(right) {
+                    Some((left, right)) => shoulder_placement::on_one_trunk(fixes, right - left),
+                    None => fixes,
+                }
+            }
+            _ => [None, None],
+        };
         for arm in self.arms.iter_mut() {
             let source = match &bare_arm_frame {
                 Some(corrected) if !arm.has_both_imus() => corrected,
@@ -793,15 +812,10 @@ impl LimbTracker {
                 (&arm.back_end, &self.latency, &unfiltered)
             {
                 let seen_at = frame.timestamp - latency.estimate_s();
-                let depth = match self.config.camera_depth {
-                    CameraDepth::Measured => None,
-                    CameraDepth::Guessed => {
-                        guessed_shoulder_fix(arm, &self.imus, unfiltered, seen_at)
-                    }
-                };
                 let shoulder = unfiltered.joint(JointId::shoulder(arm.side));
                 if let ArmBackEnd::Limbfuse(limbfuse) = &mut arm.back_end {
-                    limbfuse.see(shoulder, seen.as_ref(), reliable, seen_at, depth);
+                    let placed = placed[arm.side as usize];
+                    limbfuse.see(shoulder, seen.as_ref(), reliable, seen_at, placed);
                 }
             }
             if seen.is_some() {

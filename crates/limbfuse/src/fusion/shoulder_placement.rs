@@ -12,10 +12,16 @@
 //! The shoulder `S`; a joint at offset `o` from it (`0` for the shoulder itself, `L_u·d_u` for the
 //! elbow, `+ L_f·d_f` for the wrist) seen on the ray `m = (x/z, y/z)`:
 //! `(S + o)_xy = m·(S + o)_z`, that is `S_x − m_x·S_z = m_x·o_z − o_x` and the same for `y`: two
-//! linear equations per joint. With the guess `S_z = z_g` as one more, weighed by its variance,
-//! `S` is their weighted least-squares solution. The shoulder's own landmark counts least: it is a
-//! joint deep in a round body, which the network places on the outline (on the rendered
-//! mannequin 14 px from the joint at 2 m, against 5–9 px for the elbow and the wrist).
+//! linear equations per joint. With the guess `S_z = z_g` as one more, weighed by
+//! [`PRIOR_DEPTH_SIGMA`], `S` is their weighted least-squares solution. The shoulder's own
+//! landmark counts least: it is a joint deep in a round body, which the network places on the
+//! outline (on the rendered mannequin 14 px from the joint at 2 m, against 5–9 px for the elbow
+//! and the wrist). Both shoulders hang on one trunk, so each arm's depth is weighed with the
+//! other's ([`on_one_trunk`]).
+//!
+//! What limits it is the landmarks, not the IMUs: with the mannequin's own bone directions and
+//! lengths in place of the IMUs', the picture still places the shoulder 10–15 cm off in depth
+//! per frame at 2 m (median), the arm's landmarks spanning some 6 % more than its joints.
 
 use glam::{DMat3, DVec3, Vec3};
 use serde::{Deserialize, Serialize};
@@ -36,6 +42,11 @@ pub enum CameraDepth {
 /// Standard deviation of a webcam's guess of the body's depth, as a fraction of the depth (its
 /// error on the rendered evaluation: 9–17 %).
 pub const GUESSED_DEPTH_SIGMA: f32 = 0.12;
+
+/// Standard deviation of the guess as the placement's prior, as a fraction of the depth: twice
+/// its error, because that error repeats from frame to frame while the track averages the frames
+/// as if it did not (0.12–0.5 measured at 2 m: 0.25 the best, `docs/evaluation.md`).
+pub const PRIOR_DEPTH_SIGMA: f32 = 0.25;
 
 /// Standard deviation of the elbow's and the wrist's landmark in the picture, as a fraction of
 /// the focal length (7 px of a 640×480 webcam's 460 px).
@@ -95,10 +106,10 @@ pub struct ArmJointView {
 ///     ],
 /// )
 /// .unwrap();
-/// // One frame moves it a third of the way, and is surer than the guess (12 %, 0.24 m); the
+/// // One frame moves it most of the way, surer than the guess as the prior (25 %, 0.5 m); the
 /// // shoulder's track averages the frames.
-/// assert!(fix.position.z > 2.08, "{fix:?}");
-/// assert!(fix.depth_sigma_m < 0.2, "{fix:?}");
+/// assert!(fix.position.z > 2.15, "{fix:?}");
+/// assert!(fix.depth_sigma_m < 0.3, "{fix:?}");
 /// ```
 pub fn place_shoulder(shoulder: Vec3, joints: &[ArmJointView]) -> Option<ShoulderFix> {
     /// Reduced χ² above which the picture and the IMUs are taken to disagree.
@@ -130,7 +141,7 @@ pub fn place_shoulder(shoulder: Vec3, joints: &[ArmJointView]) -> Option<Shoulde
     rows.push((
         DVec3::Z,
         guess,
-        (guess * f64::from(GUESSED_DEPTH_SIGMA)).powi(-2),
+        (guess * f64::from(PRIOR_DEPTH_SIGMA)).powi(-2),
     ));
 
     let (mut normal, mut rhs) = (DMat3::ZERO, DVec3::ZERO);
@@ -157,6 +168,39 @@ pub fn place_shoulder(shoulder: Vec3, joints: &[ArmJointView]) -> Option<Shoulde
         depth_sigma_m: covariance.z_axis.z.sqrt() as f32,
         image_plane_sigma_m: (0.5 * (covariance.x_axis.x + covariance.y_axis.y)).sqrt() as f32,
     })
+}
+
+/// Both shoulders' fixes (left, right) taken together: the shoulders share one trunk, whose
+/// distance each arm measures with errors of its own, so each shoulder's depth is its own fix's
+/// weighed with the other's, moved by the difference between the two fixes' depths as the camera
+/// guessed it (`guessed_gap_m`, right less left; the trunk's turn, which the pose network sees
+/// well). Each shoulder stays on the ray of its own fix.
+pub fn on_one_trunk(
+    fixes: [Option<ShoulderFix>; 2],
+    guessed_gap_m: f32,
+) -> [Option<ShoulderFix>; 2] {
+    /// Standard deviation of the guessed difference of the shoulders' depths, m.
+    const GAP_SIGMA_M: f32 = 0.05;
+    let [Some(left), Some(right)] = fixes else {
+        return fixes;
+    };
+    let joined = |own: ShoulderFix, other: ShoulderFix, gap: f32| {
+        let (w_own, w_other) = (
+            own.depth_sigma_m.powi(-2),
+            (other.depth_sigma_m.powi(2) + GAP_SIGMA_M.powi(2)).recip(),
+        );
+        let depth =
+            (own.position.z * w_own + (other.position.z + gap) * w_other) / (w_own + w_other);
+        ShoulderFix {
+            position: own.position * (depth / own.position.z),
+            depth_sigma_m: (w_own + w_other).powf(-0.5),
+            image_plane_sigma_m: own.image_plane_sigma_m,
+        }
+    };
+    [
+        Some(joined(left, right, -guessed_gap_m)),
+        Some(joined(right, left, guessed_gap_m)),
+    ]
 }
 
 #[cfg(test)]
@@ -199,13 +243,37 @@ mod tests {
                 let (seen, joints) = views(s, e, w, k);
                 let fix = place_shoulder(seen, &joints).unwrap();
                 let error = fix.position.distance(s);
-                eprintln!("ERR {k} {error} {} {fix:?}", seen.distance(s));
-                let _ = recovered;
+                assert!(error < (1.0 - recovered) * seen.distance(s), "{fix:?}");
                 assert!(error < 2.0 * fix.depth_sigma_m, "{fix:?}");
-                assert!(fix.depth_sigma_m < 0.3, "{fix:?}");
+                // Surer than the prior alone.
+                assert!(fix.depth_sigma_m < PRIOR_DEPTH_SIGMA * seen.z, "{fix:?}");
                 assert!(fix.image_plane_sigma_m < fix.depth_sigma_m, "{fix:?}");
             }
         }
+    }
+
+    #[test]
+    fn one_trunk_averages_the_arms_and_keeps_the_gap() {
+        let fix = |x: f32, z: f32, sigma: f32| ShoulderFix {
+            position: Vec3::new(x, 0.4, z),
+            depth_sigma_m: sigma,
+            image_plane_sigma_m: 0.02,
+        };
+        // The right shoulder 0.1 m further than the left; the left arm says 2.0, the right 2.3.
+        let [left, right] =
+            on_one_trunk([Some(fix(0.2, 2.0, 0.1)), Some(fix(-0.2, 2.3, 0.1))], 0.1)
+                .map(Option::unwrap);
+        assert!(left.position.z > 2.0 && left.position.z < 2.2, "{left:?}");
+        assert!(
+            (right.position.z - left.position.z - 0.1).abs() < 0.05,
+            "{right:?}"
+        );
+        assert!(left.depth_sigma_m < 0.1);
+        // On its own fix's ray.
+        assert!((left.position.x / left.position.z - 0.1).abs() < 1e-6);
+        // One arm alone is left as it is.
+        let one = [Some(fix(0.2, 2.0, 0.1)), None];
+        assert_eq!(on_one_trunk(one, 0.1), one);
     }
 
     #[test]
