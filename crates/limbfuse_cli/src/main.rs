@@ -10,7 +10,7 @@
 //! limbfuse eval session FILE [--method NAME] [--mounting random [--mounting-seed N]] [--json]
 //! limbfuse eval broad --data DIR [--filter NAME|all] [--json]
 //! limbfuse eval keraal --data DIR [--json]
-//! limbfuse eval webcam [--seed N] [--seconds S] [--trunk-motion] [--distance M] [--hfov DEG] [--model full|lite] [--models DIR] [--assets DIR] [--save-frames DIR] [--pose-cache DIR] [--no-arm-length] [--json]   (feature render)
+//! limbfuse eval webcam [--seed N] [--seconds S] [--trunk-motion] [--distance M] [--hfov DEG] [--model full|lite] [--models DIR] [--assets DIR] [--save-frames DIR] [--pose-cache DIR] [--session FILE] [--no-arm-length] [--json]   (feature render)
 //! limbfuse exercise --exercise FILE --session FILE [--method NAME] [--report-csv F] [--plot F] [--json]
 //! limbfuse record (--simulate [--seed N] [--reidentify-at S [--reidentify-gap S]] [--passer-by START_S] [--two-users [SPACING_M]] | (--imu-serial PATH[,PATH…] [--baud N] | --slimevr [ADDR] --trackers FILE.ron | --vmc-in [ADDR] --vmc-map FILE.ron) [--skeleton-udp ADDR | --frames DIR [--fps HZ] | --webcam [INDEX]] [--hfov DEG] [--mirrored] [--pose-model full|lite] [--arm-length M]) [--seconds S] --out FILE
 //! limbfuse replay FILE [--speed X | --as-fast-as-possible] [--method NAME] [--export OUT.csv|OUT.bvh] [--vmc HOST:PORT] [--rate HZ]
@@ -415,6 +415,10 @@ enum EvalCommand {
         /// settings, and read it from there next time instead of rendering and posing again.
         #[arg(long = "pose-cache", value_name = "DIR")]
         pose_cache: Option<PathBuf>,
+        /// A recorded session with truth (a DIODEM session, say) in place of the simulator: its
+        /// arms' truth poses the mannequin, its own IMUs are fused.
+        #[arg(long, value_name = "FILE", conflicts_with_all = ["seed", "seconds", "trunk_motion", "distance"])]
+        session: Option<PathBuf>,
         /// Lift with the network's guess of the body's size, not the mannequin's arm length (the
         /// figure a user gives as `--arm-length`).
         #[arg(long = "no-arm-length")]
@@ -575,6 +579,7 @@ fn main() -> ExitCode {
             assets,
             save_frames,
             pose_cache,
+            session,
             no_arm_length,
             json,
         }) => webcam_eval::eval_webcam(&webcam_eval::WebcamEvalOptions {
@@ -588,6 +593,7 @@ fn main() -> ExitCode {
             assets: assets.unwrap_or_else(webcam_eval::default_assets),
             save_frames,
             pose_cache,
+            session,
             arm_length: !no_arm_length,
             json,
         }),

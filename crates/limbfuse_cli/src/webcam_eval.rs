@@ -9,6 +9,9 @@
 //! rig); `limbfuse_kinect` is the same motion through the simulated Kinect, scored against the
 //! simulator's truth, for reference.
 //!
+//! With `--session FILE` a recorded session takes the simulator's place ([`recorded`]): its
+//! arms' truth poses the mannequin, and its own IMU samples are fused.
+//!
 //! The camera's latency is two frames (66.7 ms) for the webcam and the simulated Kinect alike, so
 //! that the picture of each skeleton frame is one the studio rendered anyway.
 
@@ -16,6 +19,8 @@
 mod evaluation;
 #[cfg(feature = "render")]
 mod pose_cache;
+#[cfg(feature = "render")]
+mod recorded;
 #[cfg(feature = "render")]
 mod studio;
 
@@ -56,6 +61,8 @@ pub struct WebcamEvalOptions {
     /// Keep what BlazePose found in each picture there, keyed by seed and settings
     /// ([`pose_cache`]), and read it back instead of rendering and posing again.
     pub pose_cache: Option<PathBuf>,
+    /// A recorded session with truth (its IMUs, its arms' motion) in place of the simulator.
+    pub session: Option<PathBuf>,
     /// Print one JSON object.
     pub json: bool,
 }
@@ -64,7 +71,10 @@ pub struct WebcamEvalOptions {
 pub fn eval_webcam(options: &WebcamEvalOptions) -> Result<String, String> {
     check(options)?;
     #[cfg(feature = "render")]
-    return evaluation::eval_webcam(options);
+    return match &options.session {
+        Some(path) => recorded::eval_webcam_session(options, path),
+        None => evaluation::eval_webcam(options),
+    };
     #[cfg(not(feature = "render"))]
     {
         let _ = options;
@@ -89,6 +99,9 @@ fn check(options: &WebcamEvalOptions) -> Result<(), String> {
             "--seconds must be positive, got {}",
             options.seconds.unwrap_or_default()
         ));
+    }
+    if let Some(path) = options.session.as_ref().filter(|p| !p.is_file()) {
+        return Err(format!("--session: {} is not a file", path.display()));
     }
     if !(30.0..=120.0).contains(&options.hfov_deg) {
         return Err(format!(

@@ -278,3 +278,28 @@ fn eval_webcam_refuses_a_distance_the_mannequin_does_not_fit() {
         "{stderr}"
     );
 }
+
+#[test]
+fn eval_webcam_takes_a_session_or_the_simulators_conditions_not_both() {
+    let out = limbfuse(&[
+        "eval",
+        "webcam",
+        "--session",
+        "some.session",
+        "--trunk-motion",
+    ]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("--session") && stderr.contains("--trunk-motion"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn eval_webcam_names_a_session_file_that_is_not_there() {
+    let out = limbfuse(&["eval", "webcam", "--session", "no-such-file.session"]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("no-such-file.session"), "{stderr}");
+}

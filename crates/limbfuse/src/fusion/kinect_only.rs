@@ -98,7 +98,16 @@ impl KinectArm {
 
 /// A segment rotation from a bone vector alone (what Kinect can give): x along the bone, y as
 /// close to up as the bone allows (the segment's up in T-pose); no roll information.
-pub(super) fn bone_rotation(bone: Vec3) -> Quat {
+///
+/// ```
+/// use limbfuse::fusion::bone_rotation;
+/// use limbfuse::glam::Vec3;
+///
+/// let forward = bone_rotation(Vec3::new(0.0, 0.0, -0.3));
+/// assert!((forward * Vec3::X).distance(Vec3::NEG_Z) < 1e-6);
+/// assert!((forward * Vec3::Y).distance(Vec3::Y) < 1e-6);
+/// ```
+pub fn bone_rotation(bone: Vec3) -> Quat {
     let Some(x) = bone.try_normalize() else {
         return Quat::IDENTITY;
     };

@@ -58,6 +58,7 @@ use imu_channel::{ImuChannel, PendingHeading};
 use imu_only::ImuChain;
 use kalkbrenner::KalkbrennerArm;
 use kinect_only::KinectArm;
+pub use kinect_only::bone_rotation;
 use limbfuse::{KinectLatency, LimbfuseArm, reflect_hidden_shoulder};
 pub use restart::{
     Reset, RestoreError, SavedArm, SavedCalibration, SavedCalibrationCheck, SavedImu,

@@ -19,12 +19,12 @@ use super::pose_cache::{self, PosedPicture};
 use super::studio::{ArmJoints, Picture, Shot, Studio};
 
 /// The pictures' size, px.
-const WIDTH: u32 = 640;
-const HEIGHT: u32 = 480;
+pub(super) const WIDTH: u32 = 640;
+pub(super) const HEIGHT: u32 = 480;
 /// The camera's height above the floor, m (the plugin's default sensor height).
-const CAMERA_HEIGHT_M: f32 = 1.0;
+pub(super) const CAMERA_HEIGHT_M: f32 = 1.0;
 /// The camera's latency, frames.
-const LATENCY_FRAMES: usize = 2;
+pub(super) const LATENCY_FRAMES: usize = 2;
 
 /// One method's row.
 struct Row {
@@ -312,7 +312,7 @@ pub fn eval_webcam(options: &WebcamEvalOptions) -> Result<String, String> {
 /// Every picture of the session rendered and posed: picture `i` shows the body at
 /// `(i − latency) / rate`, and is skeleton frame `i`'s picture; the `skeletons` pictures that
 /// have a skeleton frame are posed, in order, and the last `LATENCY_FRAMES` only rendered.
-fn pose_pictures(
+pub(super) fn pose_pictures(
     options: &WebcamEvalOptions,
     studio: &mut Studio,
     state: &dyn Fn(f64) -> BodyState,

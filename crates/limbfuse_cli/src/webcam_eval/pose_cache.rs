@@ -48,6 +48,16 @@ pub fn path(dir: &Path, options: &WebcamEvalOptions) -> PathBuf {
     ))
 }
 
+/// The cache file for the session `stem` (its file name without extension) under `options`, in
+/// `dir`.
+pub fn session_path(dir: &Path, stem: &str, options: &WebcamEvalOptions) -> PathBuf {
+    dir.join(format!(
+        "poses_v{FORMAT}_{stem}_hinged_hfov{}_{}.json",
+        options.hfov_deg,
+        options.model.name(),
+    ))
+}
+
 /// The pictures kept at `path`, or `None` where there is no such file. A file that cannot be
 /// read or parsed is an error naming it.
 pub fn read(path: &Path) -> Result<Option<Vec<PosedPicture>>, String> {
