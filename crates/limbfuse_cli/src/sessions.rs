@@ -883,6 +883,7 @@ pub fn eval_session(
                                 "wrist_jitter_m": null,
                                 "elbow_error_m": null,
                                 "wrist_error_m": null,
+                                "camera_latency_estimate_s": null,
                             });
                         }
                     };
@@ -902,6 +903,7 @@ pub fn eval_session(
                         "wrist_jitter_m": number(f.wrist_jitter.mean()),
                         "elbow_error_m": number(f.elbow_error.mean()),
                         "wrist_error_m": number(f.wrist_error.mean()),
+                        "camera_latency_estimate_s": f.camera_latency_estimate_s,
                     })
                 })
                 .collect()
@@ -983,6 +985,15 @@ pub fn eval_session(
                 );
             }
             out += "\n";
+        }
+        for (m, f) in &user.methods {
+            if let Some(latency) = f.as_ref().ok().and_then(|f| f.camera_latency_estimate_s) {
+                out += &format!(
+                    "the camera's latency as {} estimated it: {:.1} ms\n",
+                    m.name(),
+                    1000.0 * latency
+                );
+            }
         }
         imu_only_on_one_arm |= user.methods.iter().any(|(m, f)| {
             *m == FusionMethod::ImuOnly && f.as_ref().is_ok_and(|f| f.arms != [true, true])

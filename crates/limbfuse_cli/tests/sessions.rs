@@ -53,6 +53,14 @@ fn a_recorded_simulation_replays_bit_for_bit_and_scores_as_eval_paper() {
             let b = p[joint]["mean_m"].as_f64().unwrap();
             assert!((a - b).abs() < 1e-9, "{} {joint}: {a} vs {b}", s["name"]);
         }
+        // The latency the method found, beside its errors: the simulated Kinect is 60 ms late.
+        let latency = &s["camera_latency_estimate_s"];
+        if s["name"] == "limbfuse" {
+            let latency = latency.as_f64().expect("limbfuse estimates the latency");
+            assert!((latency - 0.06).abs() < 0.02, "{latency}");
+        } else {
+            assert!(latency.is_null(), "{}: {latency}", s["name"]);
+        }
     }
 
     // The same recording with every IMU turned at random: limbfuse finds the mountings, from the

@@ -115,6 +115,10 @@ pub struct SessionFigures {
     pub arms: [bool; 2],
     /// What the router saw happen, with when (s).
     pub changes: Vec<(f64, PeopleChange)>,
+    /// The camera's latency as the method estimated it by the session's end, s
+    /// ([`limbfuse::fusion::LimbTracker::kinect_latency_estimate_s`]); `None` under the methods
+    /// that do not estimate it, or where the arms never moved enough to tell.
+    pub camera_latency_estimate_s: Option<f64>,
 }
 
 /// Whether `method` needs IMU samples for a pose of its own (the Kinect-only methods do not).
@@ -229,6 +233,7 @@ pub fn measure(
         frames: 0,
         arms: scored,
         changes: Vec::new(),
+        camera_latency_estimate_s: None,
     };
     let mut previous: [Option<(Vec3, Vec3)>; 2] = [None, None];
     // The first truth record not before the frame being scored.
@@ -298,6 +303,10 @@ pub fn measure(
             }
         }
     }
+    f.camera_latency_estimate_s = people
+        .wearer(set)
+        .and_then(|id| people.tracker(id))
+        .and_then(|tracker| tracker.kinect_latency_estimate_s());
     Ok(f)
 }
 

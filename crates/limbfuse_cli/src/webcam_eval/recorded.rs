@@ -195,6 +195,7 @@ pub fn eval_webcam_session(options: &WebcamEvalOptions, path: &Path) -> Result<S
                     "elbow_error_m": mean(f, false),
                     "wrist_error_m": mean(f, true),
                     "frames": f.as_ref().map(|f| f.frames),
+                    "camera_latency_estimate_s": f.as_ref().and_then(|f| f.camera_latency_estimate_s),
                 })
             })
             .collect();
@@ -224,12 +225,19 @@ pub fn eval_webcam_session(options: &WebcamEvalOptions, path: &Path) -> Result<S
         options.model.name(),
         frames.len(),
     );
-    out += &format!("{:<18} {:>10} {:>10}\n", "method", "elbow", "wrist");
+    out += &format!(
+        "{:<18} {:>10} {:>10} {:>12}\n",
+        "method", "elbow", "wrist", "latency est"
+    );
     let cell =
         |v: Option<f64>| v.map_or_else(|| format!("{:>10}", "n/a"), |v| format!("{v:>10.4}"));
     for (name, f) in &rows {
+        let latency = f
+            .as_ref()
+            .and_then(|f| f.camera_latency_estimate_s)
+            .map_or_else(String::new, |s| format!("{:.1} ms", 1000.0 * s));
         out += &format!(
-            "{name:<18} {} {}\n",
+            "{name:<18} {} {} {latency:>12}\n",
             cell(mean(f, false)),
             cell(mean(f, true))
         );
