@@ -1189,23 +1189,26 @@ fn arm_shoulder_fix(
     };
     let shoulder = tracked(JointId::shoulder(side))?;
     let upper = upper?;
-    let mut joints = Vec::with_capacity(2);
     let elbow_offset = upper * upper_m;
-    if let Some(elbow) = tracked(JointId::elbow(side)) {
-        joints.push(ArmJointView {
-            seen: elbow,
-            offset: elbow_offset,
-            reach_m: upper_m,
-        });
-    }
-    if let (Some(fore), Some(wrist)) = (fore, tracked(JointId::wrist(side))) {
-        joints.push(ArmJointView {
-            seen: wrist,
+    let elbow = tracked(JointId::elbow(side)).map(|seen| ArmJointView {
+        seen,
+        offset: elbow_offset,
+        reach_m: upper_m,
+    });
+    let wrist = fore
+        .zip(tracked(JointId::wrist(side)))
+        .map(|(fore, seen)| ArmJointView {
+            seen,
             offset: elbow_offset + fore * fore_m,
             reach_m: upper_m + fore_m,
         });
+    match (elbow, wrist) {
+        (Some(elbow), Some(wrist)) => shoulder_placement::place_shoulder(shoulder, &[elbow, wrist]),
+        (Some(one), None) | (None, Some(one)) => {
+            shoulder_placement::place_shoulder(shoulder, &[one])
+        }
+        (None, None) => shoulder_placement::place_shoulder(shoulder, &[]),
     }
-    shoulder_placement::place_shoulder(shoulder, &joints)
 }
 
 /// The channel worn on `segment` of `arm`, if one is placed there.

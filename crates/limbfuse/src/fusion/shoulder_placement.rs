@@ -118,48 +118,52 @@ pub fn place_shoulder(shoulder: Vec3, joints: &[ArmJointView]) -> Option<Shoulde
     if !(guess > 0.1 && shoulder.is_finite()) {
         return None;
     }
-    // Rows and right-hand sides, each with its inverse variance, every row scaled by 1/z so that
-    // its residual is in the picture's units (a fraction of the focal length).
-    let mut rows: Vec<(DVec3, f64, f64)> = Vec::with_capacity(2 * joints.len() + 3);
-    let mut add_joint = |seen: Vec3, offset: DVec3, sigma: f64| -> Option<()> {
-        let seen = seen.as_dvec3();
-        if !(seen.z > 0.1 && seen.is_finite()) {
-            return None;
+    // Each joint's two rows, each with its right-hand side and inverse variance, every residual
+    // in the picture's units (a fraction of the focal length) by weighing with (z·σ)⁻²; then
+    // the guess's. Handed to `visit` rather than collected: nothing is allocated per frame.
+    let rows = |visit: &mut dyn FnMut(DVec3, f64, f64)| -> Option<()> {
+        let mut joint = |seen: Vec3, offset: DVec3, sigma: f64| -> Option<()> {
+            let seen = seen.as_dvec3();
+            if !(seen.z > 0.1 && seen.is_finite()) {
+                return None;
+            }
+            let (mx, my) = (seen.x / seen.z, seen.y / seen.z);
+            let w = (guess * sigma).powi(-2);
+            visit(DVec3::new(1.0, 0.0, -mx), mx * offset.z - offset.x, w);
+            visit(DVec3::new(0.0, 1.0, -my), my * offset.z - offset.y, w);
+            Some(())
+        };
+        joint(shoulder, DVec3::ZERO, f64::from(SHOULDER_LANDMARK_SIGMA))?;
+        for view in joints {
+            let direction = f64::from(view.reach_m * BONE_DIRECTION_SIGMA_RAD) / guess;
+            let sigma = (f64::from(LANDMARK_SIGMA).powi(2) + direction.powi(2)).sqrt();
+            joint(view.seen, view.offset.as_dvec3(), sigma)?;
         }
-        let (mx, my) = (seen.x / seen.z, seen.y / seen.z);
-        let w = (guess * sigma).powi(-2);
-        rows.push((DVec3::new(1.0, 0.0, -mx), mx * offset.z - offset.x, w));
-        rows.push((DVec3::new(0.0, 1.0, -my), my * offset.z - offset.y, w));
+        visit(
+            DVec3::Z,
+            guess,
+            (guess * f64::from(PRIOR_DEPTH_SIGMA)).powi(-2),
+        );
         Some(())
     };
-    add_joint(shoulder, DVec3::ZERO, f64::from(SHOULDER_LANDMARK_SIGMA))?;
-    for joint in joints {
-        let direction = f64::from(joint.reach_m * BONE_DIRECTION_SIGMA_RAD) / guess;
-        let sigma = (f64::from(LANDMARK_SIGMA).powi(2) + direction.powi(2)).sqrt();
-        add_joint(joint.seen, joint.offset.as_dvec3(), sigma)?;
-    }
-    rows.push((
-        DVec3::Z,
-        guess,
-        (guess * f64::from(PRIOR_DEPTH_SIGMA)).powi(-2),
-    ));
 
     let (mut normal, mut rhs) = (DMat3::ZERO, DVec3::ZERO);
-    for &(row, value, w) in &rows {
+    rows(&mut |row, value, w| {
         normal += DMat3::from_cols(row * row.x, row * row.y, row * row.z) * w;
         rhs += row * (value * w);
-    }
+    })?;
     if normal.determinant().abs() < 1e-12 {
         return None;
     }
     let covariance = normal.inverse();
     let position = covariance * rhs;
-    let chi2: f64 = rows
-        .iter()
-        .map(|&(row, value, w)| (row.dot(position) - value).powi(2) * w)
-        .sum();
+    let (mut chi2, mut count) = (0.0, 0usize);
+    rows(&mut |row, value, w| {
+        chi2 += (row.dot(position) - value).powi(2) * w;
+        count += 1;
+    })?;
     // Rows less unknowns: 2 per joint besides the shoulder's own two and the guess's one.
-    let dof = (rows.len() - 3).max(1) as f64;
+    let dof = count.saturating_sub(3).max(1) as f64;
     if !position.is_finite() || position.z < 0.3 || chi2 / dof > MAX_CHI2 {
         return None;
     }
