@@ -6,8 +6,8 @@ use limbfuse::fusion::FusionMethod;
 use limbfuse::fusion::shoulder_placement::CameraDepth;
 use limbfuse::{LimbFuseConfig, SensorEvent, Side, SkeletonFrame};
 use limbfuse_pose::lift::{BodyScale, CameraIntrinsics, Lifter};
-use limbfuse_pose::{Mode, PoseTracker};
-use limbfuse_sim::body::{BodyState, moving_body_state};
+use limbfuse_pose::{Mode, PoseLandmarks, PoseTracker};
+use limbfuse_sim::body::{BodyState, Subject, moving_body_state};
 use limbfuse_sim::eval::{
     MethodResult, PaperConditions, TrunkCondition, evaluate, left_right_swaps,
 };
@@ -16,7 +16,7 @@ use serde_json::json;
 
 use super::WebcamEvalOptions;
 use super::pose_cache::{self, PosedPicture};
-use super::studio::{ArmJoints, Picture, Shot, Studio};
+use super::studio::{ArmJoints, Picture, Proportions, Shot, Studio};
 
 /// The pictures' size, px.
 pub(super) const WIDTH: u32 = 640;
@@ -25,6 +25,61 @@ pub(super) const HEIGHT: u32 = 480;
 pub(super) const CAMERA_HEIGHT_M: f32 = 1.0;
 /// The camera's latency, frames.
 pub(super) const LATENCY_FRAMES: usize = 2;
+
+/// The lifter of the webcam's pictures: the camera's intrinsics, and the body's scale from the
+/// mannequin's arm length unless `--no-arm-length`.
+pub(super) struct WebcamLifter {
+    lifter: Lifter,
+    scale: Option<BodyScale>,
+}
+
+impl WebcamLifter {
+    pub(super) fn new(options: &WebcamEvalOptions, arm_length_m: f32) -> WebcamLifter {
+        WebcamLifter {
+            lifter: Lifter::new(CameraIntrinsics::from_horizontal_fov(
+                WIDTH,
+                HEIGHT,
+                options.hfov_deg,
+            )),
+            scale: options.arm_length.then(|| BodyScale::new(arm_length_m)),
+        }
+    }
+
+    /// The skeleton lifted from `pose`, stamped `timestamp` and `body_id`; `None` with no pose or
+    /// no fit.
+    pub(super) fn lift(
+        &mut self,
+        pose: Option<&PoseLandmarks>,
+        timestamp: f64,
+        body_id: u32,
+    ) -> Option<SkeletonFrame> {
+        let pose = pose?;
+        let lifter = match self.scale.as_mut().and_then(|s| s.update(pose)) {
+            Some(k) => self.lifter.with_body_scale(k),
+            None => self.lifter,
+        };
+        lifter.lift(pose, body_id).map(|l| SkeletonFrame {
+            timestamp,
+            body_id,
+            ..l.frame
+        })
+    }
+}
+
+/// The simulator's subject made the mannequin: its arms' lengths and its shoulders' height.
+pub(super) fn as_mannequin(subject: &mut Subject, proportions: &Proportions) {
+    subject.shoulder_width_m = f64::from(proportions.shoulder_width_m);
+    subject.upper_arm_m = f64::from(proportions.upper_arm_m);
+    subject.forearm_m = f64::from(proportions.forearm_m);
+    subject.shoulder_height_m = f64::from(proportions.shoulder_height_m - CAMERA_HEIGHT_M);
+}
+
+/// `config` made a webcam's, as the repository's `assets/limbfuse_webcam.ron`: the paper's
+/// depth curve is Kinect v1's bias, not a webcam's, and a webcam only guesses depth.
+pub(super) fn for_a_webcam(config: &mut LimbFuseConfig) {
+    config.depth.enabled = false;
+    config.fusion.camera_depth = CameraDepth::Guessed;
+}
 
 /// One method's row.
 struct Row {
@@ -113,11 +168,7 @@ pub fn eval_webcam(options: &WebcamEvalOptions) -> Result<String, String> {
         ..PaperConditions::default()
     };
     let mut sim = conditions.sim_config();
-    // The simulated subject is the mannequin: its arms' lengths and its shoulders' height.
-    sim.subject.shoulder_width_m = f64::from(proportions.shoulder_width_m);
-    sim.subject.upper_arm_m = f64::from(proportions.upper_arm_m);
-    sim.subject.forearm_m = f64::from(proportions.forearm_m);
-    sim.subject.shoulder_height_m = f64::from(proportions.shoulder_height_m - CAMERA_HEIGHT_M);
+    as_mannequin(&mut sim.subject, &proportions);
     let mut session = simulate(&sim);
     if let Some(seconds) = options.seconds {
         session = truncated(session, seconds);
@@ -137,55 +188,20 @@ pub fn eval_webcam(options: &WebcamEvalOptions) -> Result<String, String> {
     let cache = options
         .pose_cache
         .as_ref()
-        .map(|dir| {
-            std::fs::create_dir_all(dir)
-                .map_err(|e| format!("--pose-cache: cannot create {}: {e}", dir.display()))?;
-            Ok::<_, String>(pose_cache::path(dir, options))
-        })
-        .transpose()?;
-    let pictures = match cache
-        .as_deref()
-        .map(pose_cache::read)
-        .transpose()?
-        .flatten()
-    {
-        Some(kept) => kept,
-        None => {
-            let posed = pose_pictures(options, &mut studio, &state, skeletons, rate)?;
-            if let Some(path) = &cache {
-                pose_cache::write(path, &posed)?;
-            }
-            posed
-        }
-    };
+        .map(|dir| pose_cache::path(dir, options));
+    let pictures = pose_cache::kept_or_posed(cache, || {
+        pose_pictures(options, &mut studio, &state, skeletons, rate)
+    })?;
 
-    let lifter = Lifter::new(CameraIntrinsics::from_horizontal_fov(
-        WIDTH,
-        HEIGHT,
-        options.hfov_deg,
-    ));
     // The person's arm as a user would measure it with a tape, shoulder joint to wrist joint.
     let arm_length_m = proportions.upper_arm_m + proportions.forearm_m;
-    let mut scale = options.arm_length.then(|| BodyScale::new(arm_length_m));
+    let mut lifter = WebcamLifter::new(options, arm_length_m);
     let mut lifted = Vec::with_capacity(skeletons);
     let mut with_pose = 0usize;
     for (picture, truth) in pictures.iter().zip(&session.truth) {
-        let frame = picture.pose.as_ref().and_then(|p| {
-            let scaled = match scale.as_mut().and_then(|s| s.update(p)) {
-                Some(k) => lifter.with_body_scale(k),
-                None => lifter,
-            };
-            scaled.lift(p, truth.body_id)
-        });
+        let frame = lifter.lift(picture.pose.as_ref(), truth.timestamp, truth.body_id);
         with_pose += usize::from(frame.is_some());
-        lifted.push(frame.map_or_else(
-            || SkeletonFrame::empty(truth.timestamp, truth.body_id),
-            |l| SkeletonFrame {
-                timestamp: truth.timestamp,
-                body_id: truth.body_id,
-                ..l.frame
-            },
-        ));
+        lifted.push(frame.unwrap_or_else(|| SkeletonFrame::empty(truth.timestamp, truth.body_id)));
     }
     let pose_s: f64 = pictures.iter().map(|p| p.inference_s).sum();
     let shown: Vec<[ArmJoints; 2]> = pictures.iter().map(|p| p.joints).collect();
@@ -194,10 +210,7 @@ pub fn eval_webcam(options: &WebcamEvalOptions) -> Result<String, String> {
     let (offset_elbow, offset_wrist) = mannequin_offset(&session, truth);
 
     let mut webcam_config = LimbFuseConfig::default();
-    // As the repository's `assets/limbfuse_webcam.ron`: the paper's depth curve is Kinect v1's
-    // bias, not a webcam's, and a webcam only guesses depth.
-    webcam_config.depth.enabled = false;
-    webcam_config.fusion.camera_depth = CameraDepth::Guessed;
+    for_a_webcam(&mut webcam_config);
     let kinect_config = LimbFuseConfig::default();
     let row = |name, session: &SimSession, method, config: &LimbFuseConfig| Row {
         name,

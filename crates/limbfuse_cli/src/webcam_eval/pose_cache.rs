@@ -60,7 +60,7 @@ pub fn session_path(dir: &Path, stem: &str, options: &WebcamEvalOptions) -> Path
 
 /// The pictures kept at `path`, or `None` where there is no such file. A file that cannot be
 /// read or parsed is an error naming it.
-pub fn read(path: &Path) -> Result<Option<Vec<PosedPicture>>, String> {
+fn read(path: &Path) -> Result<Option<Vec<PosedPicture>>, String> {
     let text = match std::fs::read_to_string(path) {
         Ok(text) => text,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
@@ -80,8 +80,29 @@ pub fn read(path: &Path) -> Result<Option<Vec<PosedPicture>>, String> {
         })
 }
 
+/// The pictures kept at `path` where there are some, else `pose`'s, then kept there; with no
+/// `path` (no `--pose-cache`), `pose`'s. The folder is made where it is missing.
+pub fn kept_or_posed(
+    path: Option<PathBuf>,
+    pose: impl FnOnce() -> Result<Vec<PosedPicture>, String>,
+) -> Result<Vec<PosedPicture>, String> {
+    let Some(path) = path else {
+        return pose();
+    };
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| format!("--pose-cache: cannot create {}: {e}", dir.display()))?;
+    }
+    if let Some(kept) = read(&path)? {
+        return Ok(kept);
+    }
+    let posed = pose()?;
+    write(&path, &posed)?;
+    Ok(posed)
+}
+
 /// Keeps `pictures` at `path`.
-pub fn write(path: &Path, pictures: &[PosedPicture]) -> Result<(), String> {
+fn write(path: &Path, pictures: &[PosedPicture]) -> Result<(), String> {
     let kept: Vec<KeptPicture> = pictures.iter().map(KeptPicture::from_picture).collect();
     let text = serde_json::to_string(&kept).map_err(|e| format!("--pose-cache: {e}"))?;
     std::fs::write(path, text)

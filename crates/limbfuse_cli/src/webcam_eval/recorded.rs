@@ -12,18 +12,19 @@
 use std::path::Path;
 
 use limbfuse::fusion::FusionMethod;
-use limbfuse::fusion::shoulder_placement::CameraDepth;
 use limbfuse::glam::{DQuat, DVec3};
 use limbfuse::{JointId, SensorEvent, Side, SkeletonFrame};
 use limbfuse_eval::session::{SessionFigures, measure};
 use limbfuse_io::session::{Session, TruthRecord, read_session};
-use limbfuse_pose::lift::{BodyScale, CameraIntrinsics, Lifter};
 use limbfuse_sim::body::{ArmTruth, BodyState, Subject, body_state};
 use limbfuse_sim::eval::PaperConditions;
 use serde_json::json;
 
 use super::WebcamEvalOptions;
-use super::evaluation::{CAMERA_HEIGHT_M, HEIGHT, LATENCY_FRAMES, WIDTH, pose_pictures};
+use super::evaluation::{
+    CAMERA_HEIGHT_M, HEIGHT, LATENCY_FRAMES, WIDTH, WebcamLifter, as_mannequin, for_a_webcam,
+    pose_pictures,
+};
 use super::pose_cache;
 use super::studio::{Shot, Studio};
 
@@ -82,50 +83,23 @@ pub fn eval_webcam_session(options: &WebcamEvalOptions, path: &Path) -> Result<S
         ..PaperConditions::default()
     }
     .sim_config();
-    sim.subject.shoulder_width_m = f64::from(proportions.shoulder_width_m);
-    sim.subject.upper_arm_m = f64::from(proportions.upper_arm_m);
-    sim.subject.forearm_m = f64::from(proportions.forearm_m);
-    sim.subject.shoulder_height_m = f64::from(proportions.shoulder_height_m - CAMERA_HEIGHT_M);
+    as_mannequin(&mut sim.subject, &proportions);
     let protocol = limbfuse_sim::protocol::Protocol::paper(sim.timing);
     let rest = body_state(&sim.subject, &protocol, &sim.facing, 0.0);
     let state = |t: f64| posed_like(&rest, truth_at(&session.truth, t0 + t), &sim.subject);
 
+    let stem = path
+        .file_stem()
+        .map_or_else(|| "session".into(), |s| s.to_string_lossy());
     let cache = options
         .pose_cache
         .as_ref()
-        .map(|dir| {
-            std::fs::create_dir_all(dir)
-                .map_err(|e| format!("--pose-cache: cannot create {}: {e}", dir.display()))?;
-            let stem = path.file_stem().map_or_else(
-                || "session".to_owned(),
-                |s| s.to_string_lossy().into_owned(),
-            );
-            Ok::<_, String>(pose_cache::session_path(dir, &stem, options))
-        })
-        .transpose()?;
-    let pictures = match cache
-        .as_deref()
-        .map(pose_cache::read)
-        .transpose()?
-        .flatten()
-    {
-        Some(kept) => kept,
-        None => {
-            let posed = pose_pictures(options, &mut studio, &state, grid, RATE_HZ)?;
-            if let Some(path) = &cache {
-                pose_cache::write(path, &posed)?;
-            }
-            posed
-        }
-    };
+        .map(|dir| pose_cache::session_path(dir, &stem, options));
+    let pictures = pose_cache::kept_or_posed(cache, || {
+        pose_pictures(options, &mut studio, &state, grid, RATE_HZ)
+    })?;
 
-    let lifter = Lifter::new(CameraIntrinsics::from_horizontal_fov(
-        WIDTH,
-        HEIGHT,
-        options.hfov_deg,
-    ));
-    let arm_length_m = proportions.upper_arm_m + proportions.forearm_m;
-    let mut scale = options.arm_length.then(|| BodyScale::new(arm_length_m));
+    let mut lifter = WebcamLifter::new(options, proportions.upper_arm_m + proportions.forearm_m);
     let mut webcam = session.clone();
     let mut with_pose = 0usize;
     for event in &mut webcam.events {
@@ -134,22 +108,13 @@ pub fn eval_webcam_session(options: &WebcamEvalOptions, path: &Path) -> Result<S
         };
         // Picture j shows the body at grid frame j − latency: frame j's picture.
         let j = grid_index(t0, frame.timestamp);
-        let lifted = pictures.get(j).and_then(|p| p.pose.as_ref()).and_then(|p| {
-            let scaled = match scale.as_mut().and_then(|s| s.update(p)) {
-                Some(k) => lifter.with_body_scale(k),
-                None => lifter,
-            };
-            scaled.lift(p, frame.body_id)
-        });
-        with_pose += usize::from(lifted.is_some());
-        **frame = lifted.map_or_else(
-            || SkeletonFrame::empty(frame.timestamp, frame.body_id),
-            |l| SkeletonFrame {
-                timestamp: frame.timestamp,
-                body_id: frame.body_id,
-                ..l.frame
-            },
+        let lifted = lifter.lift(
+            pictures.get(j).and_then(|p| p.pose.as_ref()),
+            frame.timestamp,
+            frame.body_id,
         );
+        with_pose += usize::from(lifted.is_some());
+        **frame = lifted.unwrap_or_else(|| SkeletonFrame::empty(frame.timestamp, frame.body_id));
     }
     // The truth of frame j is what picture j + latency shows: the mannequin at frame j.
     for record in &mut webcam.truth {
@@ -162,9 +127,7 @@ pub fn eval_webcam_session(options: &WebcamEvalOptions, path: &Path) -> Result<S
             arm.wrist = joints.wrist.as_dvec3().to_array();
         }
     }
-    // As the repository's `assets/limbfuse_webcam.ron`.
-    webcam.header.config.depth.enabled = false;
-    webcam.header.config.fusion.camera_depth = CameraDepth::Guessed;
+    for_a_webcam(&mut webcam.header.config);
 
     let row =
         |name: &'static str, session: &Session, method| (name, measure(session, method, 0).ok());
